@@ -9,10 +9,21 @@ Public API (imported lazily so that the command line starts instantly)::
 
 from synth._version import __version__
 
-__all__ = ["__version__", "Plant", "synthesize", "Controller", "plants", "SynthesisError"]
+__all__ = [
+    "__version__",
+    "Plant",
+    "Contact",
+    "PlantError",
+    "synthesize",
+    "Controller",
+    "plants",
+    "SynthesisError",
+]
 
 _LAZY = {
     "Plant": ("synth.plant", "Plant"),
+    "Contact": ("synth.plant", "Contact"),
+    "PlantError": ("synth.plant", "PlantError"),
     "synthesize": ("synth.albrekht", "synthesize"),
     "Controller": ("synth.controller", "Controller"),
     "SynthesisError": ("synth.errors", "SynthesisError"),

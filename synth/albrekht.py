@@ -31,7 +31,6 @@ from synth.hjb_operator import SOLVERS, solve_operator
 from synth.plant import Plant
 from synth.riccati import check_weights, lqr
 from synth.specs import METHODS  # the names written once, beside the specs that use them
-from synth.taylor import taylor_terms
 
 __all__ = ["synthesize", "METHODS", "compose_inputs"]
 
@@ -163,7 +162,7 @@ def synthesize(
     nv = n + m
     Q, R = check_weights(Q, R, n, m)
     values = plant.resolve_parameters(parameters)
-    F = taylor_terms(plant.rhs, plant.states + plant.inputs, degree, values)
+    F = plant.taylor_terms(degree, values)
     if np.abs(F[0]).max() > 1e-12:
         raise SynthesisError("x = 0, u = 0 is not an equilibrium of the plant (f(0, 0) != 0)")
     F = {k: c for k, c in F.items() if k >= 1}

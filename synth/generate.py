@@ -217,11 +217,11 @@ def build_files(specs) -> dict[str, bytes]:
     from synth.emit.c import controller_c, dynamics_c
     from synth.emit.casadi import controller_function, dynamics_function, value_function
     from synth.emit.closed_loop import (
-        CONTACTS,
         closed_loop_c,
         closed_loop_name,
         has_contact,
         plant_sources,
+        simulated_plant,
     )
 
     specs = list(specs)
@@ -254,8 +254,9 @@ def build_files(specs) -> dict[str, bytes]:
             put(f"{name}_value.casadi", _casadi_bytes(value_function(controller, f"{name}_value")))
             put(f"{name}.coefficients.json", _json(doc))
             entries.append(("controller", name, doc))
-            if has_contact(spec.plant):
-                plant = load_plant(CONTACTS[spec.plant][0])
+            design = load_plant(spec.plant)
+            if has_contact(design):
+                plant = simulated_plant(design)
                 if plant.name not in loop_plants:
                     loop_plants[plant.name] = plant_sources(plant)
                 loop_c, loop_h = closed_loop_c(

@@ -1,35 +1,116 @@
-"""A plant declared once as data: ``xdot = f(x, u, p)`` as a sympy Matrix."""
+"""A plant declared once as data: ``xdot = f(x, u, p)`` as a sympy Matrix, with its facts.
+
+A plant carries everything downstream needs to know about it, so that no emitter or
+simulator keys anything by plant name: state and input names, parameters with defaults and
+units, its friction sites (:class:`Contact`), an optional failure predicate and an optional
+default initial state. :meth:`Plant.facts` is that declaration as JSON-able data.
+"""
 
 from __future__ import annotations
 
+import ast
+import math
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass, field
 
 import sympy as sp
 
-__all__ = ["Plant", "PlantError"]
+__all__ = ["Contact", "Plant", "PlantError", "parse_failure"]
 
 
 class PlantError(ValueError):
     """A plant declaration that cannot be used (shapes, unknown symbols, no equilibrium)."""
 
 
+def _is_c_identifier(name) -> bool:
+    return isinstance(name, str) and name.isidentifier() and name.isascii()
+
+
+#: a Symbol, or a sympy.physics.mechanics dynamicsymbol ``q(t)`` or its derivative (mapped to
+#: plain Symbols by :meth:`Plant.from_mechanics`; a Plant's contacts hold plain Symbols)
+_SYMBOL_LIKE = (sp.Symbol, sp.core.function.AppliedUndef, sp.Derivative)
+
+
+@dataclass(frozen=True)
+class Contact:
+    """A friction site of a plant: where a friction force or torque enters its dynamics.
+
+    Parameters
+    ----------
+    name : str
+        A C identifier, distinct among the plant's contacts (``"cart"``, ``"arm"``).
+    velocity : sympy Symbol
+        The state that is the sliding velocity at the contact (``Xdot`` for a cart).
+    force : sympy Symbol
+        The symbol of the plant's ``rhs`` where the friction force/torque enters (``u - F``
+        on the cart of eq. (1)). It is neither a state, an input nor a parameter: the design
+        model is the plant with every contact force set to 0.
+    parameters : mapping str -> float, optional
+        Default friction parameters at this contact (``{"Fc": 0.431, ...}``), in the units of
+        the force and the velocity.
+    """
+
+    name: str
+    velocity: sp.Symbol
+    force: sp.Symbol
+    parameters: dict = field(default_factory=dict)
+
+    def __init__(self, name: str, velocity, force, parameters: Mapping | None = None):
+        if not _is_c_identifier(name):
+            raise PlantError(f"contact name {name!r} is not a C identifier")
+        if not all(isinstance(s, _SYMBOL_LIKE) for s in (velocity, force)):
+            raise PlantError(
+                f"contact {name}: velocity and force must be sympy Symbols (or dynamicsymbols)"
+            )
+        if velocity == force:
+            raise PlantError(f"contact {name}: velocity and force must be different symbols")
+        values = {}
+        for key, value in dict(parameters or {}).items():
+            if not _is_c_identifier(str(key)):
+                raise PlantError(f"contact {name}: parameter name {key!r} is not an identifier")
+            values[str(key)] = _finite(value, f"contact {name}: parameter {key}")
+        object.__setattr__(self, "name", name)
+        object.__setattr__(self, "velocity", velocity)
+        object.__setattr__(self, "force", force)
+        object.__setattr__(self, "parameters", values)
+
+
+def _finite(value, what: str) -> float:
+    if isinstance(value, bool):
+        raise PlantError(f"{what} must be a number, got {value!r}")
+    try:
+        out = float(value)
+    except (TypeError, ValueError):
+        raise PlantError(f"{what} must be a number, got {value!r}") from None
+    if not math.isfinite(out):
+        raise PlantError(f"{what} must be finite, got {value!r}")
+    return out
+
+
 @dataclass(frozen=True)
 class Plant:
-    """Smooth plant ``xdot = f(x, u, p)`` with its equilibrium at ``x = 0, u = 0``.
+    """Smooth plant ``xdot = f(x, u, p, F)`` with its equilibrium at ``x = 0, u = 0, F = 0``.
 
     Parameters
     ----------
     states, inputs : sequences of sympy Symbols
         ``x`` (length n) and ``u`` (length m), in the order used everywhere downstream.
     rhs : sympy Matrix (n x 1) or sequence of n expressions
-        ``f(x, u, p)``.
+        ``f(x, u, p, F)``, ``F`` the contact forces. Stored as two attributes: ``full_rhs``
+        (as given) and ``rhs``, the design model ``f(x, u, p, 0)`` that synthesis, the
+        emitters and the verifier use.
     parameters : mapping Symbol -> default value, optional
-        Every other free symbol of ``rhs`` must appear here.
+        Every other free symbol of ``rhs`` must appear here (or be a contact force).
     name : str, optional
         Used for generated file names.
     units : mapping Symbol -> str, optional
         Units of states, inputs and parameters, for documentation and provenance.
+    contacts : sequence of :class:`Contact`, optional
+        Friction sites; their forces are 0 in the design model (:attr:`design_rhs`).
+    failure : sympy Boolean in the states, optional
+        True where the plant has failed (``Abs(theta) > pi/2``: the pendulum has fallen).
+    initial_state : sequence of n numbers, optional
+        A default initial state for simulations.
     """
 
     states: tuple
@@ -38,6 +119,10 @@ class Plant:
     parameters: dict = field(default_factory=dict)
     name: str = "plant"
     units: dict = field(default_factory=dict)
+    contacts: tuple = ()
+    full_rhs: sp.Matrix = None
+    failure: object = None
+    initial_state: tuple | None = None
 
     def __init__(
         self,
@@ -47,10 +132,17 @@ class Plant:
         parameters: Mapping[sp.Symbol, float] | None = None,
         name: str | None = None,
         units: Mapping[sp.Symbol, str] | None = None,
+        contacts: Sequence[Contact] = (),
+        failure=None,
+        initial_state: Sequence[float] | None = None,
     ):
         states = tuple(states)
         inputs = tuple(inputs)
-        rhs = sp.Matrix(rhs).reshape(len(sp.Matrix(rhs)), 1)
+        try:
+            rhs = sp.Matrix(rhs)
+        except (TypeError, ValueError, sp.SympifyError):
+            raise PlantError("rhs must be a sympy Matrix or a sequence of expressions") from None
+        rhs = rhs.reshape(len(rhs), 1)
         parameters = dict(parameters or {})
         if not states or not inputs:
             raise PlantError("a plant needs at least one state and one input")
@@ -61,7 +153,9 @@ class Plant:
             raise PlantError("states, inputs and parameters must be distinct symbols")
         if rhs.shape != (len(states), 1):
             raise PlantError(f"rhs has {rhs.shape[0]} rows for {len(states)} states")
-        unknown = rhs.free_symbols - set(symbols)
+        contacts = tuple(contacts)
+        forces = _check_contacts(contacts, states, symbols, rhs)
+        unknown = rhs.free_symbols - set(symbols) - set(forces)
         if unknown:
             names = ", ".join(sorted(str(s) for s in unknown))
             raise PlantError(
@@ -70,12 +164,24 @@ class Plant:
         for value in parameters.values():
             if not isinstance(value, (int, float)) and not getattr(value, "is_number", False):
                 raise PlantError("parameter defaults must be numbers")
+        failure = _check_failure(failure, states)
+        if initial_state is not None:
+            initial_state = tuple(_finite(v, "initial_state entry") for v in initial_state)
+            if len(initial_state) != len(states):
+                raise PlantError(
+                    f"initial_state has {len(initial_state)} entries for {len(states)} states"
+                )
         object.__setattr__(self, "states", states)
         object.__setattr__(self, "inputs", inputs)
-        object.__setattr__(self, "rhs", sp.ImmutableMatrix(rhs))
+        full = sp.ImmutableMatrix(rhs)
+        object.__setattr__(self, "full_rhs", full)
+        object.__setattr__(self, "rhs", full.subs({F: 0 for F in forces}) if forces else full)
         object.__setattr__(self, "parameters", {s: float(v) for s, v in parameters.items()})
         object.__setattr__(self, "name", name or "plant")
         object.__setattr__(self, "units", dict(units or {}))
+        object.__setattr__(self, "contacts", contacts)
+        object.__setattr__(self, "failure", failure)
+        object.__setattr__(self, "initial_state", initial_state)
 
     @property
     def n(self) -> int:
@@ -97,6 +203,15 @@ class Plant:
     def parameter_names(self) -> tuple[str, ...]:
         return tuple(str(s) for s in self.parameters)
 
+    @property
+    def contact_forces(self) -> tuple[sp.Symbol, ...]:
+        return tuple(c.force for c in self.contacts)
+
+    @property
+    def design_rhs(self) -> sp.ImmutableMatrix:
+        """``f(x, u, p)``: the design model, every contact force set to 0 (= ``rhs``)."""
+        return self.rhs
+
     def resolve_parameters(self, overrides: Mapping | None = None) -> dict:
         """Defaults updated by ``overrides`` (keys: Symbols or their names) → {Symbol: float}."""
         values = dict(self.parameters)
@@ -109,5 +224,152 @@ class Plant:
         return values
 
     def numeric_rhs(self, overrides: Mapping | None = None) -> sp.ImmutableMatrix:
-        """``f(x, u)`` with the parameter values substituted."""
-        return self.rhs.subs(self.resolve_parameters(overrides))
+        """``f(x, u)`` of the design model (contact forces 0), parameter values substituted."""
+        return self.design_rhs.subs(self.resolve_parameters(overrides))
+
+    def taylor_terms(self, degree: int, values: Mapping | None = None) -> dict:
+        """Taylor terms ``{k: (n, N_k(n + m))}`` of the design model about ``x = 0, u = 0``
+        (:func:`synth.taylor.taylor_terms`), parameters from ``values`` ({Symbol: float})."""
+        from synth.taylor import taylor_terms
+
+        values = self.resolve_parameters() if values is None else values
+        return taylor_terms(self.design_rhs, self.states + self.inputs, degree, values)
+
+    def facts(self) -> dict:
+        """The plant's declaration as JSON-able data (for ``manifest.json``).
+
+        ``failure`` is ``str(sympy expression)``; :func:`parse_failure` reads it back without
+        ``eval``.
+        """
+        unit = {str(k): v for k, v in self.units.items()}
+        return {
+            "name": self.name,
+            "states": [{"name": s, "unit": unit.get(s)} for s in self.state_names],
+            "inputs": [{"name": s, "unit": unit.get(s)} for s in self.input_names],
+            "parameters": [
+                {"name": str(s), "default": v, "unit": unit.get(str(s))}
+                for s, v in self.parameters.items()
+            ],
+            "contacts": [
+                {
+                    "name": c.name,
+                    "velocity": str(c.velocity),
+                    "force": str(c.force),
+                    "unit": unit.get(str(c.force)),
+                    "parameters": dict(c.parameters),
+                }
+                for c in self.contacts
+            ],
+            "failure": None if self.failure is None else str(self.failure),
+            "initial_state": None if self.initial_state is None else list(self.initial_state),
+        }
+
+
+def _check_contacts(contacts, states, symbols, rhs) -> tuple:
+    names, forces = set(), []
+    free = rhs.free_symbols
+    for c in contacts:
+        if not isinstance(c, Contact):
+            raise PlantError(f"contacts must be synth.Contact, got {type(c).__name__}")
+        if c.name in names:
+            raise PlantError(f"two contacts are named {c.name!r}")
+        names.add(c.name)
+        if c.velocity not in states:
+            raise PlantError(f"contact {c.name}: velocity {c.velocity} is not a state")
+        if c.force in symbols:
+            raise PlantError(
+                f"contact {c.name}: force {c.force} is a state, input or parameter; "
+                "it must be a symbol of its own"
+            )
+        if c.force not in free:
+            raise PlantError(f"contact {c.name}: force {c.force} does not appear in rhs")
+        if c.force in forces:
+            raise PlantError(f"contacts share the force symbol {c.force}")
+        forces.append(c.force)
+    return tuple(forces)
+
+
+def _check_failure(failure, states):
+    if failure is None:
+        return None
+    if isinstance(failure, str):
+        return parse_failure(failure, states)
+    if not isinstance(failure, sp.logic.boolalg.Boolean) or failure in (sp.true, sp.false):
+        raise PlantError(f"failure must be a sympy Boolean in the states, got {failure!r}")
+    extra = failure.free_symbols - set(states)
+    if extra:
+        names = ", ".join(sorted(str(s) for s in extra))
+        raise PlantError(f"failure uses symbols that are not states: {names}")
+    return failure
+
+
+_FUNCTIONS = {
+    name: getattr(sp, name)
+    for name in ("Abs", "sin", "cos", "tan", "exp", "log", "sqrt", "atan", "atan2", "Max", "Min")
+}
+_CONSTANTS = {"pi": sp.pi, "E": sp.E}
+_BINARY = {
+    ast.Add: lambda a, b: a + b,
+    ast.Sub: lambda a, b: a - b,
+    ast.Mult: lambda a, b: a * b,
+    ast.Div: lambda a, b: a / b,
+    ast.Pow: lambda a, b: a**b,
+    ast.BitAnd: sp.And,
+    ast.BitOr: sp.Or,
+}
+_COMPARE = {ast.Gt: sp.Gt, ast.GtE: sp.Ge, ast.Lt: sp.Lt, ast.LtE: sp.Le}
+
+
+def parse_failure(text: str, states: Sequence[sp.Symbol]):
+    """The failure predicate ``text`` (as :meth:`Plant.facts` writes it) as a sympy Boolean.
+
+    Reads Python syntax through :mod:`ast` without evaluating it: numbers, the state names,
+    ``pi``, ``E``, ``+ - * / **``, comparisons, ``&``, ``|``, ``~`` and the functions
+    ``Abs sin cos tan exp log sqrt atan atan2 Max Min``; anything else is a PlantError.
+    """
+    names = {str(s): s for s in states}
+
+    def build(node):
+        if isinstance(node, ast.Expression):
+            return build(node.body)
+        if isinstance(node, ast.Constant) and isinstance(node.value, (int, float)):
+            if isinstance(node.value, bool):
+                raise PlantError(f"failure {text!r}: booleans are not allowed")
+            return sp.sympify(node.value)
+        if isinstance(node, ast.Name):
+            if node.id in names:
+                return names[node.id]
+            if node.id in _CONSTANTS:
+                return _CONSTANTS[node.id]
+            raise PlantError(f"failure {text!r}: unknown name {node.id!r}")
+        if isinstance(node, ast.BinOp) and type(node.op) in _BINARY:
+            return _BINARY[type(node.op)](build(node.left), build(node.right))
+        if isinstance(node, ast.UnaryOp) and isinstance(node.op, (ast.USub, ast.UAdd)):
+            value = build(node.operand)
+            return -value if isinstance(node.op, ast.USub) else value
+        if isinstance(node, ast.UnaryOp) and isinstance(node.op, ast.Invert):
+            return sp.Not(build(node.operand))
+        if isinstance(node, ast.Compare) and all(type(op) in _COMPARE for op in node.ops):
+            parts, left = [], build(node.left)
+            for op, right_node in zip(node.ops, node.comparators, strict=True):
+                right = build(right_node)
+                parts.append(_COMPARE[type(op)](left, right))
+                left = right
+            return sp.And(*parts)
+        if (
+            isinstance(node, ast.Call)
+            and isinstance(node.func, ast.Name)
+            and node.func.id in _FUNCTIONS
+            and not node.keywords
+        ):
+            return _FUNCTIONS[node.func.id](*(build(a) for a in node.args))
+        raise PlantError(f"failure {text!r}: unsupported syntax ({type(node).__name__})")
+
+    try:
+        tree = ast.parse(text, mode="eval")
+    except SyntaxError:
+        raise PlantError(f"failure {text!r} is not an expression") from None
+    result = build(tree)
+    if not isinstance(result, sp.logic.boolalg.Boolean) or result in (sp.true, sp.false):
+        raise PlantError(f"failure {text!r} is not a condition on the states")
+    return result

@@ -12,6 +12,7 @@ def test_sipc_equations_match_euler_lagrange_derivation():
     plant = sipc()
     X, theta, Xdot, thetadot = plant.states
     (u,) = plant.inputs
+    (F,) = plant.contact_forces  # cart-ground friction, entering as u - F (eq. (1))
     M1, M2, l, g = plant.parameters
     t = sp.Symbol("t")
     q1, q2 = sp.Function("q1")(t), sp.Function("q2")(t)
@@ -24,15 +25,16 @@ def test_sipc_equations_match_euler_lagrange_derivation():
         + sp.Rational(1, 6) * M2 * l**2 * q2.diff(t) ** 2
     )
     Lag = T - M2 * g * yc
-    eqs = [Lag.diff(q.diff(t)).diff(t) - Lag.diff(q) - force for q, force in [(q1, u), (q2, 0)]]
+    eqs = [Lag.diff(q.diff(t)).diff(t) - Lag.diff(q) - force for q, force in [(q1, u - F), (q2, 0)]]
     acc = sp.solve(eqs, [q1.diff(t, 2), q2.diff(t, 2)], dict=True)[0]
     subs = {q1.diff(t): Xdot, q2.diff(t): thetadot}
     subs_q = {q1: X, q2: theta}
     Xdd = acc[q1.diff(t, 2)].subs(subs).subs(subs_q)
     thetadd = acc[q2.diff(t, 2)].subs(subs).subs(subs_q)
-    assert sp.simplify(plant.rhs[2] - Xdd) == 0
-    assert sp.simplify(plant.rhs[3] - thetadd) == 0
-    assert plant.rhs[0] == Xdot and plant.rhs[1] == thetadot
+    assert sp.simplify(plant.full_rhs[2] - Xdd) == 0
+    assert sp.simplify(plant.full_rhs[3] - thetadd) == 0
+    assert plant.full_rhs[0] == Xdot and plant.full_rhs[1] == thetadot
+    assert plant.rhs == plant.full_rhs.subs(F, 0)  # the design model: no friction
 
 
 def test_sipc_defaults_are_table_1():

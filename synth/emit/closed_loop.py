@@ -24,6 +24,7 @@ from __future__ import annotations
 import re
 
 import numpy as np
+import sympy as sp
 
 from synth import polynomials as poly
 from synth.emit.c import (
@@ -36,20 +37,91 @@ from synth.emit.c import (
     polynomial_map_body,
 )
 
-__all__ = ["CONTACTS", "closed_loop_c", "closed_loop_name", "has_contact"]
+__all__ = ["closed_loop_c", "closed_loop_name", "has_contact", "kernel_indices", "simulated_plant"]
 
-#: Plants with a cart-ground contact: the controller's design plant -> (simulated plant,
-#: index of the slider position, of the slider velocity, of the pendulum angle). The
-#: simulated plant is the frictionless eq. (1); friction enters as ``u - F`` on the cart.
-CONTACTS = {
-    "sipc": ("sipc", 0, 2, 1),
-    "sipc_viscous": ("sipc", 0, 2, 1),
-}
+#: Parameters of the simulated plant, in the order of the kernel's ``p[4]`` (and of
+#: ``sim.compiled``): the template is the cart-pendulum of eq. (1).
+KERNEL_PARAMETERS = ("M1", "M2", "l", "g")
 
 
-def has_contact(plant_name: str) -> bool:
-    """True if a closed-loop kernel can be emitted for controllers designed on this plant."""
-    return plant_name in CONTACTS
+def has_contact(plant) -> bool:
+    """True if a closed-loop kernel can be emitted for controllers designed on ``plant``: it
+    declares one contact of the kernel's form (:func:`kernel_indices`)."""
+    try:
+        kernel_indices(simulated_plant(plant))
+    except ValueError:
+        return False
+    return True
+
+
+def simulated_plant(plant):
+    """The plant the kernel simulates for controllers designed on ``plant``.
+
+    Friction modelled in the design (a plant parameter named like a friction parameter of its
+    contact, e.g. ``Fv`` of ``sipc_viscous``) is supplied in simulation by the friction model
+    through the contact force, so it is set to 0 here and dropped from the parameters.
+    """
+    from synth.plant import Plant
+
+    friction = {k for c in plant.contacts for k in c.parameters}
+    modelled = [s for s in plant.parameters if str(s) in friction]
+    if not modelled:
+        return plant
+    return Plant(
+        plant.states,
+        plant.inputs,
+        plant.full_rhs.subs({s: 0 for s in modelled}),
+        parameters={s: v for s, v in plant.parameters.items() if s not in modelled},
+        name=plant.name,
+        units={k: v for k, v in plant.units.items() if k not in modelled},
+        contacts=plant.contacts,
+        failure=plant.failure,
+        initial_state=plant.initial_state,
+    )
+
+
+def kernel_indices(plant) -> tuple[int, int, int]:
+    """``(ix, iv, ith)``: the states the kernel's template treats as the slider position, the
+    slider velocity and the failure angle, read from the plant's declared facts.
+
+    The template is that of a cart-pendulum: 4 states, 1 input ``u``, parameters
+    :data:`KERNEL_PARAMETERS`, one contact whose velocity ``v`` is the derivative of a state
+    (``x_ix' = v``) and whose force ``F`` enters as ``u - F``, and the failure predicate
+    ``|x_ith| > pi/2``. Anything else is a ValueError.
+    """
+    if plant.n != 4 or plant.m != 1 or plant.parameter_names != KERNEL_PARAMETERS:
+        raise ValueError(
+            "closed-loop kernel: expected a cart-pendulum (4 states, 1 input, M1 M2 l g)"
+        )
+    if len(plant.contacts) != 1:
+        raise ValueError(f"plant {plant.name!r} declares {len(plant.contacts)} contacts, not 1")
+    (contact,) = plant.contacts
+    iv = plant.states.index(contact.velocity)
+    positions = [i for i, e in enumerate(plant.rhs) if e == contact.velocity]
+    if len(positions) != 1:
+        raise ValueError(f"contact {contact.name}: no state has {contact.velocity} as its rate")
+    ith = [i for i, s in enumerate(plant.states) if plant.failure == (abs(s) > sp.pi / 2)]
+    if len(ith) != 1:
+        raise ValueError(f"plant {plant.name!r}: the kernel needs the failure |angle| > pi/2")
+    (u,) = plant.inputs
+    if not _enters_as_input_minus_force(plant.full_rhs, u, contact.force):
+        raise ValueError(f"contact {contact.name}: {contact.force} does not enter as {u} - F")
+    return positions[0], iv, ith[0]
+
+
+def _enters_as_input_minus_force(rhs, u, F) -> bool:
+    """``f(x, u, F) = f(x, u - F, 0)``, checked at a few random points (the expressions need
+    not be simplified alike)."""
+    symbols = sorted(rhs.free_symbols - {u, F}, key=str)
+    lhs = sp.lambdify([symbols, u, F], list(rhs))
+    rng = np.random.default_rng(0)
+    for _ in range(3):
+        point = list(rng.uniform(0.2, 0.9, len(symbols)))
+        a, b = rng.uniform(-1.0, 1.0, 2)
+        got, want = np.array(lhs(point, a, b)), np.array(lhs(point, a - b, 0.0))
+        if not np.allclose(got, want, rtol=1e-9, atol=1e-12):
+            return False
+    return True
 
 
 def closed_loop_name(controller_name: str) -> str:
@@ -107,20 +179,17 @@ def closed_loop_c(
 ) -> tuple[str, str]:
     """C source and header of the closed-loop kernel of ``controller`` on ``plant``.
 
-    ``plant`` is the simulated plant (``CONTACTS[controller.plant_name][0]``); its parameters
-    must be ``(M1, M2, l, g)`` and its state ``[X, theta, Xdot, thetadot]``. ``law_c``: the
+    ``plant`` is the simulated plant (:func:`simulated_plant` of the design plant), of the
+    form :func:`kernel_indices` describes; its contact force enters as ``u - F``. ``law_c``: the
     controller's C (``controller_c(controller, controller_name)[0]``) and ``plant_c``:
     :func:`plant_sources` of ``plant``, if the caller has them already.
     """
-    if controller.plant_name not in CONTACTS:
-        raise ValueError(f"plant {controller.plant_name!r} has no cart-ground contact")
-    sim_plant, ix, iv, ith = CONTACTS[controller.plant_name]
-    if plant.name != sim_plant:
-        raise ValueError(f"closed loop of {controller.plant_name} simulates {sim_plant}")
-    if list(plant.parameter_names) != ["M1", "M2", "l", "g"] or plant.n != 4 or plant.m != 1:
-        raise ValueError("closed-loop kernel: expected the SIPC (4 states, 1 input, M1 M2 l g)")
-    if controller.n != 4 or controller.m != 1:
-        raise ValueError("closed-loop kernel: expected a 4-state, 1-input controller")
+    ix, iv, ith = kernel_indices(plant)
+    if controller.state_names != plant.state_names or controller.input_names != plant.input_names:
+        raise ValueError(
+            f"controller {controller_name} is not designed for the states and inputs of "
+            f"plant {plant.name}"
+        )
     name = closed_loop_name(controller_name)
     dynamics_name = f"{plant.name}_dynamics"
     jacobian_name = f"{plant.name}_dynamics_jacobian"

@@ -9,17 +9,33 @@ their rates); input ``u`` = force on the cart. In simulation the friction force 
 
 Parameters (Table 1): M1 = 0.815 kg cart, M2 = 0.210 kg pendulum, l = 0.305 m pivot to centre
 of mass, g = 9.81 m/s^2.
+
+Declared facts: the cart-ground contact ``cart`` (sliding velocity ``Xdot``, friction force
+``F`` entering as ``u - F``; default friction parameters of Table 2, as in ``sim/friction.py``),
+the failure predicate ``|theta| > pi/2`` (the pendulum has fallen) and the paper's initial state
+``(0, 0.3488, 0, 0)`` (20 degrees, Figs. 3-8).
 """
 
 from __future__ import annotations
 
 import sympy as sp
 
-from synth.plant import Plant
+from synth.plant import Contact, Plant
 
-__all__ = ["sipc", "sipc_viscous", "STATE_ORDER"]
+__all__ = ["sipc", "sipc_viscous", "STATE_ORDER", "TABLE_2_FRICTION"]
 
 STATE_ORDER = ("X", "theta", "Xdot", "thetadot")
+
+#: Table 2 of the paper: Coulomb and static levels (N), Stribeck velocity (m/s), viscous
+#: coefficient (N s/m), LuGre bristle stiffness (N/m) and damping (N s/m).
+TABLE_2_FRICTION = {
+    "Fc": 0.431,
+    "Fs": 0.844,
+    "vs": 0.105,
+    "Fv": 3.0,
+    "sigma0": 121.0,
+    "sigma1": 70.0,
+}
 
 
 def sipc() -> Plant:
@@ -42,7 +58,8 @@ def _sipc(viscous: bool) -> Plant:
     u = sp.Symbol("u", real=True)
     M1, M2, l, g = sp.symbols("M1 M2 l g", positive=True)
     Fv = sp.Symbol("Fv", nonnegative=True)
-    force = u - Fv * Xdot if viscous else u
+    F = sp.Symbol("F", real=True)  # cart-ground friction: a contact force, 0 in the design
+    force = (u - Fv * Xdot if viscous else u) - F
     mass = sp.Matrix(
         [
             [M1 + M2, M2 * l * sp.cos(theta)],
@@ -54,7 +71,7 @@ def _sipc(viscous: bool) -> Plant:
     adj = mass.adjugate()
     Xdd, thetadd = (sp.simplify(e / det) for e in adj * forcing)
     parameters = {M1: 0.815, M2: 0.210, l: 0.305, g: 9.81}
-    units = {X: "m", theta: "rad", Xdot: "m/s", thetadot: "rad/s", u: "N"}
+    units = {X: "m", theta: "rad", Xdot: "m/s", thetadot: "rad/s", u: "N", F: "N"}
     units.update({M1: "kg", M2: "kg", l: "m", g: "m/s^2"})
     if viscous:
         parameters[Fv] = 3.0
@@ -66,4 +83,7 @@ def _sipc(viscous: bool) -> Plant:
         parameters=parameters,
         name="sipc_viscous" if viscous else "sipc",
         units=units,
+        contacts=[Contact("cart", velocity=Xdot, force=F, parameters=TABLE_2_FRICTION)],
+        failure=sp.Abs(theta) > sp.pi / 2,
+        initial_state=(0.0, 0.3488, 0.0, 0.0),
     )

@@ -172,10 +172,10 @@ static void feedback_law(const double *x, double *u)
     /* u[0] = u */
     u[0] =
         /* degree 1 */
-        + 0.9999999999999996 * X
-        + 27.56175366381218 * theta
+        + 1.0 * X
+        + 27.561753663812187 * theta
         + 2.137548571799403 * Xdot
-        + 5.377606695729003 * thetadot;
+        + 5.3776066957290025 * thetadot;
 }
 
 /* feedback_gradient: G[j n + i] = du_j/dx_i of feedback_law, its terms differentiated
@@ -187,12 +187,12 @@ static void feedback_gradient(const double *x, double *G)
     /* G[0] = du/dX */
     G[0] =
         /* degree 0 */
-        + 0.9999999999999996;
+        + 1.0;
 
     /* G[1] = du/dtheta */
     G[1] =
         /* degree 0 */
-        + 27.56175366381218;
+        + 27.561753663812187;
 
     /* G[2] = du/dXdot */
     G[2] =
@@ -202,7 +202,7 @@ static void feedback_gradient(const double *x, double *G)
     /* G[3] = du/dthetadot */
     G[3] =
         /* degree 0 */
-        + 5.377606695729003;
+        + 5.3776066957290025;
 }
 
 /* ------------------------------------------------------------------------------ friction */

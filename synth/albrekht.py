@@ -32,7 +32,7 @@ from synth.plant import Plant
 from synth.riccati import check_weights, lqr
 from synth.specs import METHODS  # the names written once, beside the specs that use them
 
-__all__ = ["synthesize", "METHODS", "compose_inputs"]
+__all__ = ["synthesize", "albrekht_series", "METHODS", "PRECISIONS", "compose_inputs"]
 
 
 def _mul_upto(p: dict, q: dict, n: int, top: int) -> dict:
@@ -54,10 +54,11 @@ def compose_inputs(
     Uses the prefix property of the basis: the first ``N_k(n)`` joint monomials are pure ``x``.
     """
     nv = n + m
-    rows = next(iter(G.values())).shape[0]
-    out = {k: np.zeros((rows, poly.count(n, k))) for k in range(top + 1)}
+    first = next(iter(G.values()))
+    rows, dtype = first.shape[0], first.dtype
+    out = {k: np.zeros((rows, poly.count(n, k)), dtype=dtype) for k in range(top + 1)}
     u_scalar = [{k: c[j] for k, c in u.items()} for j in range(m)]
-    powers: dict = {(0,) * m: {0: np.ones(1)}}
+    powers: dict = {(0,) * m: {0: np.ones(1, dtype=dtype)}}
 
     def u_power(beta: tuple) -> dict:
         if beta not in powers:
@@ -70,7 +71,7 @@ def compose_inputs(
         exps = poly.exponents(nv, k)
         nx = poly.count(n, k)
         if k <= top:
-            out[k] += coeffs[:, :nx]
+            out[k] = out[k] + coeffs[:, :nx]
         if k == 0 or nx == exps.shape[0]:
             continue
         mixed = exps[nx:]
@@ -80,12 +81,12 @@ def compose_inputs(
             a = k - sum(key)
             if a + sum(key) > top:
                 continue
-            cx = np.zeros((rows, poly.count(n, a)))
+            cx = np.zeros((rows, poly.count(n, a)), dtype=dtype)
             idx = poly.rank_exponents(alpha[sel]) if a else np.zeros(sel.size, dtype=np.int64)
             np.add.at(cx.T, idx, coeffs[:, nx + sel].T)
             for b, ub in u_power(key).items():
                 if a + b <= top:
-                    out[a + b] += poly.multiply(cx, a, ub, b, n)
+                    out[a + b] = out[a + b] + poly.multiply(cx, a, ub, b, n)
     return out
 
 
@@ -127,6 +128,56 @@ def _joint_input_derivatives(F: Mapping[int, np.ndarray], nv: int, n: int, m: in
     return out
 
 
+def albrekht_series(F: Mapping[int, np.ndarray], K, P, R, Rinv, degree: int, method: str,
+                    solve, project=None) -> tuple[dict, dict]:  # fmt: skip
+    """The value terms ``{k: (N_k,)}`` (``k = 2..degree+1``) and feedback terms
+    ``{k: (m, N_k)}`` (``k = 1..degree``) of eqs. (16)-(17) from the Taylor terms ``F``
+    (``k >= 1``, joint basis), the LQR solution ``K, P`` and ``R, R^{-1}``.
+
+    ``solve(b, k)`` solves ``L v = b`` at degree ``k``; ``project(kind, k, c)`` (optional)
+    returns a term with the entries known to vanish set to zero (kind ``"value"`` or
+    ``"feedback"``). Arrays may hold floats or exact/ball numbers (object arrays): the
+    recursion is written once for both.
+    """
+    n, m = K.shape[1], K.shape[0]
+    nv = n + m
+    if project is None:
+
+        def project(kind, k, c):
+            return c
+
+    V: dict = {2: project("value", 2, poly.from_kronecker(P.ravel(), n, 2))}
+    U: dict = {1: project("feedback", 1, K.copy())}
+    grads: dict = {2: poly.gradient(V[2], n, 2)}
+    Fu = _joint_input_derivatives(F, nv, n, m)
+    dtype = V[2].dtype
+    for k in range(3, degree + 2):
+        u_known = {j: c for j, c in U.items() if j <= k - 2}
+        f_cl = compose_inputs(F, u_known, n, m, k - 1)
+        r = np.zeros(poly.count(n, k), dtype=dtype)
+        for j in range(2, k):
+            r = r + poly.dot(grads[j], j - 1, f_cl[k - j + 1], k - j + 1, n)
+        for a in range(1, k - 1):
+            b = k - a
+            if a in u_known and b in u_known:
+                r = r + poly.dot(u_known[a], a, R @ u_known[b], b, n)
+        V[k] = project("value", k, -r if method == "paper-eq19" else solve(-r, k))
+        grads[k] = poly.gradient(V[k], n, k)
+        fu_cl = compose_inputs(Fu, u_known, n, m, k - 2)  # (n*m, N_j)
+        g = np.zeros((m, poly.count(n, k - 1)), dtype=dtype)
+        for j in range(2, k + 1):
+            fu = fu_cl[k - j].reshape(n, m, -1)
+            for col in range(m):
+                g[col] = g[col] + poly.dot(grads[j], j - 1, fu[:, col, :], k - j, n)
+        U[k - 1] = project("feedback", k - 1, -(Rinv @ g) / 2)
+    return V, U
+
+
+#: Precisions of :func:`synthesize`: ``"double"`` (fast, exploration and sweeps) and
+#: ``"exact"`` (every coefficient the correctly rounded double of the exact solution).
+PRECISIONS = ("double", "exact")
+
+
 def synthesize(
     plant: Plant,
     Q,
@@ -135,6 +186,7 @@ def synthesize(
     parameters: Mapping | None = None,
     method: str = "albrekht",
     solver: str = "auto",
+    precision: str = "double",
 ) -> Controller:
     """Nonlinear optimal feedback of degree ``degree`` (value to ``degree + 1``).
 
@@ -151,15 +203,24 @@ def synthesize(
         ``"paper-eq19"`` reproduces the paper's (wrong) shortcut ``v_k = -r_k``.
     solver : {"auto", "lu", "schur"}
         Solver for the operator of eq. (18), see :mod:`synth.hjb_operator`.
+    precision : {"double", "exact"}
+        ``"double"``: floating point, rounding noise below ``CHOP_RELATIVE`` set to zero.
+        ``"exact"``: every coefficient of ``K``, ``P`` and the series is the correctly
+        rounded double of the exact solution for the plant, ``Q`` and ``R`` as given (their
+        doubles taken as exact rationals), found by ball arithmetic (:mod:`synth.exact`);
+        exact zeros are 0. What ``synth`` writes uses ``"exact"``.
     """
     if solver not in SOLVERS:
         raise SynthesisError(f"unknown solver {solver!r} (choose from {', '.join(SOLVERS)})")
     if method not in METHODS:
         raise SynthesisError(f"unknown method {method!r} (choose from {', '.join(METHODS)})")
+    if precision not in PRECISIONS:
+        raise SynthesisError(
+            f"unknown precision {precision!r} (choose from {', '.join(PRECISIONS)})"
+        )
     if not isinstance(degree, (int, np.integer)) or isinstance(degree, bool) or degree < 1:
         raise SynthesisError(f"degree must be an integer >= 1, got {degree!r}")
     n, m = plant.n, plant.m
-    nv = n + m
     Q, R = check_weights(Q, R, n, m)
     values = plant.resolve_parameters(parameters)
     F = plant.taylor_terms(degree, values)
@@ -169,41 +230,23 @@ def synthesize(
     A, B = F[1][:, :n], F[1][:, n:]
     design = lqr(A, B, Q, R)
     K, P, A_cl = design.K, design.P, design.closed_loop
-    Rinv = np.linalg.inv(R)
+    extra = {}
+    if precision == "exact":
+        from synth.exact import exact_series
 
-    V: dict = {2: poly.from_kronecker(P.ravel(), n, 2)}
-    U: dict = {1: K.copy()}
-    grads: dict = {2: poly.gradient(V[2], n, 2)}
-    Fu = _joint_input_derivatives(F, nv, n, m)
-
-    for k in range(3, degree + 2):
-        u_known = {j: c for j, c in U.items() if j <= k - 2}
-        f_cl = compose_inputs(F, u_known, n, m, k - 1)
-        r = np.zeros(poly.count(n, k))
-        for j in range(2, k):
-            r += poly.dot(grads[j], j - 1, f_cl[k - j + 1], k - j + 1, n)
-        for a in range(1, k - 1):
-            b = k - a
-            if a in u_known and b in u_known:
-                r += poly.dot(u_known[a], a, R @ u_known[b], b, n)
-        if method == "paper-eq19":
-            V[k] = -r
-        else:
-            V[k] = solve_operator(-r, A_cl, k, solver)
-        grads[k] = poly.gradient(V[k], n, k)
-        fu_cl = compose_inputs(Fu, u_known, n, m, k - 2)  # (n*m, N_j)
-        g = np.zeros((m, poly.count(n, k - 1)))
-        for j in range(2, k + 1):
-            fu = fu_cl[k - j].reshape(n, m, -1)
-            for col in range(m):
-                g[col] += poly.dot(grads[j], j - 1, fu[:, col, :], k - j, n)
-        U[k - 1] = -0.5 * Rinv @ g
-
-    if not all(np.all(np.isfinite(c)) for c in list(V.values()) + list(U.values())):
-        raise SynthesisError("synthesis produced non-finite coefficients")
-    scales = _state_scales(P)
-    V = {k: _chop(c, k, scales) for k, c in V.items()}
-    U = {k: _chop(c, k, scales) for k, c in U.items()}
+        exact = exact_series(plant, Q, R, degree, values, method, P)
+        K, P, V, U = exact.K, exact.P, exact.value_terms, exact.feedback_terms
+        extra = {"precision": "exact", "error_bound": exact.error_bound}
+    else:
+        V, U = albrekht_series(
+            F, K, P, R, np.linalg.inv(R), degree, method,
+            lambda b, k: solve_operator(b, A_cl, k, solver),
+        )  # fmt: skip
+        if not all(np.all(np.isfinite(c)) for c in list(V.values()) + list(U.values())):
+            raise SynthesisError("synthesis produced non-finite coefficients")
+        scales = _state_scales(P)
+        V = {k: _chop(c, k, scales) for k, c in V.items()}
+        U = {k: _chop(c, k, scales) for k, c in U.items()}
     return Controller(
         plant_name=plant.name,
         state_names=plant.state_names,
@@ -217,4 +260,5 @@ def synthesize(
         method=method,
         value_terms=V,
         feedback_terms=U,
+        **extra,
     )

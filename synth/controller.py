@@ -30,6 +30,10 @@ class Controller:
     Q, R : weights. K : (m, n) LQR gain, u = Kx. P : (n, n) Riccati solution, V2 = x'Px.
     degree : feedback degree d. method : "albrekht" or "paper-eq19".
     value_terms : {k: (N_k,)} for k = 2..d+1. feedback_terms : {k: (m, N_k)} for k = 1..d.
+    precision : "double" (floating point) or "exact" (each coefficient of K, P and the
+    series the correctly rounded double of the exact solution). error_bound : for "exact",
+    the largest relative radius of the enclosures the roundings were decided from (a
+    decimal string such as "3.2e-365": below the range of doubles).
     """
 
     plant_name: str
@@ -44,6 +48,8 @@ class Controller:
     method: str
     value_terms: dict = field(repr=False)
     feedback_terms: dict = field(repr=False)
+    precision: str = "double"
+    error_bound: str | None = None
 
     @property
     def n(self) -> int:

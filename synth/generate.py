@@ -55,8 +55,9 @@ class OutputError(ValueError):
     """The output folder cannot be (re)placed: it is a file or holds files not written by us."""
 
 
-def synthesize_spec(spec: ControllerSpec):
-    """The :class:`~synth.controller.Controller` of a checked specification."""
+def synthesize_spec(spec: ControllerSpec, precision: str = "exact"):
+    """The :class:`~synth.controller.Controller` of a checked specification; what is written
+    uses ``precision="exact"`` (correctly rounded coefficients, the same bytes on any CPU)."""
     from synth import synthesize
 
     return synthesize(
@@ -66,6 +67,7 @@ def synthesize_spec(spec: ControllerSpec):
         spec.degree,
         parameters=dict(spec.parameters) or None,
         method=spec.method,
+        precision=precision,
     )
 
 
@@ -89,7 +91,10 @@ def coefficients_document(controller, name: str) -> dict:
 
     ``feedback[input]`` and ``value`` map ``"e_1,...,e_n"`` (the exponent of each state, in
     ``state_names`` order) to the coefficient; zero coefficients are omitted. Floats are
-    written as Python ``repr``, which reads back to the same double.
+    written as Python ``repr``, which reads back to the same double. ``precision`` says how
+    the coefficients were found (``"exact"``: each the correctly rounded double of the exact
+    solution) and ``error_bound`` the largest relative radius of the enclosures they were
+    rounded from (None for ``"double"``).
     """
     data = controller.coefficients()  # {exponent tuple: coefficient}, zeros omitted
 
@@ -113,6 +118,8 @@ def coefficients_document(controller, name: str) -> dict:
         "P": _matrix(controller.P),
         "degree": int(controller.degree),
         "method": controller.method,
+        "precision": controller.precision,
+        "error_bound": controller.error_bound,
         "cost": "J = integral of (x'Qx + u'Ru) dt, no 1/2; V(x) = x'Px + v3(x) + ...",
         "feedback": feedback,
         "value": value,

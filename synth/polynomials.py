@@ -157,13 +157,23 @@ def _gradient_matrix(n: int, k: int) -> sp.csr_matrix:
 
 
 def gradient(c: np.ndarray, n: int, k: int) -> np.ndarray:
-    """Gradient of homogeneous ``c`` (``(..., N_k)``) → ``(..., n, N_{k-1})``."""
+    """Gradient of homogeneous ``c`` (``(..., N_k)``) → ``(..., n, N_{k-1})``.
+
+    Float arrays go through a sparse matrix; object arrays (exact or ball numbers, see
+    :mod:`synth.exact`) through the same entries, each output taking exactly one term.
+    """
     c = np.asarray(c)
     if k == 0:
-        return np.zeros(c.shape[:-1] + (n, 1))
+        return np.zeros(c.shape[:-1] + (n, 1), dtype=c.dtype)
     lead = c.shape[:-1]
     flat = c.reshape(-1, c.shape[-1])
-    g = (_gradient_matrix(n, k) @ flat.T).T
+    D = _gradient_matrix(n, k)
+    if c.dtype == object:
+        coo = D.tocoo()
+        g = np.zeros((flat.shape[0], D.shape[0]), dtype=object)
+        g[:, coo.row] = flat[:, coo.col] * coo.data.astype(np.int64).astype(object)
+    else:
+        g = (D @ flat.T).T
     return g.reshape(lead + (n, count(n, k - 1)))
 
 
@@ -198,14 +208,32 @@ def _scatter_matrix(n: int, a: int, b: int) -> sp.csr_matrix:
     )
 
 
+def _numeric(c) -> np.ndarray:
+    """``c`` as a float array, or as it is if it holds objects (exact or ball numbers)."""
+    c = np.asarray(c)
+    return c if c.dtype == object else c.astype(float, copy=False)
+
+
+def _scatter_objects(table: np.ndarray, values: np.ndarray, size: int) -> np.ndarray:
+    """``out[table[j]] += values[..., j]`` for object arrays (``np.bincount`` takes floats)."""
+    out = np.zeros(values.shape[:-1] + (size,), dtype=object)
+    for row_out, row in zip(
+        out.reshape(-1, size), values.reshape(-1, values.shape[-1]), strict=True
+    ):
+        np.add.at(row_out, table.ravel(), row)
+    return out
+
+
 def multiply(p: np.ndarray, a: int, q: np.ndarray, b: int, n: int) -> np.ndarray:
     """Elementwise product of homogeneous polynomials (broadcast over leading axes)."""
-    p = np.asarray(p, dtype=float)
-    q = np.asarray(q, dtype=float)
+    p = _numeric(p)
+    q = _numeric(q)
     outer = p[..., :, None] * q[..., None, :]
     lead = outer.shape[:-2]
     flat = outer.reshape(-1, outer.shape[-2] * outer.shape[-1])
-    if flat.shape[0] == 1:
+    if flat.dtype == object:
+        out = _scatter_objects(_product_table(n, a, b), flat, count(n, a + b))
+    elif flat.shape[0] == 1:
         out = np.bincount(_product_table(n, a, b), weights=flat[0], minlength=count(n, a + b))[None]
     else:
         out = np.asarray(flat @ _scatter_matrix(n, a, b))
@@ -218,7 +246,9 @@ def dot(P: np.ndarray, a: int, Q: np.ndarray, b: int, n: int) -> np.ndarray:
     Evaluated as one matrix product ``P' Q`` followed by one scatter-add: the work is that of
     a dense ``N_a x r x N_b`` product, whatever ``r``.
     """
-    outer = np.asarray(P, dtype=float).T @ np.asarray(Q, dtype=float)
+    outer = _numeric(P).T @ _numeric(Q)
+    if outer.dtype == object:
+        return _scatter_objects(_product_table(n, a, b), outer.ravel(), count(n, a + b))
     return np.bincount(_product_table(n, a, b), weights=outer.ravel(), minlength=count(n, a + b))
 
 
@@ -308,6 +338,9 @@ def to_kronecker(c: np.ndarray, n: int, k: int) -> np.ndarray:
 
 def from_kronecker(t: np.ndarray, n: int, k: int) -> np.ndarray:
     """Any (not necessarily symmetric) Kronecker vector of length ``n**k`` → coefficients."""
+    t = np.asarray(t)
+    if t.dtype == object:
+        return _scatter_objects(kronecker_ranks(n, k), t, count(n, k))
     return np.bincount(
         kronecker_ranks(n, k), weights=np.asarray(t, dtype=float), minlength=count(n, k)
     )

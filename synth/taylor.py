@@ -18,61 +18,65 @@ import sympy as sp
 
 from synth import polynomials as poly
 from synth.errors import SynthesisError
+from synth.scalars import DOUBLES
 
 __all__ = ["taylor_terms", "Series"]
 
 
 class Series:
-    """Truncated power series in ``nv`` variables to total degree ``D``: ``terms[k] (N_k,)``."""
+    """Truncated power series in ``nv`` variables to total degree ``D``: ``terms[k] (N_k,)``,
+    its numbers from ``scalars`` (:mod:`synth.scalars`: doubles, or exact rationals and balls)."""
 
-    __slots__ = ("nv", "D", "terms")
+    __slots__ = ("nv", "D", "terms", "scalars")
 
-    def __init__(self, nv: int, D: int, terms: list[np.ndarray]):
-        self.nv, self.D, self.terms = nv, D, terms
+    def __init__(self, nv: int, D: int, terms: list[np.ndarray], scalars=DOUBLES):
+        self.nv, self.D, self.terms, self.scalars = nv, D, terms, scalars
 
     @classmethod
-    def constant(cls, nv: int, D: int, value: float) -> Series:
-        terms = [np.zeros(poly.count(nv, k)) for k in range(D + 1)]
+    def constant(cls, nv: int, D: int, value, scalars=DOUBLES) -> Series:
+        terms = [scalars.zeros(poly.count(nv, k)) for k in range(D + 1)]
         terms[0][0] = value
-        return cls(nv, D, terms)
+        return cls(nv, D, terms, scalars)
 
     @classmethod
-    def variable(cls, nv: int, D: int, index: int) -> Series:
-        s = cls.constant(nv, D, 0.0)
+    def variable(cls, nv: int, D: int, index: int, scalars=DOUBLES) -> Series:
+        s = cls.constant(nv, D, 0, scalars)
         if D >= 1:
-            s.terms[1][index] = 1.0
+            s.terms[1][index] = 1
         return s
 
     @property
-    def c0(self) -> float:
-        return float(self.terms[0][0])
+    def c0(self):
+        return self.terms[0][0]
+
+    def _like(self, terms: list[np.ndarray]) -> Series:
+        return Series(self.nv, self.D, terms, self.scalars)
 
     def __add__(self, other: Series) -> Series:
-        return Series(
-            self.nv, self.D, [a + b for a, b in zip(self.terms, other.terms, strict=True)]
-        )
+        return self._like([a + b for a, b in zip(self.terms, other.terms, strict=True)])
 
     def __mul__(self, other: Series) -> Series:
-        nv, D = self.nv, self.D
-        out = [np.zeros(poly.count(nv, k)) for k in range(D + 1)]
-        nz_a = [a for a in range(D + 1) if np.any(self.terms[a])]
-        nz_b = [b for b in range(D + 1) if np.any(other.terms[b])]
+        nv, D, scalars = self.nv, self.D, self.scalars
+        out = [scalars.zeros(poly.count(nv, k)) for k in range(D + 1)]
+        nz_a = [a for a in range(D + 1) if scalars.any_nonzero(self.terms[a])]
+        nz_b = [b for b in range(D + 1) if scalars.any_nonzero(other.terms[b])]
         for a in nz_a:
             for b in nz_b:
                 if a + b > D:
                     continue
                 if a == 0:
-                    out[b] += self.terms[0][0] * other.terms[b]
+                    term = self.terms[0][0] * other.terms[b]
                 elif b == 0:
-                    out[a] += other.terms[0][0] * self.terms[a]
+                    term = other.terms[0][0] * self.terms[a]
                 else:
-                    out[a + b] += poly.multiply(self.terms[a], a, other.terms[b], b, nv)
-        return Series(nv, D, out)
+                    term = poly.multiply(self.terms[a], a, other.terms[b], b, nv)
+                out[a + b] = out[a + b] + term
+        return self._like(out)
 
-    def compose(self, coefficients: Sequence[float]) -> Series:
+    def compose(self, coefficients: Sequence) -> Series:
         """``Σ_j coefficients[j] (self - c0)^j`` truncated at ``D`` (Horner in the nilpotent part)."""
-        nilpotent = Series(self.nv, self.D, [np.zeros(1)] + [t.copy() for t in self.terms[1:]])
-        result = Series.constant(self.nv, self.D, coefficients[self.D])
+        nilpotent = self._like([self.scalars.zeros(1)] + [t.copy() for t in self.terms[1:]])
+        result = Series.constant(self.nv, self.D, coefficients[self.D], self.scalars)
         for j in range(self.D - 1, -1, -1):
             result = result * nilpotent
             result.terms[0] = result.terms[0] + coefficients[j]
@@ -80,16 +84,17 @@ class Series:
 
     def reciprocal(self) -> Series:
         a0 = self.c0
-        if a0 == 0.0:
+        if self.scalars.sign(a0) in (0, None):
             raise SynthesisError("division by an expression that vanishes at the equilibrium")
         # 1/(a0 + t) = Σ (-1)^j t^j / a0^(j+1)
-        return self.compose([(-1.0) ** j / a0 ** (j + 1) for j in range(self.D + 1)])
+        inverse = 1 / a0
+        return self.compose([(-1) ** j * inverse ** (j + 1) for j in range(self.D + 1)])
 
     def power(self, exponent) -> Series:
         if exponent.is_Integer:
             e = int(exponent)
             base = self if e >= 0 else self.reciprocal()
-            result = Series.constant(self.nv, self.D, 1.0)
+            result = Series.constant(self.nv, self.D, 1, self.scalars)
             square, e = base, abs(e)
             while e:
                 if e & 1:
@@ -99,73 +104,27 @@ class Series:
                     square = square * square
             return result
         a0 = self.c0
-        if a0 <= 0.0:
+        if self.scalars.sign(a0) != 1:
             raise SynthesisError(
                 f"non-integer power {exponent} of an expression <= 0 at the equilibrium"
             )
-        p = float(exponent)
-        coefficients = [
-            math.prod(p - i for i in range(j)) / math.factorial(j) * a0 ** (p - j)
-            for j in range(self.D + 1)
-        ]
+        # (a0 + t)^p = Σ_j binom(p, j) a0^(p - j) t^j
+        top = self.scalars.power(a0, exponent)
+        p = self.scalars.number(exponent)
+        coefficients = []
+        for j in range(self.D + 1):
+            binom = math.prod((p - i for i in range(j)), start=1) / math.factorial(j)
+            coefficients.append(binom * top / a0**j)
         return self.compose(coefficients)
-
-
-def _unary_coefficients(func, a0: float, D: int) -> list[float]:
-    """Univariate Taylor coefficients ``F^(j)(a0) / j!`` of a sympy function class."""
-    name = func.__name__
-    if name == "sin":
-        s, c = math.sin(a0), math.cos(a0)
-        cyc = [s, c, -s, -c]
-    elif name == "cos":
-        s, c = math.sin(a0), math.cos(a0)
-        cyc = [c, -s, -c, s]
-    elif name == "exp":
-        e = math.exp(a0)
-        return [e / math.factorial(j) for j in range(D + 1)]
-    else:
-        return _generic_coefficients(func, a0, D)
-    return [cyc[j % 4] / math.factorial(j) for j in range(D + 1)]
-
-
-#: Functions whose presence in a derivative marks a kink or a jump: not a smooth plant.
-_NON_SMOOTH = (sp.Abs, sp.sign, sp.Heaviside, sp.DiracDelta, sp.floor, sp.ceiling, sp.frac,
-               sp.Piecewise, sp.Min, sp.Max)  # fmt: skip
-
-
-def _generic_coefficients(func, a0: float, D: int) -> list[float]:
-    """``F^(j)(a0) / j!`` by sympy's derivatives, a removable singularity (``sinc`` at 0)
-    by its limit; a function that is not smooth and real there is a :class:`SynthesisError`."""
-    name = func.__name__
-    t = sp.Dummy("t")
-    expr = func(t)
-    out = []
-    try:
-        for j in range(D + 1):
-            if expr.has(*_NON_SMOOTH):
-                raise SynthesisError(f"{name} is not smooth: a derivative of it is {expr}")
-            value = complex(expr.subs(t, a0).evalf(30))
-            if not (math.isfinite(value.real) and math.isfinite(value.imag)):
-                value = complex(sp.limit(expr, t, sp.nsimplify(a0)).evalf(30))
-            if value.imag != 0.0 or not math.isfinite(value.real):
-                raise SynthesisError(f"{name} is not smooth and real at the equilibrium")
-            out.append(value.real / math.factorial(j))
-            expr = sp.diff(expr, t)
-    except SynthesisError:
-        raise
-    except (RecursionError, TypeError, ValueError, NotImplementedError) as exc:
-        raise SynthesisError(
-            f"cannot expand {name} in a Taylor series ({type(exc).__name__})"
-        ) from None
-    return out
 
 
 class _Evaluator:
     """Evaluates a sympy expression tree in :class:`Series` arithmetic, memoised per node."""
 
-    def __init__(self, variables: Sequence[sp.Symbol], values: dict, D: int):
+    def __init__(self, variables: Sequence[sp.Symbol], values: dict, D: int, scalars=DOUBLES):
         self.index = {v: i for i, v in enumerate(variables)}
-        self.values = values
+        self.scalars = scalars
+        self.values = {k: scalars.number(v) for k, v in values.items()}
         self.nv, self.D = len(variables), D
         self.memo: dict = {}
 
@@ -182,13 +141,13 @@ class _Evaluator:
             factors = term.args
         else:
             factors = (term,)
-        coeff = 1.0
+        coeff = 1
         exps = [0] * self.nv
         for factor in factors:
             if factor.is_Number:
                 if not factor.is_real:
                     return None
-                coeff *= float(factor)
+                coeff = coeff * self.scalars.number(factor)
                 continue
             if factor.is_Pow:
                 base, e = factor.args
@@ -204,20 +163,17 @@ class _Evaluator:
         return coeff, exps
 
     def _evaluate(self, expr) -> Series:
-        nv, D = self.nv, self.D
+        nv, D, scalars = self.nv, self.D, self.scalars
         if expr in self.index:
-            return Series.variable(nv, D, self.index[expr])
+            return Series.variable(nv, D, self.index[expr], scalars)
         if expr.is_Symbol:
             if expr not in self.values:
                 raise SynthesisError(f"symbol {expr} has no value")
-            return Series.constant(nv, D, float(self.values[expr]))
-        if expr.is_number:
-            value = complex(expr.evalf(30))
-            if value.imag != 0.0:
-                raise SynthesisError(f"complex constant {expr} in the plant")
-            return Series.constant(nv, D, value.real)
+            return Series.constant(nv, D, self.values[expr], scalars)
+        if expr.is_Number or expr.is_NumberSymbol or (expr.is_number and not scalars.exact):
+            return Series.constant(nv, D, scalars.number(expr), scalars)
         if expr.is_Add:
-            total = Series.constant(nv, D, 0.0)
+            total = Series.constant(nv, D, 0, scalars)
             monomials: dict[int, tuple[list, list]] = {}
             for term in expr.args:
                 mono = self._monomial(term)
@@ -232,9 +188,9 @@ class _Evaluator:
                     coeffs.append(coeff)
             for k, (rows, coeffs) in monomials.items():
                 ranks = poly.rank_exponents(np.array(rows, dtype=np.int64))
-                total.terms[k] = total.terms[k] + np.bincount(
-                    ranks, weights=coeffs, minlength=poly.count(nv, k)
-                )
+                dense = scalars.zeros(poly.count(nv, k))
+                np.add.at(dense, ranks, np.array(coeffs, dtype=dense.dtype))
+                total.terms[k] = total.terms[k] + dense
             return total
         if expr.is_Mul:
             result = None
@@ -252,7 +208,7 @@ class _Evaluator:
             return self(base).power(exponent)
         if isinstance(expr, sp.Function) and len(expr.args) == 1:
             arg = self(expr.args[0])
-            return arg.compose(_unary_coefficients(expr.func, arg.c0, D))
+            return arg.compose(scalars.unary_coefficients(expr.func, arg.c0, D))
         raise SynthesisError(f"cannot expand {type(expr).__name__} in a Taylor series: {expr}")
 
 
@@ -261,17 +217,20 @@ def taylor_terms(
     variables: Sequence[sp.Symbol],
     degree: int,
     values: dict | None = None,
+    scalars=DOUBLES,
 ) -> dict[int, np.ndarray]:
     """Homogeneous Taylor terms ``{k: (r, N_k(nv))}``, ``k = 0..degree``, of ``rhs`` about 0.
 
     ``variables`` fixes the joint basis (states first, then inputs); ``values`` gives numbers
-    for every other symbol.
+    for every other symbol. ``scalars`` (:mod:`synth.scalars`) chooses doubles (float arrays)
+    or exact rationals and balls (object arrays, run inside ``scalars.working()``).
     """
     values = dict(values or {})
-    ev = _Evaluator(list(variables), values, degree)
+    ev = _Evaluator(list(variables), values, degree, scalars)
     rows = [ev(sp.sympify(e)) for e in list(rhs)]
     nv = len(variables)
+    dtype = object if scalars.exact else float
     return {
-        k: np.array([r.terms[k] for r in rows]).reshape(len(rows), poly.count(nv, k))
+        k: np.array([r.terms[k] for r in rows], dtype=dtype).reshape(len(rows), poly.count(nv, k))
         for k in range(degree + 1)
     }

@@ -229,6 +229,10 @@ def riccati_enclosure(A, B, Q, R, P0: np.ndarray):
     Xv = _vec(Xbox)
     if not all(Xv[i, 0].contains_interior(K[i, 0]) for i in range(n * n)):
         return None
+    # the solution P0 approximated (the stabilising one, checked in double), not another
+    near = arb(2) ** -20 * (scale + 1)
+    if not all(abs(K[i * n + j, 0] - P0[i, j]) < near for i in range(n) for j in range(n)):
+        return None
     return _unvec(K, n)
 
 

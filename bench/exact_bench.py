@@ -1,6 +1,7 @@
 """Correctly rounded coefficients: their cost, and why python-flint rather than mpmath.
 
-Run: ``.venv/bin/python bench/exact_bench.py [--repeats 3]``. Prints medians over repeats of
+Run: ``.venv/bin/python bench/exact_bench.py [--repeats 3]``. Prints medians over repeats
+(CPU seconds: robust to the other processes on a shared machine) of
 
 - ``synthesize(sipc, I, 1, d, precision=...)`` for d = 1, 3, 5, 7, double against exact,
   and the ratio (issue 10: degree 7 exact under 5 s);
@@ -15,19 +16,46 @@ from __future__ import annotations
 
 import argparse
 import os
+import resource
 import statistics
+import subprocess
+import sys
+import tempfile
 import time
 
 import numpy as np
 
 
 def median_time(fn, repeats: int) -> float:
+    """Median CPU time of this process (``time.process_time``) over ``repeats`` calls: the
+    code is single-threaded, and CPU time does not grow with other processes' load."""
     runs = []
     for _ in range(repeats):
-        t0 = time.perf_counter()
+        t0 = time.process_time()
         fn()
-        runs.append(time.perf_counter() - t0)
+        runs.append(time.process_time() - t0)
     return statistics.median(runs)
+
+
+def command_row(repeats: int) -> str:
+    """``synth sipc --degree 7`` as a whole process (imports, plant, exact synthesis, C,
+    CasADi, closed-loop kernel): median CPU time (user + sys) and wall time."""
+    cpu, wall = [], []
+    for _ in range(repeats):
+        with tempfile.TemporaryDirectory() as tmp:
+            before = resource.getrusage(resource.RUSAGE_CHILDREN)
+            t0 = time.perf_counter()
+            subprocess.run(
+                [sys.executable, "-m", "synth", "sipc", "--degree", "7", "--out", f"{tmp}/d7"],
+                check=True, capture_output=True,
+            )  # fmt: skip
+            wall.append(time.perf_counter() - t0)
+            after = resource.getrusage(resource.RUSAGE_CHILDREN)
+            cpu.append(after.ru_utime - before.ru_utime + after.ru_stime - before.ru_stime)
+    return (
+        f"| `synth sipc --degree 7` (whole process, exact) | – | {statistics.median(cpu):.2f} "
+        f"CPU, {statistics.median(wall):.2f} wall | target < 5 s |"
+    )
 
 
 def synthesis_rows(repeats: int) -> list[str]:
@@ -110,6 +138,7 @@ def main() -> None:
     for row in synthesis_rows(args.repeats):
         print(row, flush=True)
     print(generate_row(args.repeats), flush=True)
+    print(command_row(args.repeats), flush=True)
     print(solver_row(args.repeats), flush=True)
 
 

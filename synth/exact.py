@@ -399,15 +399,13 @@ def exact_series(plant, Q, R, degree: int, values: dict, method: str, P0) -> Exa
     below 2⁻¹⁰⁷⁵: the next precision is chosen from its observed radius; other undecided
     balls double it.
     """
-    from synth.taylor import taylor_terms
-
     prec = START_PRECISION
     F = None
     while prec <= MAX_PRECISION:
         balls = Balls(prec)
         with balls.working():
             if F is None or not _all_exact(F):
-                F = taylor_terms(plant.rhs, plant.states + plant.inputs, degree, values, balls)
+                F = plant.taylor_terms(degree, values, balls)
             try:
                 return _attempt(plant, F, Q, R, degree, method, P0, balls)
             except _UndecidedError as undecided:

@@ -227,13 +227,17 @@ class Plant:
         """``f(x, u)`` of the design model (contact forces 0), parameter values substituted."""
         return self.design_rhs.subs(self.resolve_parameters(overrides))
 
-    def taylor_terms(self, degree: int, values: Mapping | None = None) -> dict:
+    def taylor_terms(self, degree: int, values: Mapping | None = None, scalars=None) -> dict:
         """Taylor terms ``{k: (n, N_k(n + m))}`` of the design model about ``x = 0, u = 0``
-        (:func:`synth.taylor.taylor_terms`), parameters from ``values`` ({Symbol: float})."""
+        (:func:`synth.taylor.taylor_terms`), parameters from ``values`` ({Symbol: float}),
+        numbers from ``scalars`` (:mod:`synth.scalars`; doubles by default)."""
+        from synth.scalars import DOUBLES
         from synth.taylor import taylor_terms
 
         values = self.resolve_parameters() if values is None else values
-        return taylor_terms(self.design_rhs, self.states + self.inputs, degree, values)
+        return taylor_terms(
+            self.design_rhs, self.states + self.inputs, degree, values, scalars or DOUBLES
+        )
 
     def facts(self) -> dict:
         """The plant's declaration as JSON-able data (for ``manifest.json``).

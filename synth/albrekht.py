@@ -201,7 +201,7 @@ def synthesize(
         Overrides of the plant's parameter defaults (by Symbol or name).
     method : {"albrekht", "paper-eq19"}
         ``"paper-eq19"`` reproduces the paper's (wrong) shortcut ``v_k = -r_k``.
-    solver : {"auto", "lu", "schur"}
+    solver : {"auto", "lu", "schur", "modal"}
         Solver for the operator of eq. (18), see :mod:`synth.hjb_operator`.
     precision : {"double", "exact"}
         ``"double"``: floating point, rounding noise below ``CHOP_RELATIVE`` set to zero.
@@ -220,6 +220,10 @@ def synthesize(
         )
     if not isinstance(degree, (int, np.integer)) or isinstance(degree, bool) or degree < 1:
         raise SynthesisError(f"degree must be an integer >= 1, got {degree!r}")
+    if getattr(plant, "taylor", None) is not None:  # coefficients given: no sympy, no Taylor walk
+        from synth.polynomial_albrekht import synthesize_polynomial
+
+        return synthesize_polynomial(plant, Q, R, degree, method, solver)
     n, m = plant.n, plant.m
     Q, R = check_weights(Q, R, n, m)
     values = plant.resolve_parameters(parameters)

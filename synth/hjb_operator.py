@@ -14,7 +14,13 @@ Two exact solvers, checked against each other in the tests:
     solved level by level; the changes of variables ``p(Z y)`` are applied in Kronecker
     (tensor) form mode by mode and are perfectly conditioned, unlike an eigenvector basis
     whose conditioning enters to the ``k``-th power. Polished by iterative refinement against
-    the exact matrix-free ``L``. Memory ``~ 16 n^k`` bytes; used for large ``N_k``.
+    the exact matrix-free ``L``. Memory ``~ 16 n^k`` bytes.
+``modal``
+    matrix-free, on unique monomials only (:mod:`synth.kronecker_solver`): the eigenbasis of
+    ``A_cl`` in real arithmetic, changes of variables on partially symmetric storage, refined
+    against the exact ``L``. Memory proportional to ``N_k``; what ``auto`` uses above
+    ``LU_LIMIT`` unknowns (falling back to ``schur`` when the eigenbasis is too
+    ill-conditioned and ``n^k`` is small enough).
 """
 
 from __future__ import annotations
@@ -129,37 +135,46 @@ def _schur_solve(b: np.ndarray, A_cl: np.ndarray, k: int) -> np.ndarray:
 
 
 #: Solvers of :func:`solve_operator`.
-SOLVERS = ("auto", "lu", "schur")
+SOLVERS = ("auto", "lu", "schur", "modal")
+
+#: ``auto`` falls back from ``modal`` to ``schur`` only up to this many tensor entries n^k
+SCHUR_LIMIT = 2 * 10**7
 
 
 def solve_operator(b: np.ndarray, A_cl: np.ndarray, k: int, method: str = "auto") -> np.ndarray:
     """Solve ``L v = b`` for homogeneous ``v`` of degree ``k``.
 
-    ``method``: ``"lu"``, ``"schur"`` or ``"auto"`` (``lu`` up to ``LU_LIMIT`` unknowns).
+    ``method``: ``"lu"``, ``"schur"``, ``"modal"`` or ``"auto"`` (``lu`` up to ``LU_LIMIT``
+    unknowns, else ``modal``, else ``schur`` if the modal solve is refused).
     """
     n = A_cl.shape[0]
     N = poly.count(n, k)
     b = np.asarray(b, dtype=float)
+    if method == "auto" and N > LU_LIMIT:
+        from synth.kronecker_solver import ModalSolveError, solve_modal
+
+        try:
+            return solve_modal(b, A_cl, k)
+        except ModalSolveError:
+            if n**k > SCHUR_LIMIT:
+                raise
+        method = "schur"
     if method == "auto":
-        method = "lu" if N <= LU_LIMIT else "schur"
+        method = "lu"
+    if method == "modal":
+        from synth.kronecker_solver import solve_modal
+
+        return solve_modal(b, A_cl, k)
     if method == "lu":
         return spla.splu(operator_matrix(A_cl, k)).solve(b)
     if method != "schur":
         raise ValueError(f"unknown operator solver {method!r}")
-    # Backward error ‖b - Lv‖ / (‖L‖‖v‖ + ‖b‖): what rounding permits whatever the
-    # conditioning of L (‖L‖_∞ <= k ‖A_cl‖_∞ on monomial coefficients, up to multiplicities).
-    norm_L = k * np.abs(A_cl).sum(axis=1).max()
-    v = _schur_solve(b, A_cl, k)
-    best, best_v = np.inf, v
-    for _ in range(8):
-        r = b - apply_operator(v, A_cl, k)
-        err = np.abs(r).max() / (norm_L * np.abs(v).max() + np.abs(b).max() + 1e-300)
-        if not err < 0.5 * best:  # stagnated at rounding level (or worse): keep the best
-            break
-        best, best_v = err, v
-        if err < 1e-16:
-            break
-        v = v + _schur_solve(r, A_cl, k)
+    from synth.kronecker_solver import refine
+
+    # Backward error: what rounding permits whatever the conditioning of L.
+    best, best_v = refine(
+        b, lambda rhs: _schur_solve(rhs, A_cl, k), lambda v: apply_operator(v, A_cl, k), A_cl, k, 8
+    )
     if best > 1e-11:
         raise SynthesisError(
             f"degree-{k} operator solve did not converge (backward error {best:.1e}); "

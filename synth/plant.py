@@ -183,6 +183,16 @@ class Plant:
         object.__setattr__(self, "failure", failure)
         object.__setattr__(self, "initial_state", initial_state)
 
+    @classmethod
+    def from_polynomial(
+        cls, drift, input_map, name=None, state_names=None, input_names=None
+    ) -> Plant:
+        """Plant ``xdot = f(x) + g(x) u`` from Kronecker-form (QQR/PPR) or monomial-basis
+        coefficients, no sympy: see :func:`synth.polynomial_plant.from_polynomial`."""
+        from synth.polynomial_plant import from_polynomial
+
+        return from_polynomial(drift, input_map, name, state_names, input_names)
+
     @property
     def n(self) -> int:
         return len(self.states)

@@ -1,0 +1,302 @@
+"""Large-``n`` kernels for homogeneous polynomials stored by unique monomials.
+
+The operator of eq. (18), ``L v = ∇v · A_cl x``, is the Kronecker sum
+``Σ_l I ⊗ … ⊗ A_cl' ⊗ … ⊗ I`` restricted to symmetric tensors. Its matrix in the monomial
+basis has ``≈ k n N_k`` non-zeros (10¹⁰ at ``n = 128, k = 4``) and is never formed here:
+
+``apply``
+    ``L v`` as one dense product ``A_cl' · ∇v`` (``n × n`` times ``n × N_{k-1}``, BLAS-3)
+    followed by one scatter-add through the *raise table* (rank of ``x_j · x^μ``).
+``substitute``
+    the change of variables ``p(x) ↦ p(M y)`` mode by mode on partially symmetric storage:
+    after ``r`` modes the coefficients form an ``N_{k-r} × N_r`` array (symmetric in the
+    untransformed and in the transformed modes), and mode ``r + 1`` is one dense product per
+    block of new variables, computed only for the sorted index tuples (the prefix property
+    of the graded-colex basis). Memory ``O(n N_{k-1} N_1)`` at most, never ``n^k``; work
+    ``Σ_r N_{r+1} N_{k-r-1} n`` multiply-adds, ``(r+1)``-fold less than the full-tensor
+    mode product (the monomial-basis analogue of the recursion of Chen & Kressner, 2020).
+``solve_modal``
+    ``L v = b`` in the eigenbasis of ``A_cl = V Λ V⁻¹``, where ``L`` is the diagonal
+    ``z^α ↦ (α · λ) z^α``: two changes of variables (complex when ``A_cl`` has complex
+    eigenvalues). The conditioning of ``V`` enters to the ``k``-th power, so the result is
+    polished by iterative refinement against the exact :func:`apply`, judged by the backward
+    error, and refused (:class:`ModalSolveError`) when that stalls; the Schur-form solver of
+    :mod:`synth.hjb_operator` is the fallback for small ``n^k``.
+"""
+
+from __future__ import annotations
+
+import math
+from functools import lru_cache
+
+import numpy as np
+
+from synth import polynomials as poly
+from synth.errors import SynthesisError
+
+__all__ = [
+    "ModalSolveError",
+    "apply",
+    "gradient",
+    "multinomials",
+    "product_ranks",
+    "raise_table",
+    "refine",
+    "solve_modal",
+    "substitute",
+    "sum_products",
+]
+
+#: largest temporary array (elements) a kernel builds at once; work is chunked beyond it
+CHUNK_ELEMENTS = 1 << 25
+#: a block of new variables ends where its prefix of transformed rows grows by this factor
+GROWTH = 1.3
+
+
+class ModalSolveError(SynthesisError):
+    """The eigenbasis of ``A_cl`` is too ill-conditioned for the modal solve at this degree."""
+
+
+def _index_dtype(size: int):
+    return np.int32 if size < 2**31 else np.int64
+
+
+@lru_cache(maxsize=8)
+def raise_table(n: int, d: int) -> np.ndarray:
+    """``T[i, μ]`` = rank (degree ``d + 1``) of ``x_i · x^μ`` for every degree-``d`` ``μ``.
+
+    Inserting ``i`` at position ``p`` (the number of entries of ``μ`` below ``i``) of the
+    sorted multiset keeps the combinatorial-number terms before ``p`` and shifts those after
+    it by one place (module docstring of :mod:`synth.polynomials`): no sorting.
+    """
+    ms = poly.multisets(n, d).astype(np.int64)
+    N = ms.shape[0]
+    binom = poly._binomials(n + d + 1, d + 1)
+    j = np.arange(d)
+    keep = binom[ms + j, j + 1] if d else np.zeros((N, 0), dtype=np.int64)
+    shift = binom[ms + j + 1, j + 2] if d else np.zeros((N, 0), dtype=np.int64)
+    prefix = np.zeros((N, d + 1), dtype=np.int64)
+    np.cumsum(keep, axis=1, out=prefix[:, 1:])
+    suffix = np.zeros((N, d + 1), dtype=np.int64)
+    suffix[:, :d] = np.cumsum(shift[:, ::-1], axis=1)[:, ::-1]
+    out = np.empty((n, N), dtype=_index_dtype(poly.count(n, d + 1)))
+    rows = np.arange(N)
+    for i in range(n):
+        p = (ms < i).sum(axis=1)
+        out[i] = prefix[rows, p] + binom[i + p, p + 1] + suffix[rows, p]
+    out.setflags(write=False)
+    return out
+
+
+@lru_cache(maxsize=8)
+def _exponent_of(n: int, d: int) -> np.ndarray:
+    """``E[i, μ]`` = exponent of ``x_i`` in the degree-``d`` monomial ``μ`` (int8)."""
+    ms = poly.multisets(n, d)
+    out = np.zeros((n, ms.shape[0]), dtype=np.int8)
+    cols = np.arange(ms.shape[0])
+    for j in range(d):
+        out[ms[:, j], cols] += 1  # one entry per column for each j: no repeated index
+    out.setflags(write=False)
+    return out
+
+
+@lru_cache(maxsize=8)
+def multinomials(n: int, k: int) -> np.ndarray:
+    """``k! / Π α_i!`` per degree-``k`` monomial: the number of orderings of its indices."""
+    ms = poly.multisets(n, k)
+    run = np.ones(ms.shape[0], dtype=np.int64)
+    prod = np.ones(ms.shape[0], dtype=np.float64)
+    for j in range(1, k):
+        run = np.where(ms[:, j] == ms[:, j - 1], run + 1, 1)
+        prod *= run
+    out = math.factorial(k) / prod
+    out.setflags(write=False)
+    return out
+
+
+def gradient(c: np.ndarray, n: int, k: int) -> np.ndarray:
+    """Gradient of degree-``k`` ``c (N_k,)`` → ``(n, N_{k-1})``: a gather through the raise
+    table, ``∂_i x^α`` read off ``x_i x^μ`` (no sparse matrix of ``k N_k`` entries)."""
+    if k == 0:
+        return np.zeros((n, 1), dtype=np.result_type(c, float))
+    return c[raise_table(n, k - 1)] * (_exponent_of(n, k - 1) + 1)
+
+
+def _raise_sum(H: np.ndarray, n: int, d: int) -> np.ndarray:
+    """``Σ_j x_j h_j(x)`` for ``H (n, N_d)`` → degree ``d + 1``."""
+    table = raise_table(n, d)
+    size = poly.count(n, d + 1)
+    if np.iscomplexobj(H):
+        return _raise_sum(H.real, n, d) + 1j * _raise_sum(H.imag, n, d)
+    return np.bincount(table.ravel(), weights=H.ravel(), minlength=size)
+
+
+def apply(v: np.ndarray, A: np.ndarray, k: int) -> np.ndarray:
+    """``L v = ∇v · A x`` on degree-``k`` ``v``: ``Σ_j x_j (A' ∇v)_j`` (matrix-free)."""
+    n = A.shape[0]
+    return _raise_sum(A.T @ gradient(v, n, k), n, k - 1)
+
+
+# ---------------------------------------------------------------------------------------------
+# Products of homogeneous polynomials without product tables of N_a × N_b entries
+
+
+def product_ranks(n: int, a: int, rows: np.ndarray, b: int, cols: np.ndarray) -> np.ndarray:
+    """Ranks (degree ``a + b``) of ``x^μ x^ν`` for ``μ`` in ``rows`` (degree ``a``) and ``ν``
+    in ``cols`` (degree ``b``) → ``(len(rows), len(cols))``: ``b`` raise-table gathers."""
+    out = np.broadcast_to(np.asarray(rows)[:, None], (len(rows), len(cols)))
+    ms = poly.multisets(n, b)[np.asarray(cols)]
+    for t in range(b):
+        out = raise_table(n, a + t)[ms[:, t][None, :], out]
+    return np.asarray(out)
+
+
+def _nonzero_columns(M) -> np.ndarray:
+    if hasattr(M, "tocsc"):
+        return np.unique(M.tocoo().col)
+    return np.nonzero(np.any(M != 0, axis=0))[0]
+
+
+def sum_products(P, a: int, Q, b: int, n: int) -> np.ndarray:
+    """``Σ_r P_r(x) Q_r(x)`` for ``P (r, N_a)``, ``Q (r, N_b)`` (dense or scipy.sparse) →
+    degree ``a + b``: the outer products restricted to the non-zero columns of both, as one
+    matrix product per chunk, scattered into the monomial basis."""
+    size = poly.count(n, a + b)
+    pc, qc = _nonzero_columns(P), _nonzero_columns(Q)
+    out = np.zeros(size)
+    if pc.size == 0 or qc.size == 0:
+        return out
+    Pd = P[:, pc]
+    Pd = np.asarray(Pd.toarray() if hasattr(Pd, "toarray") else Pd, dtype=float)
+    Qd = Q[:, qc]
+    Qd = np.asarray(Qd.toarray() if hasattr(Qd, "toarray") else Qd, dtype=float)
+    step = max(1, CHUNK_ELEMENTS // max(1, qc.size))
+    for lo in range(0, pc.size, step):
+        hi = min(pc.size, lo + step)
+        outer = Pd[:, lo:hi].T @ Qd
+        ranks = product_ranks(n, a, pc[lo:hi], b, qc)
+        out += np.bincount(ranks.ravel(), weights=outer.ravel(), minlength=size)
+    return out
+
+
+# ---------------------------------------------------------------------------------------------
+# Change of variables on partially symmetric storage
+
+
+@lru_cache(maxsize=64)
+def _blocks(n: int, r: int) -> tuple[tuple[int, int], ...]:
+    """Blocks ``[j0, j1)`` of new variables for mode ``r + 1``: a block computes the rows
+    ``μ`` with ``max μ < j1`` for all its ``j``, so blocks are cut where that prefix grows by
+    more than ``GROWTH`` (a little wasted work for few, large matrix products)."""
+    out, j0 = [], 0
+    while j0 < n:
+        j1 = j0 + 1
+        while j1 < n and poly.count(j1 + 1, r) <= GROWTH * poly.count(j0 + 1, r):
+            j1 += 1
+        out.append((j0, j1))
+        j0 = j1
+    return tuple(out)
+
+
+def _mode_block(G, M, j0: int, j1: int, r: int, out, lo: int, hi: int) -> None:
+    """Rows of the new variables ``j0 <= j < j1`` (columns ``lo:hi``) of the next mode:
+    ``T'[μ ∪ j, ν] = Σ_i T[μ, i, ν] M[i, j]`` for ``max μ <= j``, from ``G[μ, ν, i]``."""
+    width = G.shape[0]
+    R = (G.reshape(-1, M.shape[0]) @ M[:, j0:j1]).reshape(width, hi - lo, j1 - j0)
+    for j in range(j0, j1):
+        start, cnt = poly.count(j, r + 1), poly.count(j + 1, r)
+        out[start : start + cnt, lo:hi] = R[:cnt, :, j - j0]
+
+
+def substitute(c: np.ndarray, M: np.ndarray, k: int) -> np.ndarray:
+    """Coefficients of ``p(M y)`` for degree-``k`` ``p`` with coefficients ``c`` (real or
+    complex ``M``, ``n × n``)."""
+    n = M.shape[0]
+    if k == 0:
+        return np.array(c, dtype=np.result_type(c, M))
+    dtype = np.result_type(c, M, float)
+    # Y[μ, ν]: tensor entries, μ the transformed (new, sorted) indices in rows, ν the
+    # untransformed (old, sorted) ones in columns; the rows with max μ < j form a prefix.
+    Y = (np.asarray(c, dtype=dtype) / multinomials(n, k))[None, :]
+    for r in range(k):
+        table = raise_table(n, k - r - 1)  # the untransformed rest has degree k - r - 1
+        cols = table.shape[1]
+        out = np.empty((poly.count(n, r + 1), cols), dtype=dtype)
+        step = max(1, CHUNK_ELEMENTS // max(1, Y.shape[0] * n))
+        for lo in range(0, cols, step):
+            hi = min(cols, lo + step)
+            # G[μ, ν, i] = T[μ, i, ν]: one gather per column chunk; each block of new
+            # variables then reads a contiguous prefix of it as a (rows, n) matrix
+            G = np.take(Y, table[:, lo:hi].T, axis=1)
+            for j0, j1 in _blocks(n, r):
+                _mode_block(G[: poly.count(j1, r)], M, j0, j1, r, out, lo, hi)
+        Y = out
+    return Y[:, 0] * multinomials(n, k)
+
+
+# ---------------------------------------------------------------------------------------------
+# The modal solve
+
+
+@lru_cache(maxsize=4)
+def _modal_factors(key: bytes, n: int):
+    """``A = V Λ V⁻¹`` (``V`` real when every eigenvalue is) and ``cond(V)``."""
+    A = np.frombuffer(key).reshape(n, n)
+    lam, V = np.linalg.eig(A)
+    if np.all(lam.imag == 0.0):
+        lam, V = lam.real, V.real
+    return lam, V, np.linalg.inv(V), np.linalg.cond(V)
+
+
+def _modal_pass(b: np.ndarray, factors, k: int) -> np.ndarray:
+    """One solve in the eigenbasis: ``b(V z)``, divided by ``α · λ``, then ``z = V⁻¹ x``."""
+    lam, V, Vinv, _ = factors
+    n = V.shape[0]
+    z = substitute(b, V, k)
+    ms = poly.multisets(n, k)
+    eig = np.zeros(ms.shape[0], dtype=lam.dtype)
+    for j in range(k):
+        eig += lam[ms[:, j]]
+    z /= eig
+    return substitute(z, Vinv, k).real
+
+
+def refine(b, solve, operator, A: np.ndarray, k: int, steps: int) -> tuple[float, np.ndarray]:
+    """Iterative refinement ``v <- v + solve(b - L v)`` from ``v = solve(b)``: the best
+    backward error ``‖b - Lv‖ / (‖L‖‖v‖ + ‖b‖)`` reached and its ``v``. Stops when the error
+    no longer halves (rounding level, or divergence); ``‖L‖_∞ <= k ‖A‖_∞`` on monomial
+    coefficients, up to multiplicities."""
+    norm_L = k * np.abs(A).sum(axis=1).max()
+    v = solve(b)
+    best, best_v = np.inf, v
+    for _ in range(steps):
+        r = b - operator(v)
+        err = np.abs(r).max() / (norm_L * np.abs(v).max() + np.abs(b).max() + 1e-300)
+        if not err < 0.5 * best:
+            break
+        best, best_v = err, v
+        if err < 1e-16:
+            break
+        v = v + solve(r)
+    return best, best_v
+
+
+def solve_modal(b: np.ndarray, A: np.ndarray, k: int, tol: float = 1e-11) -> np.ndarray:
+    """Solve ``L v = b`` (degree ``k``) in the eigenbasis of ``A``, refined to a backward error
+    ``‖b - Lv‖ / (‖L‖ ‖v‖ + ‖b‖) <= tol`` (else :class:`ModalSolveError`)."""
+    A = np.ascontiguousarray(A, dtype=float)
+    n = A.shape[0]
+    b = np.asarray(b, dtype=float)
+    factors = _modal_factors(A.tobytes(), n)
+    if factors[-1] ** k * np.finfo(float).eps > 0.1:
+        raise ModalSolveError(
+            f"eigenvector condition number {factors[-1]:.1e} is too large for degree {k}"
+        )
+    best, best_v = refine(
+        b, lambda rhs: _modal_pass(rhs, factors, k), lambda v: apply(v, A, k), A, k, steps=10
+    )
+    if best > tol:
+        raise ModalSolveError(
+            f"degree-{k} modal solve did not converge (backward error {best:.1e})"
+        )
+    return best_v

@@ -1,0 +1,70 @@
+"""Large-n kernels on unique monomials against the small-n reference implementations."""
+
+import numpy as np
+import pytest
+import scipy.sparse as sps
+
+from synth import hjb_operator
+from synth import kronecker_solver as ks
+from synth import polynomials as poly
+
+
+@pytest.mark.parametrize("n, d", [(1, 3), (3, 0), (4, 2), (6, 3), (5, 4)])
+def test_raise_table_equals_sorted_product_ranks(n, d):
+    expected = poly._product_table(n, 1, d).reshape(n, -1)
+    np.testing.assert_array_equal(ks.raise_table(n, d), expected)
+
+
+@pytest.mark.parametrize("n, k", [(2, 3), (4, 3), (5, 4), (3, 6)])
+def test_substitution_equals_full_tensor_mode_products(n, k):
+    rng = np.random.default_rng(n + k)
+    c = rng.standard_normal(poly.count(n, k))
+    M = rng.standard_normal((n, n)) + 1j * rng.standard_normal((n, n))
+    expected = hjb_operator._substitute(c.astype(complex), M, k)
+    got = ks.substitute(c, M, k)
+    np.testing.assert_allclose(got, expected, rtol=0, atol=1e-13 * np.abs(expected).max())
+    # and at points: p(M y) evaluated directly
+    y = rng.standard_normal((3, n))
+    direct = poly.evaluate({k: c}, (M @ y.T).T)
+    np.testing.assert_allclose(poly.evaluate({k: got}, y), direct, rtol=1e-12)
+
+
+def test_matrix_free_operator_and_products_match_the_reference():
+    n, k = 5, 4
+    rng = np.random.default_rng(0)
+    v = rng.standard_normal(poly.count(n, k))
+    A = rng.standard_normal((n, n))
+    np.testing.assert_allclose(
+        ks.apply(v, A, k), hjb_operator.apply_operator(v, A, k), rtol=0, atol=1e-12
+    )
+    np.testing.assert_array_equal(ks.gradient(v, n, k), poly.gradient(v, n, k))
+    P = rng.standard_normal((n, poly.count(n, 2)))
+    Q = sps.random(n, poly.count(n, 3), density=0.2, random_state=1, format="csr")
+    np.testing.assert_allclose(
+        ks.sum_products(P, 2, Q, 3, n), poly.dot(P, 2, Q.toarray(), 3, n), rtol=0, atol=1e-12
+    )
+
+
+@pytest.mark.parametrize("spectrum", ["complex", "real"])
+def test_modal_solve_inverts_the_operator(spectrum):
+    n, k = 6, 4
+    rng = np.random.default_rng(7)
+    S = rng.standard_normal((n, n))
+    if spectrum == "complex":
+        A = S - S.T - np.eye(n)
+    else:
+        A = -np.diag(rng.uniform(1.0, 3.0, n)) + 0.3 * np.triu(S, 1)
+    assert np.any(np.linalg.eigvals(A).imag != 0.0) == (spectrum == "complex")
+    b = rng.standard_normal(poly.count(n, k))
+    v = ks.solve_modal(b, A, k)
+    np.testing.assert_allclose(v, hjb_operator.solve_operator(b, A, k, "lu"), rtol=0, atol=1e-12)
+
+
+def test_modal_solve_refuses_a_defective_closed_loop():
+    A = -np.eye(3) + np.diag([1.0, 1.0], 1)  # one Jordan block
+    with pytest.raises(ks.ModalSolveError):
+        ks.solve_modal(np.ones(poly.count(3, 4)), A, 4)
+    # the Schur-form solver (the fallback of "auto" for small n^k) handles it
+    b = np.random.default_rng(0).standard_normal(poly.count(3, 4))
+    v = hjb_operator.solve_operator(b, A, 4, "schur")
+    np.testing.assert_allclose(hjb_operator.apply_operator(v, A, 4), b, atol=1e-10)

@@ -368,3 +368,27 @@ def test_casadi_save_is_byte_identical_within_and_across_processes(tmp_path):
     subprocess.run([sys.executable, "-c", SAVE_SCRIPT, str(tmp_path / "d.casadi")], check=True)
     blobs = {(tmp_path / f"{k}.casadi").read_bytes() for k in "abcd"}
     assert len(blobs) == 1
+
+
+def test_large_controller_c_loops_over_tables_and_matches_python(build_c, monkeypatch):
+    from synth.emit import c_tables
+
+    controller = random_controller(24, 2, 3, seed=9)
+    used = c_tables.used_monomials(controller.feedback_terms)
+    assert used > c_tables.TABLE_THRESHOLD  # 24 states, degree 3: the table form
+    c_src, h_src = controller_c(controller, "big")
+    assert "static const double coef3[" in c_src and "for (t = 0;" in c_src
+    assert c_src.count("\n") < 2000 + used // 2  # tables, not one line per term
+    lib = build_c({"big.c": c_src, "big.h": h_src})
+    X = np.random.default_rng(2).uniform(-1.5, 1.5, (200, 24))
+    U = call_controller(lib, "big", X, 2)
+    expected, scale = termwise(controller.feedback_terms, X)
+    assert np.all(np.abs(U - expected) <= 1e-12 * scale)
+    assert np.all(np.abs(U - controller.feedback(X)) <= 1e-12 * scale)
+    # the same law below the threshold: the unrolled form, the same values
+    monkeypatch.setattr(c_tables, "TABLE_THRESHOLD", used)
+    monkeypatch.setattr("synth.emit.c.TABLE_THRESHOLD", used)
+    unrolled, header = controller_c(controller, "big")
+    assert "coef3" not in unrolled
+    lib2 = build_c({"big.c": unrolled, "big.h": header})
+    assert np.all(np.abs(call_controller(lib2, "big", X, 2) - U) <= 1e-12 * scale)

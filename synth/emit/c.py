@@ -22,6 +22,7 @@ from synth.emit.base import (
     versions,
     wrap_polynomial,
 )
+from synth.emit.c_tables import TABLE_THRESHOLD, table_map_body, used_monomials
 
 __all__ = ["controller_c", "dynamics_c", "dynamics_jacobian_c", "polynomial_map_body"]
 
@@ -129,7 +130,9 @@ def polynomial_map_body(state_names, output_names, terms: dict, array: str = "u"
 def controller_c(controller, name: str) -> tuple[str, str]:
     """C source and header of ``void <name>(const double *x, double *u)``, ``u = u(x)``.
 
-    The body is :func:`polynomial_map_body` of the feedback terms.
+    The body is :func:`polynomial_map_body` of the feedback terms, or above
+    :data:`synth.emit.c_tables.TABLE_THRESHOLD` used monomials (large plants) loops over
+    coefficient tables (:func:`synth.emit.c_tables.table_map_body`).
     """
     _check_identifier(name)
     m = controller.m
@@ -137,8 +140,13 @@ def controller_c(controller, name: str) -> tuple[str, str]:
     terms = {
         k: np.asarray(c, dtype=float).reshape(m, -1) for k, c in controller.feedback_terms.items()
     }
+    used = used_monomials(terms)
+    tables = used > TABLE_THRESHOLD
     law = []
     for j, input_name in enumerate(controller.input_names):
+        if tables:
+            law = [f"{used} monomials (more than {TABLE_THRESHOLD}): see the tables below"]
+            break
         text = poly.format_polynomial({k: c[j] for k, c in terms.items()}, names, digits=6)
         wrapped = wrap_polynomial(text, 88 - len(input_name))
         law.append(f"{input_name} = {wrapped[0]}")
@@ -171,7 +179,10 @@ def controller_c(controller, name: str) -> tuple[str, str]:
         prototype,
         "{",
     ]
-    lines += polynomial_map_body(names, controller.input_names, terms)
+    if tables:
+        lines += table_map_body(len(names), m, terms)
+    else:
+        lines += polynomial_map_body(names, controller.input_names, terms)
     lines += ["}", ""]
     header = _header(name, prototype, f"{name}: degree-{controller.degree} feedback u = u(x).")
     return "\n".join(lines), header

@@ -1,0 +1,27 @@
+"""The examples in examples/ run at smoke size and show what they claim."""
+
+import importlib.util
+from pathlib import Path
+
+import pytest
+
+EXAMPLES = Path(__file__).resolve().parent.parent / "examples"
+
+
+def _load(name):
+    spec = importlib.util.spec_from_file_location(name, EXAMPLES / f"{name}.py")
+    module = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(module)
+    return module
+
+
+def test_burgers_degree_3_law_lowers_the_cost_and_its_value_predicts_it():
+    out = _load("burgers").main(["--n", "16", "--degree", "3", "--amplitude", "0.5"])
+    lqr, cubic = out["results"]["LQR"], out["results"]["degree 3"]
+    assert lqr["status"] == cubic["status"] == "ok"
+    assert lqr["final_norm"] < 1e-3 and cubic["final_norm"] < 1e-3
+    assert out["reduction"] > 0.0
+    # V(z0) of the degree-3 law is the optimal cost to order 4: its own closed loop's cost
+    # is close to it, much closer than the LQR's x'Px is to the LQR loop's cost
+    assert cubic["cost"] == pytest.approx(cubic["predicted"], rel=0.01)
+    assert abs(cubic["cost"] - cubic["predicted"]) < 0.2 * abs(lqr["cost"] - lqr["predicted"])

@@ -71,13 +71,23 @@ class PolynomialPlant(Plant):
         object.__setattr__(self, "parameters", {})
         object.__setattr__(self, "name", name)
         object.__setattr__(self, "units", {})
+        object.__setattr__(self, "contacts", ())
+        object.__setattr__(self, "full_rhs", None)
+        object.__setattr__(self, "failure", None)
+        object.__setattr__(self, "initial_state", None)
         object.__setattr__(self, "taylor", taylor)
 
-    def numeric_rhs(self, overrides=None):
-        raise PlantError(
+    def _no_sympy(self):
+        return PlantError(
             f"plant {self.name} is given by polynomial coefficients and has no sympy "
-            "right-hand side (use synth.polynomial_plant.evaluate_rhs)"
+            "right-hand side (use synth.polynomial_plant.evaluate_rhs and its .taylor data)"
         )
+
+    def numeric_rhs(self, overrides=None):
+        raise self._no_sympy()
+
+    def taylor_terms(self, degree, values=None):
+        raise self._no_sympy()
 
     def __repr__(self) -> str:
         return f"PolynomialPlant(name={self.name!r}, n={self.n}, m={self.m})"

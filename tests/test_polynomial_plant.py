@@ -168,3 +168,6 @@ def test_names_must_match_the_dimensions():
     assert plant.state_names == ("x1", "x2") and plant.input_names == ("F",)
     with pytest.raises(PlantError, match="no sympy"):
         plant.numeric_rhs()
+    with pytest.raises(PlantError, match="no sympy"):
+        plant.taylor_terms(3)
+    assert plant.contacts == () and plant.failure is None

@@ -80,10 +80,15 @@ def raise_table(n: int, d: int) -> np.ndarray:
     suffix = np.zeros((N, d + 1), dtype=np.int64)
     suffix[:, :d] = np.cumsum(shift[:, ::-1], axis=1)[:, ::-1]
     out = np.empty((n, N), dtype=_index_dtype(poly.count(n, d + 1)))
-    rows = np.arange(N)
+    base = np.arange(N) * (d + 1)
+    prefix, suffix = prefix.ravel(), suffix.ravel()
+    p = np.zeros(N, dtype=np.int64)  # entries of μ below i, updated as i grows
+    counts = _exponent_of(n, d) if d else None
     for i in range(n):
-        p = (ms < i).sum(axis=1)
-        out[i] = prefix[rows, p] + binom[i + p, p + 1] + suffix[rows, p]
+        if i and d:
+            p += counts[i - 1]
+        at = base + p
+        out[i] = np.take(prefix, at) + np.take(suffix, at) + binom[i + p, p + 1]
     out.setflags(write=False)
     return out
 
@@ -261,11 +266,13 @@ def _modal_pass(b: np.ndarray, factors, k: int) -> np.ndarray:
     return substitute(z, Vinv, k).real
 
 
-def refine(b, solve, operator, A: np.ndarray, k: int, steps: int) -> tuple[float, np.ndarray]:
+def refine(
+    b, solve, operator, A: np.ndarray, k: int, steps: int, enough: float = 1e-16
+) -> tuple[float, np.ndarray]:
     """Iterative refinement ``v <- v + solve(b - L v)`` from ``v = solve(b)``: the best
     backward error ``‖b - Lv‖ / (‖L‖‖v‖ + ‖b‖)`` reached and its ``v``. Stops when the error
-    no longer halves (rounding level, or divergence); ``‖L‖_∞ <= k ‖A‖_∞`` on monomial
-    coefficients, up to multiplicities."""
+    is below ``enough`` or no longer halves (rounding level, or divergence);
+    ``‖L‖_∞ <= k ‖A‖_∞`` on monomial coefficients, up to multiplicities."""
     norm_L = k * np.abs(A).sum(axis=1).max()
     v = solve(b)
     best, best_v = np.inf, v
@@ -275,7 +282,7 @@ def refine(b, solve, operator, A: np.ndarray, k: int, steps: int) -> tuple[float
         if not err < 0.5 * best:
             break
         best, best_v = err, v
-        if err < 1e-16:
+        if err < enough:
             break
         v = v + solve(r)
     return best, best_v
@@ -292,8 +299,16 @@ def solve_modal(b: np.ndarray, A: np.ndarray, k: int, tol: float = 1e-11) -> np.
         raise ModalSolveError(
             f"eigenvector condition number {factors[-1]:.1e} is too large for degree {k}"
         )
+    # a pass is accepted at a backward error of a few ulp (each pass costs two changes of
+    # variables: with a well-conditioned eigenbasis the first one is already there)
     best, best_v = refine(
-        b, lambda rhs: _modal_pass(rhs, factors, k), lambda v: apply(v, A, k), A, k, steps=10
+        b,
+        lambda rhs: _modal_pass(rhs, factors, k),
+        lambda v: apply(v, A, k),
+        A,
+        k,
+        steps=10,
+        enough=4 * np.finfo(float).eps,
     )
     if best > tol:
         raise ModalSolveError(

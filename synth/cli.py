@@ -1,17 +1,22 @@
 """The ``synth`` command: synthesise controllers and write them to a folder of generated files.
 
+    synth design --plant SPEC --degree 3 --q 1,1 --r 1 --out DIR [--param NAME=VALUE]
     synth sipc --degree 3 --q 1,1,1,1 --r 1 --out DIR [--name NAME] [--plant sipc_viscous]
     synth generate [--out generated]          # the default set (``make synth``)
     synth --config FILE.toml                  # one controller described as data
     synth show generated/sipc_noc3            # the law stored in a coefficients file
-    synth verify ...                          # checks (synth.verify)
+    synth verify [--plant SPEC] ...           # checks (synth.verify)
+
+``SPEC`` is a built-in plant name (``synth.plants.BUILTIN``), ``path/to/file.py:function`` or
+``package.module:function``, the function returning a ``synth.Plant`` (:func:`synth.specs.load_plant`).
 
 Nothing heavy is imported at module level, so ``synth --help`` is instant. Bad input gives one
 line ``synth: error: ...`` on stderr, exit code 2, and nothing written.
 
 Configuration file (TOML, data only; every key optional except ``out``)::
 
-    plant = "sipc"            # a built-in plant
+    plant = "sipc"            # a built-in plant, "plants/mine.py:pendulum" (relative to this
+                              # file's folder) or "package.module:function"
     degree = 3
     q = [1, 1, 1, 1]          # diagonal, or a full matrix as a list of rows
     r = 1                     # number, diagonal or matrix
@@ -58,11 +63,15 @@ def _default_name(plant: str, degree: int) -> str:
 
 
 def _controller_spec(plant, degree, q, r, parameters, method, name):
+    """The checked-to-be-sized spec; ``q``, ``r`` None: identity. Default name: the plant's own
+    name (``Plant.name``) and the degree, ``furuta_noc3``."""
     from synth.specs import ControllerSpec, load_plant, weight_matrix
 
     model = load_plant(plant)
+    q = [1.0] * model.n if q is None else q
+    r = [1.0] * model.m if r is None else r
     return ControllerSpec(
-        name=name or _default_name(plant, degree),
+        name=name or _default_name(model.name, degree),
         plant=plant,
         degree=degree,
         Q=weight_matrix(q, model.n, "Q"),
@@ -80,9 +89,10 @@ def _write(out, specs) -> int:
     return 0
 
 
-def _cmd_sipc(args) -> int:
+def _parameters(items: list[str]) -> dict[str, float]:
+    """``--param NAME=VALUE`` options as a dict (names are checked against the plant later)."""
     parameters = {}
-    for item in args.param:
+    for item in items:
         key, sep, value = item.partition("=")
         if not sep:
             raise UsageError(f"--param: expected NAME=VALUE, got {item!r}")
@@ -90,12 +100,17 @@ def _cmd_sipc(args) -> int:
         if len(values) != 1:
             raise UsageError(f"--param: {key.strip()} takes one number, got {value.strip()!r}")
         parameters[key.strip()] = values[0]
+    return parameters
+
+
+def _cmd_design(args) -> int:
+    """``synth design`` and its shortcut ``synth sipc``: one controller into ``--out``."""
     spec = _controller_spec(
         args.plant,
         args.degree,
-        _numbers(args.q, "--q"),
-        _numbers(args.r, "--r"),
-        parameters,
+        None if args.q is None else _numbers(args.q, "--q"),
+        None if args.r is None else _numbers(args.r, "--r"),
+        _parameters(args.param),
         args.method,
         args.name,
     )
@@ -137,12 +152,10 @@ def _cmd_config(path: str) -> int:
             raise UsageError(f"{path}: '{key}' must be a {kind.__name__}, got {value!r}")
     if not isinstance(parameters, dict):
         raise UsageError(f"{path}: 'parameters' must be a table of NAME = number")
-    from synth.specs import load_plant
+    from synth.specs import rebase_plant_spec
 
-    model = load_plant(plant)
-    q = data.get("q", [1.0] * model.n)
-    r = data.get("r", [1.0] * model.m)
-    spec = _controller_spec(plant, degree, q, r, parameters, method, name)
+    plant = rebase_plant_spec(plant, Path(path).parent)
+    spec = _controller_spec(plant, degree, data.get("q"), data.get("r"), parameters, method, name)
     out = Path(path).parent / data["out"]
     return _write(out, [spec])
 
@@ -183,11 +196,20 @@ def _parser() -> argparse.ArgumentParser:
     )
     commands = parser.add_subparsers(dest="command", metavar="COMMAND")
 
+    design = commands.add_parser("design", help="synthesise a controller for any plant")
+    design.add_argument(
+        "--plant",
+        required=True,
+        metavar="SPEC",
+        help="a built-in plant name, path/to/file.py:function or package.module:function "
+        "(the function returns a synth.Plant)",
+    )
+    _design_options(design, q_help="diagonal of Q, n numbers (all 1)", q_default=None)
+    design.add_argument("--name", help="file and C function name (PLANT_lqr / PLANT_nocD)")
+    design.add_argument("--out", required=True, metavar="DIR", help="output folder (replaced)")
+    design.set_defaults(run=_cmd_design)
+
     sipc = commands.add_parser("sipc", help="synthesise an inverted-pendulum controller")
-    sipc.add_argument("--degree", type=int, default=3, help="feedback degree, 1..12 (3)")
-    sipc.add_argument("--q", default="1,1,1,1", help="diagonal of Q, 4 numbers (1,1,1,1)")
-    sipc.add_argument("--r", default="1", help="R (1)")
-    sipc.add_argument("--method", default="albrekht", help="albrekht (default) or paper-eq19")
     sipc.add_argument(
         "--plant",
         default="sipc",
@@ -195,16 +217,10 @@ def _parser() -> argparse.ArgumentParser:
         help="design model: sipc (frictionless, eq. (1)) or sipc_viscous (cart force "
         "u - Fv*Xdot, Fv = 3) (sipc)",
     )
-    sipc.add_argument(
-        "--param",
-        action="append",
-        default=[],
-        metavar="NAME=VALUE",
-        help="override a plant parameter (M1, M2, l, g; Fv for sipc_viscous); repeatable",
-    )
+    _design_options(sipc, q_help="diagonal of Q, 4 numbers (1,1,1,1)", q_default="1,1,1,1")
     sipc.add_argument("--name", help="file and C function name (sipc_lqr / sipc_nocD)")
     sipc.add_argument("--out", required=True, metavar="DIR", help="output folder (replaced)")
-    sipc.set_defaults(run=_cmd_sipc)
+    sipc.set_defaults(run=_cmd_design)
 
     generate = commands.add_parser("generate", help="write the default set (make synth)")
     generate.add_argument("--out", default="generated", metavar="DIR", help="(generated)")
@@ -215,8 +231,27 @@ def _parser() -> argparse.ArgumentParser:
     show.set_defaults(run=_cmd_show)
 
     # listed for --help only: main() hands `verify ...` to synth.verify.main before parsing
-    commands.add_parser("verify", help="HJB residual orders and IPOPT reference (synth verify -h)")
+    commands.add_parser(
+        "verify", help="HJB residual orders and IPOPT reference, any plant (synth verify -h)"
+    )
     return parser
+
+
+def _design_options(parser, q_help: str, q_default) -> None:
+    """Options shared by ``synth design`` and ``synth sipc``."""
+    parser.add_argument("--degree", type=int, default=3, help="feedback degree, 1..12 (3)")
+    parser.add_argument("--q", default=q_default, help=q_help)
+    parser.add_argument(
+        "--r", default=None if q_default is None else "1", help="diagonal of R, m numbers (1)"
+    )
+    parser.add_argument("--method", default="albrekht", help="albrekht (default) or paper-eq19")
+    parser.add_argument(
+        "--param",
+        action="append",
+        default=[],
+        metavar="NAME=VALUE",
+        help="override a plant parameter (its default); repeatable",
+    )
 
 
 def _one_line(text: str) -> str:

@@ -207,6 +207,7 @@ def _readme(entries: list[tuple], files: list[str]) -> bytes:
             f"- x = [{', '.join(doc['state_names'])}], u = [{', '.join(doc['input_names'])}]",
             f"- Q = [{q}], R = [{r}]",
             f"- parameters: {params or 'none'}",
+            *_no_kernel_note(name, doc["plant"], files),
             "",
             "```text",
             *_law_lines(doc),
@@ -218,6 +219,19 @@ def _readme(entries: list[tuple], files: list[str]) -> bytes:
     out += ["", "## Versions", ""]
     out += [f"- {k} {v}" for k, v in versions().items()]
     return ("\n".join(out) + "\n").encode()
+
+
+def _no_kernel_note(name: str, plant: str, files: list[str]) -> list[str]:
+    """A README line for a controller written without its closed-loop kernel (not an error:
+    :mod:`synth.emit.closed_loop` emits kernels only for the plants it supports)."""
+    from synth.emit.closed_loop import closed_loop_name
+
+    if f"{closed_loop_name(name)}.c" in files:
+        return []
+    return [
+        f"- no closed-loop kernel (`{closed_loop_name(name)}.c`): the kernel emitter",
+        f"  (`synth/emit/closed_loop.py`) does not support plant `{plant}`",
+    ]
 
 
 def build_files(specs) -> dict[str, bytes]:
@@ -279,11 +293,24 @@ def build_files(specs) -> dict[str, bytes]:
         {
             "generator": "hjb-synth",
             "versions": versions(),
-            "specs": [s.to_dict() for s in specs],
+            "specs": [_spec_record(s) for s in specs],
             "files": {f: hashlib.sha256(b).hexdigest() for f, b in sorted(files.items())},
         }
     )
     return dict(sorted(files.items()))
+
+
+def _spec_record(spec) -> dict:
+    """``spec.to_dict()`` as the manifest records it; a plant file or module adds
+    ``plant_sha256``, the sha256 of the file defining the plant function (it shows when the
+    folder is stale: :func:`synth.specs.plant_source` of the recorded spec differs)."""
+    from synth.specs import plant_source
+
+    record = spec.to_dict()
+    source = plant_source(spec.plant)
+    if source is not None and source.sha256 is not None:
+        record["plant_sha256"] = source.sha256
+    return record
 
 
 def _check_replaceable(out: Path) -> None:

@@ -26,7 +26,14 @@ from synth import polynomials as poly
 from synth.controller import Controller
 from synth.plant import Plant
 
-__all__ = ["ResidualSlope", "expected_order", "hjb_residual", "residual_slope"]
+__all__ = [
+    "ResidualSlope",
+    "expected_order",
+    "hjb_residual",
+    "is_odd",
+    "residual_slope",
+    "summary",
+]
 
 _DIGITS = 40
 
@@ -139,19 +146,37 @@ def residual_slope(
 
 
 # ---------------------------------------------------------------------------------------------
-# `synth verify`: the verification summary of the main job
+# `synth verify`: the verification summary of the main job, and of any plant
 
 #: rays along which the residual order is measured (state order X, theta, Xdot, thetadot)
 SIPC_DIRECTIONS = ((0.0, 1.0, 0.0, 0.0), (1.0, 0.5, -0.3, 0.2), (0.3, -1.0, 0.5, 1.0))
 #: the eq. (19) residual is dominated by its (wrong) quartic term only close to the origin
 EQ19_SCALES = (0.01, 0.0119, 0.0141, 0.0168, 0.02)
+#: the rays' scales, and the reference's initial states x0 = s * ray for s in REFERENCE_SCALES
+RESIDUAL_SCALES = (0.1, 0.119, 0.141, 0.168, 0.2)
+REFERENCE_SCALES = (0.1, 0.2, 0.4)
 
 
-def expected_order(degree: int) -> int:
-    """Order of vanishing of the HJB residual of a degree-``degree`` Al'brekht law on an odd
-    plant (``f(-x, -u) = -f(x, u)``, as the SIPC): ``d + 3`` at odd ``d``; at even ``d`` the
-    law's degree-``d`` term vanishes, so it is the degree ``d - 1`` law: ``d + 2``."""
-    return degree + 3 if degree % 2 else degree + 2
+def expected_order(degree: int, odd: bool = True) -> int:
+    """Order of vanishing of the HJB residual of a degree-``degree`` Al'brekht law: ``d + 2``
+    (V is right to ``d + 1``); on an odd plant (``f(-x, -u) = -f(x, u)``, as the SIPC) ``d + 3``
+    at odd ``d``, and at even ``d`` the law's degree-``d`` term vanishes, so it is the degree
+    ``d - 1`` law: ``d + 2``."""
+    return degree + 3 if odd and degree % 2 else degree + 2
+
+
+def is_odd(plant: Plant, samples: int = 4) -> bool:
+    """``f(-x, -u) = -f(x, u)`` at the default parameters, checked at seeded random points
+    (to 1e-12 relative; an odd plant's even Taylor terms vanish)."""
+    f = sp.lambdify([plant.states, plant.inputs], plant.numeric_rhs(), modules="numpy")
+    rng = np.random.default_rng(0)
+    for _ in range(samples):
+        x, u = rng.uniform(-0.5, 0.5, plant.n), rng.uniform(-0.5, 0.5, plant.m)
+        a = np.asarray(f(x, u), dtype=float).ravel()
+        b = np.asarray(f(-x, -u), dtype=float).ravel()
+        if not np.allclose(a, -b, rtol=1e-12, atol=1e-12 * (1 + np.abs(a).max())):
+            return False
+    return True
 
 
 def _parse_list(text: str, cast, option: str):
@@ -161,67 +186,135 @@ def _parse_list(text: str, cast, option: str):
         raise ValueError(f"{option}: expected a comma-separated list, got {text!r}") from None
 
 
-def sipc_summary(q, r, degrees, reference: bool = True) -> str:
-    """Markdown summary: residual slopes for each degree and eq. (19), and the IPOPT reference."""
-    from synth.albrekht import synthesize
-    from synth.plants import sipc
+def _directions(plant_spec: str, n: int) -> tuple:
+    """The SIPC's rays, or three seeded random unit rays (generic: not along a symmetry axis)."""
+    if plant_spec == "sipc":
+        return SIPC_DIRECTIONS
+    rays = np.random.default_rng(n).standard_normal((3, n))
+    return tuple(tuple(float(v) for v in row / np.linalg.norm(row)) for row in rays)
 
-    plant = sipc()
-    Q, R = np.diag(q), np.atleast_2d(r)
+
+def _diagonal(values) -> str:
+    return ", ".join(f"{v:g}" for v in values)
+
+
+def summary(
+    plant_spec: str,
+    q,
+    r,
+    degrees,
+    reference: bool = True,
+    horizon: float = 25.0,
+    intervals: int = 40,
+) -> str:
+    """Markdown summary for the plant ``plant_spec`` (a name or plant file,
+    :func:`synth.specs.load_plant`) at ``Q = diag(q)``, ``R = diag(r)``: residual slopes for
+    each degree (and the paper's eq. (19) for the SIPC) and the IPOPT reference.
+
+    Residual rays: :data:`SIPC_DIRECTIONS` for the SIPC, otherwise three seeded random unit
+    rays; reference initial states ``x0 = s * dir`` for ``s`` in :data:`REFERENCE_SCALES`, along
+    the pendulum angle for the SIPC and along the first ray otherwise.
+    """
+    from synth.albrekht import synthesize
+    from synth.specs import load_plant
+
+    plant = load_plant(plant_spec)
+    if len(q) != plant.n:
+        raise ValueError(f"--q needs {plant.n} values for plant {plant_spec}, got {len(q)}")
+    if len(r) != plant.m:
+        raise ValueError(f"--r needs {plant.m} values for plant {plant_spec}, got {len(r)}")
+    sipc = plant_spec == "sipc"
+    odd = is_odd(plant)
+    Q, R = np.diag(q), np.diag(r)
     top = max(degrees)
     ctrl = synthesize(plant, Q, R, top)
+    directions = _directions(plant_spec, plant.n)
+    if sipc:
+        title, weights = "SIPC", f"R = {r[0]:g}"
+        expected = (
+            "expected d + 3 for this\nodd plant at odd d, d + 2 at even d, whose even term "
+            "vanishes; 4 for the eq. (19)\nshortcut)."
+        )
+    else:
+        title, weights = f"plant {plant_spec}", f"R = diag({_diagonal(r)})"
+        expected = (
+            "expected d + 3 for this\nodd plant at odd d, d + 2 at even d, whose even term "
+            "vanishes)."
+            if odd
+            else "expected d + 2: V is\nright to degree d + 1)."
+        )
     lines = [
-        "# Verification summary (SIPC)",
+        f"# Verification summary ({title})",
         "",
-        f"Weights: Q = diag({', '.join(f'{v:g}' for v in q)}), R = {r:g}; cost ∫ x'Qx + u'Ru dt.",
+        f"Weights: Q = diag({_diagonal(q)}), {weights}; cost ∫ x'Qx + u'Ru dt.",
         "",
         "## HJB residual order",
         "",
         "ρ(x) = min_u [∇V·f(x,u) + x'Qx + u'Ru] with the nonlinear plant, evaluated in 40-digit",
-        "arithmetic along rays x = s·dir; slope of log|ρ| against log s (expected d + 3 for this",
-        "odd plant at odd d, d + 2 at even d, whose even term vanishes; 4 for the eq. (19)",
-        "shortcut).",
+        f"arithmetic along rays x = s·dir; slope of log|ρ| against log s ({expected}",
         "",
-        "| controller | s range | expected | slopes along the rays |",
-        "|---|---|---|---|",
     ]
-    default_scales = (0.1, 0.119, 0.141, 0.168, 0.2)
+    if not sipc:
+        rays = "; ".join("[" + ", ".join(f"{v:.3f}" for v in d) + "]" for d in directions)
+        lines += [f"Rays (x = [{', '.join(plant.state_names)}]): {rays}.", ""]
+    lines += ["| controller | s range | expected | slopes along the rays |", "|---|---|---|---|"]
     rows = [
-        (f"albrekht d={d}", ctrl.truncated(d), default_scales, expected_order(d)) for d in degrees
+        (f"albrekht d={d}", ctrl.truncated(d), RESIDUAL_SCALES, expected_order(d, odd))
+        for d in degrees
     ]
-    eq19 = synthesize(plant, Q, R, 3, method="paper-eq19")
-    rows.append(("paper-eq19 d=3", eq19, EQ19_SCALES, 4))
-    for label, c, scales, expected in rows:
-        slopes = [residual_slope(plant, c, d, scales).slope for d in SIPC_DIRECTIONS]
+    if sipc:
+        eq19 = synthesize(plant, Q, R, 3, method="paper-eq19")
+        rows.append(("paper-eq19 d=3", eq19, EQ19_SCALES, 4))
+    for label, c, scales, order in rows:
+        slopes = [residual_slope(plant, c, d, scales).slope for d in directions]
         text = ", ".join(f"{s:.3f}" for s in slopes)
-        lines.append(f"| {label} | {scales[0]:g}–{scales[-1]:g} | {expected} | {text} |")
+        lines.append(f"| {label} | {scales[0]:g}–{scales[-1]:g} | {order} | {text} |")
     if reference:
-        from synth.emit.casadi import dynamics_function
-        from synth.trajectory_optimization import optimal_cost
-
-        f = dynamics_function(plant, "f")
-        p = [plant.parameters[s] for s in plant.parameters]
-        lines += [
-            "",
-            "## Value against a trajectory-optimisation reference",
-            "",
-            "V*(x0) from Radau collocation + IPOPT on a graded mesh (T = 25 s, tail x'Px);",
-            "|V_d(x0) − V*(x0)| for the Taylor value truncated at feedback degree d.",
-            "",
-            "| x0 | V* | " + " | ".join(f"d={d}" for d in [1, *degrees]) + " |",
-            "|---|---|" + "---|" * (len(degrees) + 1),
-        ]
-        for theta0 in (0.1, 0.2, 0.4):
-            x0 = np.array([0.0, theta0, 0.0, 0.0])
-            ref = optimal_cost(lambda x, u, f=f, p=p: f(x, u, p), x0, Q, R, terminal_weight=ctrl.P)
-            errs = [abs(ctrl.truncated(d).value(x0) - ref.cost) for d in [1, *degrees]]
-            cells = " | ".join(f"{e:.2e}" for e in errs)
-            lines.append(f"| θ0 = {theta0:g} | {ref.cost:.10f} | {cells} |")
+        lines += _reference_lines(plant, ctrl, Q, R, degrees, sipc, directions, horizon, intervals)
     return "\n".join(lines) + "\n"
 
 
+def _reference_lines(plant, ctrl, Q, R, degrees, sipc, directions, horizon, intervals) -> list:
+    from synth.emit.casadi import dynamics_function
+    from synth.trajectory_optimization import optimal_cost
+
+    f = dynamics_function(plant, "f")
+    p = [plant.parameters[s] for s in plant.parameters]
+    columns = sorted({1, *degrees})
+    lines = [
+        "",
+        "## Value against a trajectory-optimisation reference",
+        "",
+        f"V*(x0) from Radau collocation + IPOPT on a graded mesh (T = {horizon:g} s, tail x'Px);",
+        "|V_d(x0) − V*(x0)| for the Taylor value truncated at feedback degree d.",
+        "",
+        "| x0 | V* | " + " | ".join(f"d={d}" for d in columns) + " |",
+        "|---|---|" + "---|" * len(columns),
+    ]
+    ray = np.array(SIPC_DIRECTIONS[0] if sipc else directions[0])
+    for scale in REFERENCE_SCALES:
+        x0 = scale * ray
+        ref = optimal_cost(
+            lambda x, u, f=f, p=p: f(x, u, p),
+            x0,
+            Q,
+            R,
+            horizon=horizon,
+            intervals=intervals,
+            terminal_weight=ctrl.P,
+        )
+        if not ref.success:
+            raise ValueError(f"the IPOPT reference failed at x0 = {x0.tolist()}: {ref.status}")
+        errs = [abs(ctrl.truncated(d).value(x0) - ref.cost) for d in columns]
+        cells = " | ".join(f"{e:.2e}" for e in errs)
+        label = f"θ0 = {scale:g}" if sipc else f"{scale:g}·dir1"
+        lines.append(f"| {label} | {ref.cost:.10f} | {cells} |")
+    return lines
+
+
 def main(argv: list[str] | None = None) -> int:
-    """``synth verify [--q 1,1,1,1] [--r 1] [--degrees 3,5,7] [--no-reference] [--out FILE]``."""
+    """``synth verify [--plant SPEC] [--q 1,...] [--r 1,...] [--degrees 3,5,7] [--no-reference]
+    [--horizon 25] [--intervals 40] [--out FILE]``."""
     import argparse
 
     class Parser(argparse.ArgumentParser):
@@ -229,24 +322,43 @@ def main(argv: list[str] | None = None) -> int:
             raise ValueError(message)
 
     parser = Parser(prog="synth verify", description=main.__doc__)
-    parser.add_argument("--q", default="1,1,1,1", help="diagonal of Q (SIPC state order)")
-    parser.add_argument("--r", default="1", help="R (scalar)")
+    parser.add_argument(
+        "--plant",
+        default="sipc",
+        metavar="SPEC",
+        help="a built-in plant name, path/to/file.py:function or package.module:function (sipc)",
+    )
+    parser.add_argument("--q", help="diagonal of Q, n values in the plant's state order (all 1)")
+    parser.add_argument("--r", help="diagonal of R, m values (all 1)")
     parser.add_argument("--degrees", default="3,5,7", help="feedback degrees to check")
     parser.add_argument("--no-reference", action="store_true", help="skip the IPOPT reference")
+    parser.add_argument("--horizon", default="25", help="IPOPT reference horizon T in s (25)")
+    parser.add_argument("--intervals", default="40", help="IPOPT reference mesh intervals (40)")
     parser.add_argument("--out", help="also write the summary (markdown) to this file")
     args = parser.parse_args(argv)
-    q = _parse_list(args.q, float, "--q")
-    r = _parse_list(args.r, float, "--r")
     degrees = _parse_list(args.degrees, int, "--degrees")
-    if len(q) != 4:
-        raise ValueError(f"--q needs 4 values for SIPC, got {len(q)}")
-    if len(r) != 1:
-        raise ValueError(f"--r needs 1 value for SIPC, got {len(r)}")
-    from synth.specs import MAX_DEGREE
+    horizon = _parse_list(args.horizon, float, "--horizon")
+    intervals = _parse_list(args.intervals, int, "--intervals")
+    from synth.specs import MAX_DEGREE, load_plant
 
     if not degrees or min(degrees) < 1 or max(degrees) > MAX_DEGREE:
         raise ValueError(f"--degrees must be integers between 1 and {MAX_DEGREE}")
-    text = sipc_summary(q, r[0], sorted(set(degrees)), reference=not args.no_reference)
+    if len(horizon) != 1 or not np.isfinite(horizon[0]) or horizon[0] <= 0:
+        raise ValueError(f"--horizon: expected one number > 0, got {args.horizon!r}")
+    if len(intervals) != 1 or intervals[0] < 2:
+        raise ValueError(f"--intervals: expected one integer >= 2, got {args.intervals!r}")
+    plant = load_plant(args.plant)
+    q = [1.0] * plant.n if args.q is None else _parse_list(args.q, float, "--q")
+    r = [1.0] * plant.m if args.r is None else _parse_list(args.r, float, "--r")
+    text = summary(
+        args.plant,
+        q,
+        r,
+        sorted(set(degrees)),
+        reference=not args.no_reference,
+        horizon=horizon[0],
+        intervals=intervals[0],
+    )
     print(text, end="")
     if args.out:
         from synth.files import write_text  # nothing half-written is left behind

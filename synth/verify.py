@@ -194,6 +194,10 @@ def _directions(plant_spec: str, n: int) -> tuple:
     return tuple(tuple(float(v) for v in row / np.linalg.norm(row)) for row in rays)
 
 
+def _count(k: int) -> str:
+    return f"{k} value" if k == 1 else f"{k} values"
+
+
 def _diagonal(values) -> str:
     return ", ".join(f"{v:g}" for v in values)
 
@@ -220,9 +224,9 @@ def summary(
 
     plant = load_plant(plant_spec)
     if len(q) != plant.n:
-        raise ValueError(f"--q needs {plant.n} values for plant {plant_spec}, got {len(q)}")
+        raise ValueError(f"--q needs {_count(plant.n)} for plant {plant_spec}, got {len(q)}")
     if len(r) != plant.m:
-        raise ValueError(f"--r needs {plant.m} values for plant {plant_spec}, got {len(r)}")
+        raise ValueError(f"--r needs {_count(plant.m)} for plant {plant_spec}, got {len(r)}")
     sipc = plant_spec == "sipc"
     odd = is_odd(plant)
     Q, R = np.diag(q), np.diag(r)

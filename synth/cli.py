@@ -182,6 +182,10 @@ def _cmd_show(args) -> int:
         raise UsageError(f"{path} is not a coefficients file ({exc})") from None
     print(header)
     print("\n".join(lines))
+    from synth.generate import stale_plant_files
+
+    for line in stale_plant_files(path.parent):
+        print(f"synth: note: {line}", file=sys.stderr)
     return 0
 
 

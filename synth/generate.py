@@ -45,6 +45,7 @@ __all__ = [
     "coefficients_document",
     "build_files",
     "write_generated",
+    "stale_plant_files",
     "MANIFEST",
 ]
 
@@ -311,6 +312,32 @@ def _spec_record(spec) -> dict:
     if source is not None and source.sha256 is not None:
         record["plant_sha256"] = source.sha256
     return record
+
+
+def stale_plant_files(folder) -> list[str]:
+    """One line per plant file (or module) recorded in ``folder/manifest.json`` whose sha256
+    is not the recorded ``plant_sha256`` any more, or which is gone: the folder is stale. A
+    relative path is taken, as when it was written, from the current folder."""
+    from synth.specs import SpecError, plant_source
+
+    try:
+        specs = json.loads((Path(folder) / MANIFEST).read_text())["specs"]
+    except (OSError, ValueError, KeyError, TypeError):
+        return []
+    stale = []
+    for spec in specs:
+        recorded = spec.get("plant_sha256") if isinstance(spec, dict) else None
+        if recorded is None:
+            continue
+        try:
+            source = plant_source(spec["plant"])
+            current = None if source is None else source.sha256
+        except SpecError as exc:
+            stale.append(f"{spec.get('name')}: {exc}")
+            continue
+        if current != recorded:
+            stale.append(f"{spec.get('name')}: plant {spec['plant']} changed since it was written")
+    return stale
 
 
 def _check_replaceable(out: Path) -> None:

@@ -222,3 +222,23 @@ def test_verify_of_a_missing_plant_file_is_one_line(tmp_path, capsys):
     assert (
         capsys.readouterr().err == f"synth: error: plant file {tmp_path}/none.py does not exist\n"
     )
+
+
+def test_show_notes_a_plant_file_changed_or_gone_since_the_folder_was_written(
+    tmp_path, capsys, vdp_file
+):
+    out = tmp_path / "ctl"
+    argv = ["design", "--plant", f"{vdp_file}:vdp", "--degree", "1", "--out", str(out)]
+    assert cli.main(argv) == 0
+    capsys.readouterr()
+    assert cli.main(["show", str(out / "vdp_lqr")]) == 0
+    assert capsys.readouterr().err == ""
+    vdp_file.write_text(VDP.replace("mu: 1.0", "mu: 2.0"))
+    assert cli.main(["show", str(out / "vdp_lqr")]) == 0
+    assert (
+        capsys.readouterr().err
+        == f"synth: note: vdp_lqr: plant {vdp_file}:vdp changed since it was written\n"
+    )
+    vdp_file.unlink()
+    assert cli.main(["show", str(out / "vdp_lqr")]) == 0
+    assert "does not exist" in capsys.readouterr().err

@@ -11,8 +11,9 @@ For a :class:`~synth.specs.ControllerSpec` called ``NAME``:
 
 For a :class:`~synth.specs.DynamicsSpec` called ``NAME``: ``NAME.c``, ``NAME.h`` and
 ``NAME.casadi`` with ``(x, u, p) -> xdot``. Every folder also gets ``README.md`` (the laws as
-readable polynomials, the conventions) and ``manifest.json`` (the specifications, the versions
-and the sha256 of every other file).
+readable polynomials, the conventions) and ``manifest.json`` (the specifications, the facts of
+each plant they name (``plants``: spec -> :meth:`synth.Plant.facts`), the versions and the
+sha256 of every other file).
 
 The whole folder is built in a sibling temporary directory and renamed into place, so a reader
 never sees a half-written set; no file holds a timestamp or a path, so the same inputs and
@@ -294,6 +295,7 @@ def build_files(specs) -> dict[str, bytes]:
         {
             "generator": "hjb-synth",
             "versions": versions(),
+            "plants": {s.plant: load_plant(s.plant).facts() for s in specs},
             "specs": [_spec_record(s) for s in specs],
             "files": {f: hashlib.sha256(b).hexdigest() for f, b in sorted(files.items())},
         }

@@ -25,7 +25,21 @@ def vdp():
     \"\"\"Van der Pol oscillator with a force input: x1' = x2, x2' = -x1 + mu (1 - x1^2) x2 + u.\"\"\"
     x1, x2, u, mu = sp.symbols("x1 x2 u mu", real=True)
     rhs = [x2, -x1 + mu * (1 - x1**2) * x2 + u]
-    return Plant([x1, x2], [u], rhs, parameters={mu: 1.0}, name="vdp")
+    units = {x1: "m", x2: "m/s", u: "N", mu: "1/(m^2 s)"}
+    return Plant([x1, x2], [u], rhs, parameters={mu: 1.0}, name="vdp", units=units)
+"""
+
+# The library SIPC under another name, as a user's own file: the kernel emitter reads its
+# declared contact and failure angle, not its name.
+RENAMED_SIPC = """
+from synth import Plant
+from synth.plants import sipc
+
+
+def mine():
+    p = sipc()
+    return Plant(p.states, p.inputs, p.full_rhs, p.parameters, name="mine", units=p.units,
+                 contacts=p.contacts, failure=p.failure, initial_state=p.initial_state)
 """
 
 
@@ -66,6 +80,11 @@ def test_design_writes_a_plant_files_controller(tmp_path, capsys, vdp_file):
     (record,) = json.loads((out / "manifest.json").read_text())["specs"]
     assert record["plant"] == f"{vdp_file}:vdp"
     assert record["plant_sha256"] == hashlib.sha256(vdp_file.read_bytes()).hexdigest()
+    facts = json.loads((out / "manifest.json").read_text())["plants"][f"{vdp_file}:vdp"]
+    assert facts["name"] == "vdp" and facts["contacts"] == [] and facts["failure"] is None
+    assert facts["states"] == [{"name": "x1", "unit": "m"}, {"name": "x2", "unit": "m/s"}]
+    assert facts["inputs"] == [{"name": "u", "unit": "N"}]
+    assert facts["parameters"] == [{"name": "mu", "default": 1.0, "unit": "1/(m^2 s)"}]
     capsys.readouterr()
     assert cli.main(["show", str(out / "vdp_noc3")]) == 0
     shown = capsys.readouterr().out
@@ -79,6 +98,19 @@ def test_design_of_a_library_plant_defaults_to_identity_weights_and_the_plant_na
     doc = json.loads((out / "two_input_noc2.coefficients.json").read_text())
     assert doc["Q"] == np.eye(2).tolist() and doc["R"] == np.eye(2).tolist()
     assert doc["input_names"] == ["u1", "u2"] and len(doc["feedback"]) == 2
+
+
+def test_design_writes_the_kernel_for_a_plant_file_with_a_supported_contact(tmp_path):
+    path = tmp_path / "mine.py"
+    path.write_text(RENAMED_SIPC)
+    out = tmp_path / "ctl"
+    assert cli.main(["design", "--plant", f"{path}:mine", "--degree", "1", "--out", str(out)]) == 0
+    names = sorted(p.name for p in out.iterdir())
+    assert "mine_lqr_closed_loop.c" in names and "mine_lqr_closed_loop.h" in names
+    assert "no closed-loop kernel" not in (out / "README.md").read_text()
+    facts = json.loads((out / "manifest.json").read_text())["plants"][f"{path}:mine"]
+    assert [c["name"] for c in facts["contacts"]] == ["cart"]
+    assert facts["contacts"][0]["velocity"] == "Xdot" and facts["initial_state"][1] == 0.3488
 
 
 def test_design_on_the_sipc_writes_what_synth_sipc_writes(tmp_path):

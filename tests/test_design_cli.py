@@ -9,12 +9,15 @@ import re
 import subprocess
 import sys
 import textwrap
+from pathlib import Path
 
 import numpy as np
 import pytest
 import scipy.linalg
 
 from synth import cli
+
+README = Path(__file__).resolve().parents[1] / "README.md"
 
 VDP = """
 import sympy as sp
@@ -274,3 +277,17 @@ def test_show_notes_a_plant_file_changed_or_gone_since_the_folder_was_written(
     vdp_file.unlink()
     assert cli.main(["show", str(out / "vdp_lqr")]) == 0
     assert "does not exist" in capsys.readouterr().err
+
+
+def test_the_readme_plant_file_goes_through_synth_design_and_show(tmp_path, monkeypatch, capsys):
+    text = README.read_text()
+    code = re.search(r"```python\n# plants/vdp.py[^\n]*\n(.*?)```", text, re.S).group(1)
+    (tmp_path / "plants").mkdir()
+    (tmp_path / "plants" / "vdp.py").write_text(code)
+    monkeypatch.chdir(tmp_path)
+    design = re.search(r"^synth (design --plant plants/vdp.py:vdp .*)$", text, re.M).group(1)
+    assert cli.main(design.split()) == 0
+    show = re.search(r"^synth (show build/vdp/vdp_noc3) +# (u = .*) \+ \.\.\.$", text, re.M)
+    capsys.readouterr()
+    assert cli.main(show.group(1).split()) == 0
+    assert show.group(2) in capsys.readouterr().out

@@ -159,7 +159,9 @@ def _law_lines(document: dict) -> list[str]:
     return lines
 
 
-def _readme(entries: list[tuple], files: list[str]) -> bytes:
+def _readme(entries: list[tuple], files: list[str], no_kernel: dict | None = None) -> bytes:
+    """The folder's README; ``no_kernel``: controller name -> why it has no closed-loop kernel."""
+    no_kernel = no_kernel or {}
     out = [
         "# Generated controllers and plant models",
         "",
@@ -209,7 +211,7 @@ def _readme(entries: list[tuple], files: list[str]) -> bytes:
             f"- x = [{', '.join(doc['state_names'])}], u = [{', '.join(doc['input_names'])}]",
             f"- Q = [{q}], R = [{r}]",
             f"- parameters: {params or 'none'}",
-            *_no_kernel_note(name, doc["plant"], files),
+            *_no_kernel_note(name, no_kernel.get(name)),
             "",
             "```text",
             *_law_lines(doc),
@@ -223,17 +225,30 @@ def _readme(entries: list[tuple], files: list[str]) -> bytes:
     return ("\n".join(out) + "\n").encode()
 
 
-def _no_kernel_note(name: str, plant: str, files: list[str]) -> list[str]:
-    """A README line for a controller written without its closed-loop kernel (not an error:
+def _no_kernel_note(name: str, reason: str | None) -> list[str]:
+    """README lines for a controller written without its closed-loop kernel (not an error:
     :mod:`synth.emit.closed_loop` emits kernels only for the plants it supports)."""
+    import textwrap
+
     from synth.emit.closed_loop import closed_loop_name
 
-    if f"{closed_loop_name(name)}.c" in files:
+    if reason is None:
         return []
-    return [
-        f"- no closed-loop kernel (`{closed_loop_name(name)}.c`): the kernel emitter",
-        f"  (`synth/emit/closed_loop.py`) does not support plant `{plant}`",
-    ]
+    reason = reason.removeprefix("closed-loop kernel: ")
+    text = f"no closed-loop kernel (`{closed_loop_name(name)}.c`): {reason}"
+    lines = textwrap.wrap(text, 94)
+    return [f"- {lines[0]}", *(f"  {line}" for line in lines[1:])]
+
+
+def _kernel_refusal(plant) -> str:
+    """Why the kernel emitter does not support ``plant`` (the message of its ValueError)."""
+    from synth.emit.closed_loop import kernel_indices, simulated_plant
+
+    try:
+        kernel_indices(simulated_plant(plant))
+    except ValueError as exc:
+        return str(exc)
+    return "the kernel emitter does not support this plant"
 
 
 def build_files(specs) -> dict[str, bytes]:
@@ -262,6 +277,7 @@ def build_files(specs) -> dict[str, bytes]:
         files[fname] = data
 
     entries = []
+    no_kernel: dict[str, str] = {}  # controller name -> why no closed-loop kernel
     loop_plants: dict[str, tuple[str, str]] = {}  # plant name -> plant_sources: once a build
     for spec in specs:
         name = spec.name
@@ -288,9 +304,11 @@ def build_files(specs) -> dict[str, bytes]:
                 )
                 put(f"{closed_loop_name(name)}.c", loop_c.encode())
                 put(f"{closed_loop_name(name)}.h", loop_h.encode())
+            else:
+                no_kernel[name] = _kernel_refusal(design)
         put(f"{name}.c", c.encode())
         put(f"{name}.h", h.encode())
-    files["README.md"] = _readme(entries, sorted(files) + ["README.md", MANIFEST])
+    files["README.md"] = _readme(entries, sorted(files) + ["README.md", MANIFEST], no_kernel)
     files[MANIFEST] = _json(
         {
             "generator": "hjb-synth",

@@ -76,7 +76,7 @@ def test_design_writes_a_plant_files_controller(tmp_path, capsys, vdp_file):
         "vdp_noc3_value.casadi",
     ]  # no closed-loop kernel for this plant: a note in the README, not an error
     readme = (out / "README.md").read_text()
-    assert "no closed-loop kernel (`vdp_noc3_closed_loop.c`)" in readme
+    assert "- no closed-loop kernel (`vdp_noc3_closed_loop.c`): expected a cart-pendulum" in readme
     doc = json.loads((out / "vdp_noc3.coefficients.json").read_text())
     np.testing.assert_allclose(doc["K"], _vdp_lqr(0.5, [1, 2], 0.5), rtol=1e-10)
     assert doc["parameters"] == {"mu": 0.5} and doc["degree"] == 3

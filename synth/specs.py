@@ -56,8 +56,9 @@ def _identity(n: int) -> tuple[tuple[float, ...], ...]:
 class ControllerSpec:
     """A controller to synthesise: ``synthesize(plant, Q, R, degree, parameters, method)``.
 
-    ``Q``, ``R`` are full matrices as nested tuples; ``parameters`` overrides plant defaults
-    as sorted ``(name, value)`` pairs.
+    ``plant`` is a plant spec (:func:`load_plant`: a built-in name, ``PATH.py:FUNCTION`` or
+    ``MODULE:FUNCTION``); ``Q``, ``R`` are full matrices as nested tuples; ``parameters``
+    overrides plant defaults as sorted ``(name, value)`` pairs.
     """
 
     name: str
@@ -83,7 +84,7 @@ class ControllerSpec:
 
 @dataclass(frozen=True)
 class DynamicsSpec:
-    """The plant dynamics ``xdot = f(x, u, p)`` of a built-in plant, parameters as inputs."""
+    """The plant dynamics ``xdot = f(x, u, p)`` of a plant spec, parameters as inputs."""
 
     name: str
     plant: str

@@ -136,6 +136,23 @@ PLANT_FILES = {
     "function_raises": "def vdp():\n    raise ValueError('mass must be > 0')\n",
     "not_a_function": "vdp = 3\n",
     "exits": "import sys\nsys.exit(3)\n",
+    "equilibrium_not_at_zero": textwrap.dedent("""
+        import sympy as sp
+        from synth import Plant
+
+        def vdp():
+            x1, x2, u = sp.symbols("x1 x2 u")
+            return Plant([x1, x2], [u], [x2 + 1, -x1 + u], name="shifted")
+        """),
+    "contact_velocity_not_a_state": textwrap.dedent("""
+        import sympy as sp
+        from synth import Contact, Plant
+
+        def vdp():
+            x1, x2, u, F, w = sp.symbols("x1 x2 u F w")
+            cart = Contact("cart", velocity=w, force=F)
+            return Plant([x1, x2], [u], [x2, -x1 + u - F], contacts=[cart], name="bad")
+        """),
     # x1' = x1 is unstable and no input reaches it: no stabilising design exists
     "unstabilisable": textwrap.dedent("""
         import sympy as sp
@@ -162,6 +179,13 @@ BAD_DESIGNS = {
     "r_wrong_count": (None, "", ["--r", "1,1"], "R needs 1 diagonal entry, got 2"),
     "unknown_param": (None, "", ["--param", "M1=2"], "unknown parameter 'M1' .*\\(mu\\)"),
     "unstabilisable": ("unstabilisable", "", [], "not stabili[sz]able"),
+    "equilibrium_not_at_zero": ("equilibrium_not_at_zero", "", [], "not an equilibrium"),
+    "contact_velocity_not_a_state": (
+        "contact_velocity_not_a_state",
+        "",
+        [],
+        "raised PlantError: contact cart: velocity w is not a state",
+    ),
     "unknown_library_plant": (None, "@furutaa", [], "unknown plant 'furutaa'"),
 }
 

@@ -245,9 +245,8 @@ def _design_options(parser, q_help: str, q_default) -> None:
     """Options shared by ``synth design`` and ``synth sipc``."""
     parser.add_argument("--degree", type=int, default=3, help="feedback degree, 1..12 (3)")
     parser.add_argument("--q", default=q_default, help=q_help)
-    parser.add_argument(
-        "--r", default=None if q_default is None else "1", help="diagonal of R, m numbers (1)"
-    )
+    r_help = "diagonal of R, m numbers (all 1)" if q_default is None else "R (1)"
+    parser.add_argument("--r", default=None if q_default is None else "1", help=r_help)
     parser.add_argument("--method", default="albrekht", help="albrekht (default) or paper-eq19")
     parser.add_argument(
         "--param",

@@ -89,28 +89,16 @@ def _write(out, specs) -> int:
     return 0
 
 
-def _parameters(items: list[str]) -> dict[str, float]:
-    """``--param NAME=VALUE`` options as a dict (names are checked against the plant later)."""
-    parameters = {}
-    for item in items:
-        key, sep, value = item.partition("=")
-        if not sep:
-            raise UsageError(f"--param: expected NAME=VALUE, got {item!r}")
-        values = _numbers(value, "--param")
-        if len(values) != 1:
-            raise UsageError(f"--param: {key.strip()} takes one number, got {value.strip()!r}")
-        parameters[key.strip()] = values[0]
-    return parameters
-
-
 def _cmd_design(args) -> int:
     """``synth design`` and its shortcut ``synth sipc``: one controller into ``--out``."""
+    from synth.specs import parameter_assignments
+
     spec = _controller_spec(
         args.plant,
         args.degree,
         None if args.q is None else _numbers(args.q, "--q"),
         None if args.r is None else _numbers(args.r, "--r"),
-        _parameters(args.param),
+        parameter_assignments(args.param),
         args.method,
         args.name,
     )

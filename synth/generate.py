@@ -177,7 +177,7 @@ def _readme(entries: list[tuple], files: list[str], no_kernel: dict | None = Non
         "- Monomials are ordered graded-colexicographically (`synth/polynomials.py`); in",
         '  `NAME.coefficients.json` a key `"e1,...,en"` lists the exponent of each state in the',
         "  order of `state_names`; each coefficient is the correctly rounded double of the exact",
-        "  solution (`\"precision\": \"exact\"`, written as Python `repr`), exact zeros omitted.",
+        '  solution (`"precision": "exact"`, written as Python `repr`), exact zeros omitted.',
         "- C: `void NAME(const double *x, double *u)`; dynamics",
         "  `void NAME(const double *x, const double *u, const double *p, double *xdot)` with `p`",
         "  the plant parameters in the order listed below. CasADi: `casadi.Function.load(path)`;",

@@ -35,6 +35,7 @@ __all__ = [
     "rebase_plant_spec",
     "PlantSource",
     "weight_matrix",
+    "parameter_assignments",
     "spec_from_dict",
     "check",
     "check_name",
@@ -281,6 +282,23 @@ def weight_matrix(value, size: int, what: str) -> tuple:
     if not np.all(np.isfinite(M)):
         raise SpecError(f"{what} must be finite")
     return tuple(tuple(float(v) for v in row) for row in M)
+
+
+def parameter_assignments(items) -> dict[str, float]:
+    """``--param NAME=VALUE`` options as ``{NAME: float}`` (names are checked against the plant
+    later, by :func:`check` or :meth:`synth.Plant.resolve_parameters`)."""
+    parameters = {}
+    for item in items:
+        key, sep, value = item.partition("=")
+        if not sep or not key.strip():
+            raise SpecError(f"--param: expected NAME=VALUE, got {item!r}")
+        try:
+            parameters[key.strip()] = float(value)
+        except ValueError:
+            raise SpecError(
+                f"--param: {key.strip()} takes one number, got {value.strip()!r}"
+            ) from None
+    return parameters
 
 
 def check_name(name) -> str:

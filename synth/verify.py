@@ -165,10 +165,11 @@ def expected_order(degree: int, odd: bool = True) -> int:
     return degree + 3 if odd and degree % 2 else degree + 2
 
 
-def is_odd(plant: Plant, samples: int = 4) -> bool:
-    """``f(-x, -u) = -f(x, u)`` at the default parameters, checked at seeded random points
-    (to 1e-12 relative; an odd plant's even Taylor terms vanish)."""
-    f = sp.lambdify([plant.states, plant.inputs], plant.numeric_rhs(), modules="numpy")
+def is_odd(plant: Plant, samples: int = 4, parameters=None) -> bool:
+    """``f(-x, -u) = -f(x, u)`` at the parameters (defaults updated by ``parameters``), checked
+    at seeded random points (to 1e-12 relative; an odd plant's even Taylor terms vanish)."""
+    rhs = plant.numeric_rhs(parameters)
+    f = sp.lambdify([plant.states, plant.inputs], rhs, modules="numpy")
     rng = np.random.default_rng(0)
     for _ in range(samples):
         x, u = rng.uniform(-0.5, 0.5, plant.n), rng.uniform(-0.5, 0.5, plant.m)
@@ -210,10 +211,12 @@ def summary(
     reference: bool = True,
     horizon: float = 25.0,
     intervals: int = 40,
+    parameters=None,
 ) -> str:
     """Markdown summary for the plant ``plant_spec`` (a name or plant file,
     :func:`synth.specs.load_plant`) at ``Q = diag(q)``, ``R = diag(r)``: residual slopes for
-    each degree (and the paper's eq. (19) for the SIPC) and the IPOPT reference.
+    each degree (and the paper's eq. (19) for the SIPC) and the IPOPT reference; ``parameters``
+    ({name: value}) overrides the plant's defaults.
 
     Residual rays: :data:`SIPC_DIRECTIONS` for the SIPC, otherwise three seeded random unit
     rays; reference initial states ``x0 = s * dir`` for ``s`` in :data:`REFERENCE_SCALES`, along
@@ -228,10 +231,11 @@ def summary(
     if len(r) != plant.m:
         raise ValueError(f"--r needs {_count(plant.m)} for plant {plant_spec}, got {len(r)}")
     sipc = plant_spec == "sipc"
-    odd = is_odd(plant)
+    values = plant.resolve_parameters(parameters)  # unknown names: one-line PlantError
+    odd = is_odd(plant, parameters=parameters)
     Q, R = np.diag(q), np.diag(r)
     top = max(degrees)
-    ctrl = synthesize(plant, Q, R, top)
+    ctrl = synthesize(plant, Q, R, top, parameters=parameters)
     directions = _directions(plant_spec, plant.n)
     if sipc:
         title, weights = "SIPC", f"R = {r[0]:g}"
@@ -247,10 +251,12 @@ def summary(
             if odd
             else "expected d + 2: V is\nright to degree d + 1)."
         )
+    overrides = ", ".join(f"{k} = {v:g}" for k, v in sorted((parameters or {}).items()))
+    overrides = f"; parameters {overrides}" if overrides else ""
     lines = [
         f"# Verification summary ({title})",
         "",
-        f"Weights: Q = diag({_diagonal(q)}), {weights}; cost ∫ x'Qx + u'Ru dt.",
+        f"Weights: Q = diag({_diagonal(q)}), {weights}{overrides}; cost ∫ x'Qx + u'Ru dt.",
         "",
         "## HJB residual order",
         "",
@@ -267,23 +273,25 @@ def summary(
         for d in degrees
     ]
     if sipc:
-        eq19 = synthesize(plant, Q, R, 3, method="paper-eq19")
+        eq19 = synthesize(plant, Q, R, 3, parameters=parameters, method="paper-eq19")
         rows.append(("paper-eq19 d=3", eq19, EQ19_SCALES, 4))
     for label, c, scales, order in rows:
         slopes = [residual_slope(plant, c, d, scales).slope for d in directions]
         text = ", ".join(f"{s:.3f}" for s in slopes)
         lines.append(f"| {label} | {scales[0]:g}–{scales[-1]:g} | {order} | {text} |")
     if reference:
-        lines += _reference_lines(plant, ctrl, Q, R, degrees, sipc, directions, horizon, intervals)
+        p = [values[s] for s in plant.parameters]
+        lines += _reference_lines(
+            plant, ctrl, Q, R, degrees, sipc, directions, p, horizon, intervals
+        )
     return "\n".join(lines) + "\n"
 
 
-def _reference_lines(plant, ctrl, Q, R, degrees, sipc, directions, horizon, intervals) -> list:
+def _reference_lines(plant, ctrl, Q, R, degrees, sipc, directions, p, horizon, intervals) -> list:
     from synth.emit.casadi import dynamics_function
     from synth.trajectory_optimization import optimal_cost
 
     f = dynamics_function(plant, "f")
-    p = [plant.parameters[s] for s in plant.parameters]
     columns = sorted({1, *degrees})
     lines = [
         "",
@@ -317,8 +325,8 @@ def _reference_lines(plant, ctrl, Q, R, degrees, sipc, directions, horizon, inte
 
 
 def main(argv: list[str] | None = None) -> int:
-    """``synth verify [--plant SPEC] [--q 1,...] [--r 1,...] [--degrees 3,5,7] [--no-reference]
-    [--horizon 25] [--intervals 40] [--out FILE]``."""
+    """``synth verify [--plant SPEC] [--q 1,...] [--r 1,...] [--param NAME=VALUE] [--degrees 3,5,7]
+    [--no-reference] [--horizon 25] [--intervals 40] [--out FILE]``."""
     import argparse
 
     class Parser(argparse.ArgumentParser):
@@ -334,6 +342,13 @@ def main(argv: list[str] | None = None) -> int:
     )
     parser.add_argument("--q", help="diagonal of Q, n values in the plant's state order (all 1)")
     parser.add_argument("--r", help="diagonal of R, m values (all 1)")
+    parser.add_argument(
+        "--param",
+        action="append",
+        default=[],
+        metavar="NAME=VALUE",
+        help="override a plant parameter (its default); repeatable",
+    )
     parser.add_argument("--degrees", default="3,5,7", help="feedback degrees to check")
     parser.add_argument("--no-reference", action="store_true", help="skip the IPOPT reference")
     parser.add_argument("--horizon", default="25", help="IPOPT reference horizon T in s (25)")
@@ -343,7 +358,7 @@ def main(argv: list[str] | None = None) -> int:
     degrees = _parse_list(args.degrees, int, "--degrees")
     horizon = _parse_list(args.horizon, float, "--horizon")
     intervals = _parse_list(args.intervals, int, "--intervals")
-    from synth.specs import MAX_DEGREE, load_plant
+    from synth.specs import MAX_DEGREE, load_plant, parameter_assignments
 
     if not degrees or min(degrees) < 1 or max(degrees) > MAX_DEGREE:
         raise ValueError(f"--degrees must be integers between 1 and {MAX_DEGREE}")
@@ -362,6 +377,7 @@ def main(argv: list[str] | None = None) -> int:
         reference=not args.no_reference,
         horizon=horizon[0],
         intervals=intervals[0],
+        parameters=parameter_assignments(args.param),
     )
     print(text, end="")
     if args.out:

@@ -237,9 +237,11 @@ def _slopes(text: str) -> dict[str, tuple[int, list[float]]]:
 def test_verify_a_plant_file_measures_the_expected_residual_orders(tmp_path, capsys, vdp_file):
     out = tmp_path / "verification.md"
     argv = ["verify", "--plant", f"{vdp_file}:vdp", "--degrees", "1,3", "--q", "1,2"]
-    assert cli.main([*argv, "--horizon", "12", "--intervals", "20", "--out", str(out)]) == 0
+    argv += ["--param", "mu=0.5", "--horizon", "12", "--intervals", "20", "--out", str(out)]
+    assert cli.main(argv) == 0
     text = capsys.readouterr().out
     assert text == out.read_text() and text.startswith(f"# Verification summary (plant {vdp_file}")
+    assert "R = diag(1); parameters mu = 0.5; cost" in text
     slopes = _slopes(text)
     # VdP is odd (f(-x, -u) = -f(x, u)): d + 3 at odd d
     assert {k: v[0] for k, v in slopes.items()} == {"albrekht d=1": 4, "albrekht d=3": 6}
@@ -247,7 +249,8 @@ def test_verify_a_plant_file_measures_the_expected_residual_orders(tmp_path, cap
         assert all(abs(v - order) < 0.1 for v in values), (order, values)
     errors = re.findall(r"^\| 0\.\d·dir1 \| [\d.]+ \| ([\d.e+-]+) \| ([\d.e+-]+) \|$", text, re.M)
     assert len(errors) == 3
-    assert all(float(d3) < 1e-2 * float(d1) for d1, d3 in errors)  # the series beats the LQR
+    # the series beats the LQR: the reference solves the same plant (mu = 0.5, not the default)
+    assert all(float(d3) < 1e-2 * float(d1) for d1, d3 in errors)
 
 
 def test_verify_of_a_non_odd_plant_expects_d_plus_2(tmp_path, capsys, vdp_file):
@@ -265,6 +268,8 @@ def test_verify_of_a_non_odd_plant_expects_d_plus_2(tmp_path, capsys, vdp_file):
         (["--r", "1,1"], "--r needs 1 value for"),
         (["--horizon", "0"], "--horizon"),
         (["--intervals", "1"], "--intervals"),
+        (["--param", "k=1"], "unknown parameter 'k' for plant vdp"),
+        (["--param", "mu"], "--param: expected NAME=VALUE"),
     ],
 )
 def test_verify_bad_input_for_a_plant_file_is_one_line(tmp_path, capsys, vdp_file, extra, message):

@@ -236,6 +236,12 @@ def _design_options(parser, q_help: str, q_default) -> None:
     r_help = "diagonal of R, m numbers (all 1)" if q_default is None else "R (1)"
     parser.add_argument("--r", default=None if q_default is None else "1", help=r_help)
     parser.add_argument("--method", default="albrekht", help="albrekht (default) or paper-eq19")
+    add_param_option(parser)
+
+
+def add_param_option(parser) -> None:
+    """``--param NAME=VALUE`` (repeatable), read by :func:`synth.specs.parameter_assignments`;
+    shared by ``synth design``, ``synth sipc`` and ``synth verify``."""
     parser.add_argument(
         "--param",
         action="append",

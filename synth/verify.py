@@ -329,6 +329,8 @@ def main(argv: list[str] | None = None) -> int:
     [--no-reference] [--horizon 25] [--intervals 40] [--out FILE]``."""
     import argparse
 
+    from synth.cli import add_param_option
+
     class Parser(argparse.ArgumentParser):
         def error(self, message):
             raise ValueError(message)
@@ -342,13 +344,7 @@ def main(argv: list[str] | None = None) -> int:
     )
     parser.add_argument("--q", help="diagonal of Q, n values in the plant's state order (all 1)")
     parser.add_argument("--r", help="diagonal of R, m values (all 1)")
-    parser.add_argument(
-        "--param",
-        action="append",
-        default=[],
-        metavar="NAME=VALUE",
-        help="override a plant parameter (its default); repeatable",
-    )
+    add_param_option(parser)
     parser.add_argument("--degrees", default="3,5,7", help="feedback degrees to check")
     parser.add_argument("--no-reference", action="store_true", help="skip the IPOPT reference")
     parser.add_argument("--horizon", default="25", help="IPOPT reference horizon T in s (25)")

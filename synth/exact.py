@@ -283,8 +283,8 @@ INVERSE_PRECISION = 128
 
 def refined_solve(L, b) -> list:
     """Enclosures of the solution of ``L x = b`` (arb_mat, ``b`` a column) at the working
-    precision, by iterative refinement with an approximate inverse ``C`` at
-    :data:`INVERSE_PRECISION` bits and the rigorous bound
+    precision, by iterative refinement with an approximate inverse ``C`` (doubles; its
+    defect ``I - CL`` bounded at :data:`INVERSE_PRECISION` bits) and the rigorous bound
 
         ‖x - x̃‖∞ <= ‖C (b - L x̃)‖∞ / (1 - ‖I - C L‖∞)    when ‖I - C L‖∞ < 1
 
@@ -297,10 +297,17 @@ def refined_solve(L, b) -> list:
     prec = ctx.prec
     ctx.prec = INVERSE_PRECISION
     try:
-        try:
-            C = L.mid().inv().mid()
-        except ZeroDivisionError:
-            raise _UndecidedError from None
+        # any approximate inverse will do (the bound below is rigorous for every C): LAPACK's,
+        # whose last bits may follow the machine, never reaches a decided rounding
+        mid = np.array([[float(L[i, j].mid()) for j in range(N)] for i in range(N)])
+        with np.errstate(all="ignore"):
+            try:
+                inverse = np.linalg.inv(mid)
+            except np.linalg.LinAlgError:
+                raise _UndecidedError from None
+        if not np.all(np.isfinite(inverse)):
+            raise _UndecidedError
+        C = arb_mat(N, N, inverse.ravel().tolist())
         E = C * L
         for i in range(N):
             E[i, i] -= 1

@@ -62,3 +62,23 @@ def test_a_float_exponent_is_taken_exactly_and_sinc_by_its_limits():
     F = taylor_terms(sp.Matrix([sp.sinc(x)]), [x, u], 4)
     series = [F[k][0, poly.rank_exponents(np.array([[k, 0]]))[0]] for k in range(5)]
     assert series == pytest.approx([1.0, 0.0, -1.0 / 6.0, 0.0, 1.0 / 120.0], rel=1e-14, abs=1e-15)
+
+
+@pytest.mark.parametrize("expr", ZOO, ids=[f"expr{i}" for i in range(len(ZOO))])
+def test_taylor_terms_in_exact_and_ball_arithmetic_enclose_the_double_ones(expr):
+    """The exact path's Taylor data (rationals, or balls where a function's value is
+    irrational) hold the double path's values to rounding, and are finite balls."""
+    from synth.scalars import Balls
+
+    variables = [x, y, u]
+    values = {c: 1.7}
+    F = taylor_terms(sp.Matrix([expr]), variables, 5, values)
+    balls = Balls(256)
+    with balls.working():
+        G = taylor_terms(sp.Matrix([expr]), variables, 5, values, balls)
+        for k in range(6):
+            for got, want in zip(G[k].ravel(), F[k].ravel(), strict=True):
+                value = float(got.mid()) if hasattr(got, "mid") else float(got)
+                assert value == pytest.approx(want, rel=1e-12, abs=1e-12)
+                if hasattr(got, "rad"):
+                    assert float(got.rad()) < 1e-60

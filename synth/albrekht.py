@@ -236,7 +236,13 @@ def synthesize(
     K, P, A_cl = design.K, design.P, design.closed_loop
     extra = {}
     if precision == "exact":
-        from synth.exact import exact_series
+        from synth.exact import MAX_UNKNOWNS, exact_feasible, exact_series
+
+        if not exact_feasible(n, degree):
+            raise SynthesisError(
+                f"exact coefficients for {n} states at degree {degree} need dense ball systems "
+                f"beyond {MAX_UNKNOWNS} unknowns: use precision='double'"
+            )
 
         exact = exact_series(plant, Q, R, degree, values, method, P)
         K, P, V, U = exact.K, exact.P, exact.value_terms, exact.feedback_terms

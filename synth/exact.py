@@ -50,6 +50,8 @@ __all__ = [
     "refined_solve",
     "START_PRECISION",
     "MAX_PRECISION",
+    "MAX_UNKNOWNS",
+    "exact_feasible",
 ]
 
 #: first working precision in bits: enough, with the refined solves, for an exact zero that
@@ -58,6 +60,15 @@ __all__ = [
 START_PRECISION = 1216
 #: beyond this the computation stops with an error instead of guessing
 MAX_PRECISION = 4096
+#: largest dense ball system (operator of eq. 18, or the n² Riccati unknowns) of the exact
+#: path: 800 unknowns at 1216 bits hold about 130 MB and take seconds
+MAX_UNKNOWNS = 800
+
+
+def exact_feasible(n: int, degree: int) -> bool:
+    """Whether the exact path's dense systems for ``n`` states and feedback degree ``degree``
+    stay within :data:`MAX_UNKNOWNS` (the largest is the value term of degree ``degree + 1``)."""
+    return max(n * n, poly.count(n, degree + 1) if degree >= 2 else 0) <= MAX_UNKNOWNS
 
 
 @dataclass(frozen=True)
@@ -191,29 +202,45 @@ def _unvec(v, n):
     return arb_mat(n, n, [v[i, 0] for i in range(n * n)])
 
 
+def _approximate_inverse(M):
+    """An approximate inverse of the midpoints of ``M`` (arb_mat), from LAPACK in doubles, as
+    an exact arb_mat. Any approximation serves: the bounds that use it are rigorous for every
+    one, so its last bits (which may follow the machine) never reach a decided rounding."""
+    from flint import arb_mat
+
+    N = M.nrows()
+    mid = np.array([[float(M[i, j].mid()) for j in range(N)] for i in range(N)])
+    with np.errstate(all="ignore"):
+        try:
+            inverse = np.linalg.inv(mid)
+        except np.linalg.LinAlgError:
+            raise _UndecidedError from None
+    if not np.all(np.isfinite(inverse)):
+        raise _UndecidedError
+    return arb_mat(N, N, inverse.ravel().tolist())
+
+
 def riccati_enclosure(A, B, Q, R, P0: np.ndarray):
     """A ball matrix proven to hold the CARE solution near ``P0`` (see the module docstring),
-    or None when the Krawczyk test fails at this precision."""
-    from flint import arb, arb_mat
+    or None when the Krawczyk test fails at this precision.
+
+    Newton's steps solve their Lyapunov equations by :func:`refined_solve`; the Krawczyk
+    operator ``K(X) = P̃ - Y F(P̃) + (I - Y F'(X))(X - P̃)`` takes ``Y`` from
+    :func:`_approximate_inverse` and forms ``I - Y F'(X)`` at :data:`INVERSE_PRECISION` bits
+    (it multiplies a box of radius ~2^-prec: its own accuracy hardly matters)."""
+    from flint import arb, arb_mat, ctx
 
     A, B, Q, R = (_arb_mat(M) for M in (A, B, Q, R))
     n = A.nrows()
     S = B * R.inv() * B.transpose()
     X = _arb_mat(P0)
-    from flint import ctx
-
-    for _ in range(int(math.log2(ctx.prec / 40)) + 3):  # quadratic from ~1e-16
-        Acl = A - S * X
-        rhs = _vec(-(Q + X * S * X))
-        try:
-            X = _unvec(_lyapunov_matrix(Acl).solve(rhs), n).mid()
-        except ZeroDivisionError:
-            return None
-        X = ((X + X.transpose()) / 2).mid()
-    J = _lyapunov_matrix(A - S * X).mid()
     try:
-        Y = J.inv().mid()
-    except ZeroDivisionError:
+        for _ in range(int(math.log2(ctx.prec / 40)) + 3):  # quadratic from ~1e-16
+            step = refined_solve(_lyapunov_matrix(A - S * X), _vec(-(Q + X * S * X)))
+            X = _unvec(arb_mat(n * n, 1, step), n).mid()
+            X = ((X + X.transpose()) / 2).mid()
+        Y = _approximate_inverse(_lyapunov_matrix(A - S * X))
+    except _UndecidedError:
         return None
     step = Y * _vec(_care_residual(A, S, Q, X))
     size = max(abs(step[i, 0]).upper() for i in range(n * n))
@@ -221,11 +248,16 @@ def riccati_enclosure(A, B, Q, R, P0: np.ndarray):
     r = arb(10) * size + scale * arb(2) ** (-ctx.prec + 8)
     box = arb_mat(n, n, [arb(0, r.upper())] * (n * n))  # X - P̃
     Xbox = X + box
-    Jbox = _lyapunov_matrix(A - S * Xbox)
-    eye = arb_mat(n * n, n * n)
-    for i in range(n * n):
-        eye[i, i] = 1
-    K = _vec(X) - step + (eye - Y * Jbox) * _vec(box)
+    prec = ctx.prec
+    ctx.prec = INVERSE_PRECISION
+    try:
+        defect = -(Y * _lyapunov_matrix(A - S * Xbox))
+        for i in range(n * n):
+            defect[i, i] += 1
+        contraction = defect * _vec(box)
+    finally:
+        ctx.prec = prec
+    K = _vec(X) - step + contraction
     Xv = _vec(Xbox)
     if not all(Xv[i, 0].contains_interior(K[i, 0]) for i in range(n * n)):
         return None
@@ -297,17 +329,7 @@ def refined_solve(L, b) -> list:
     prec = ctx.prec
     ctx.prec = INVERSE_PRECISION
     try:
-        # any approximate inverse will do (the bound below is rigorous for every C): LAPACK's,
-        # whose last bits may follow the machine, never reaches a decided rounding
-        mid = np.array([[float(L[i, j].mid()) for j in range(N)] for i in range(N)])
-        with np.errstate(all="ignore"):
-            try:
-                inverse = np.linalg.inv(mid)
-            except np.linalg.LinAlgError:
-                raise _UndecidedError from None
-        if not np.all(np.isfinite(inverse)):
-            raise _UndecidedError
-        C = arb_mat(N, N, inverse.ravel().tolist())
+        C = _approximate_inverse(L)
         E = C * L
         for i in range(N):
             E[i, i] -= 1

@@ -57,13 +57,18 @@ class OutputError(ValueError):
     """The output folder cannot be (re)placed: it is a file or holds files not written by us."""
 
 
-def synthesize_spec(spec: ControllerSpec, precision: str = "exact"):
-    """The :class:`~synth.controller.Controller` of a checked specification; what is written
-    uses ``precision="exact"`` (correctly rounded coefficients, the same bytes on any CPU)."""
+def synthesize_spec(spec: ControllerSpec, precision: str | None = None):
+    """The :class:`~synth.controller.Controller` of a checked specification. What is written
+    uses ``precision="exact"`` (correctly rounded coefficients, the same bytes on any CPU)
+    where :func:`synth.exact.exact_feasible`, else ``"double"`` (recorded in the file)."""
     from synth import synthesize
+    from synth.exact import exact_feasible
 
+    plant = load_plant(spec.plant)
+    if precision is None:
+        precision = "exact" if exact_feasible(plant.n, spec.degree) else "double"
     return synthesize(
-        load_plant(spec.plant),
+        plant,
         np.array(spec.Q, dtype=float),
         np.array(spec.R, dtype=float),
         spec.degree,

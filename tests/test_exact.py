@@ -332,3 +332,16 @@ def test_a_ball_whose_rounding_is_undecided_is_refused_not_guessed():
     finally:
         ctx.prec = 53
     assert math.isinf(correctly_rounded(arb(3))[1])
+
+
+def test_exact_path_refuses_dense_systems_beyond_its_limit_and_writers_fall_back():
+    from synth.errors import SynthesisError
+    from synth.exact import MAX_UNKNOWNS, exact_feasible
+
+    assert exact_feasible(4, 7) and exact_feasible(6, 5)  # SIPC to 7, DIPC to 5
+    assert not exact_feasible(12, 3) and poly.count(12, 4) > MAX_UNKNOWNS
+    from synth.plants.random_polynomial import random_control_affine
+
+    plant = random_control_affine(12, m=1, drift_degree=2, input_degree=0)
+    with pytest.raises(SynthesisError, match="precision='double'"):
+        synthesize(plant, np.eye(12), np.eye(1), 3, precision="exact")

@@ -124,10 +124,10 @@ def sign_symmetries(F: dict, Q: np.ndarray, R: np.ndarray, n: int, m: int, is_ze
     """
     nv = n + m
     rows: set[int] = set()
+    bits = 1 << np.arange(nv, dtype=object)
     for k, c in F.items():
-        exps = poly.exponents(nv, k)
+        parity = (poly.exponents(nv, k) % 2) @ bits
         for i in range(n):
-            parity = (exps % 2) @ (1 << np.arange(nv, dtype=object))
             for j in np.nonzero([not is_zero(v) for v in c[i]])[0]:
                 rows.add(int(parity[j]) ^ (1 << i))
     for W, offset in ((Q, 0), (R, n)):
@@ -370,17 +370,26 @@ def correctly_rounded(x) -> tuple[float, float]:
     whose rounding is decided: both ends round to the same double, or both lie within
     ``2^-1075`` of 0 (then the double is 0). Raises :class:`_UndecidedError` otherwise."""
     if isinstance(x, int) or type(x).__name__ == "fmpq" or x.is_exact():
-        return float(to_fraction(x)) + 0.0, -math.inf
+        return _double(to_fraction(x)), -math.inf
     if not x.is_finite():
         raise _UndecidedError
     mid, rad = to_fraction(x.mid()), to_fraction(x.rad())
     lo, hi = mid - rad, mid + rad
     if -_UNDERFLOW <= lo and hi <= _UNDERFLOW:
         return 0.0, -math.inf
-    low, high = float(lo), float(hi)
+    low, high = _double(lo), _double(hi)
     if low != high:
         raise _UndecidedError
     return low + 0.0, _log2(rad) - _log2(abs(mid))
+
+
+def _double(q: Fraction) -> float:
+    """The correctly rounded double of a rational (CPython's int/int division rounds
+    correctly, subnormals included); -0.0 is written 0.0."""
+    try:
+        return float(q) + 0.0
+    except OverflowError:
+        raise SynthesisError("a coefficient exceeds the range of doubles") from None
 
 
 def _log2(q: Fraction) -> float:
@@ -465,7 +474,7 @@ def _attempt(plant, F, Q, R, degree, method, P0, balls: Balls) -> ExactSeries:
     from synth.scalars import exact_rational
 
     n, m = plant.n, plant.m
-    if any(balls.sign(v) != 0 for v in F[0].ravel()):
+    if any(balls.sign(v) in (-1, 1) for v in F[0].ravel()):  # a ball around 0 may be 0
         raise SynthesisError("x = 0, u = 0 is not an equilibrium of the plant (f(0, 0) != 0)")
     F = {k: c for k, c in F.items() if k >= 1}
     Qx = np.vectorize(exact_rational, otypes=[object])(Q)

@@ -345,3 +345,14 @@ def test_exact_path_refuses_dense_systems_beyond_its_limit_and_writers_fall_back
     plant = random_control_affine(12, m=1, drift_degree=2, input_degree=0)
     with pytest.raises(SynthesisError, match="precision='double'"):
         synthesize(plant, np.eye(12), np.eye(1), 3, precision="exact")
+
+
+def test_an_equilibrium_known_only_as_a_ball_around_zero_is_accepted():
+    """f(0) = sin(pi) - 0 is a ball around 0 in arb: not refused as a non-equilibrium."""
+    x, u = sp.symbols("x u", real=True)
+    from synth.plant import Plant
+
+    plant = Plant([x], [u], sp.Matrix([x + sp.sin(sp.pi + x) + 2 * x + u]), name="shifted")
+    ctrl = synthesize(plant, [[1.0]], [[1.0]], 3, precision="exact")
+    fast = synthesize(plant, [[1.0]], [[1.0]], 3)
+    assert ctrl.K[0, 0] == pytest.approx(fast.K[0, 0], rel=1e-15)

@@ -171,7 +171,8 @@ int main(int argc, char **argv) {
         const double t0 = now();
         sipc_lqr_closed_loop_simulate(y0, p, SIPC_LQR_CLOSED_LOOP_FRICTION_LUGRE, fp, NULL, 0.0,
                                       @T@, method, rtol,
-                                      rtol * 1e-2, 0.0, out_step, T, Y, U, F, 70000, &n_out,
+                                      rtol * 1e-2, 0.0, SIPC_LQR_CLOSED_LOOP_BOUND, out_step,
+                                      T, Y, U, F, 70000, &n_out,
                                       &t_end, y_end, counts);
         times[r] = now() - t0;
     }

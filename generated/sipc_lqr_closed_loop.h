@@ -67,8 +67,9 @@
  * step-size control keeps the method stable at the cost of more steps.
  *
  * Status: OK, FELL (|theta| > pi/2: the crossing is located and the run ends there),
- * DIVERGED (a state non-finite or beyond 1e6), CHATTERING, MAX_STEPS, STEP_TOO_SMALL,
- * BAD_INPUT (invalid argument; nothing integrated).
+ * DIVERGED (a state non-finite or beyond the bound, default SIPC_LQR_CLOSED_LOOP_BOUND, at t = 0 included),
+ * CHATTERING, MAX_STEPS, STEP_TOO_SMALL, BAD_INPUT (invalid argument; nothing integrated);
+ * linearize also NOT_FINITE (its right-hand side or Jacobian is not finite at y).
  */
 #ifndef SIPC_LQR_CLOSED_LOOP_H
 #define SIPC_LQR_CLOSED_LOOP_H
@@ -114,6 +115,7 @@ extern "C" {
 #define SIPC_LQR_CLOSED_LOOP_MAX_STEPS 4
 #define SIPC_LQR_CLOSED_LOOP_STEP_TOO_SMALL 5
 #define SIPC_LQR_CLOSED_LOOP_BAD_INPUT (-1)
+#define SIPC_LQR_CLOSED_LOOP_NOT_FINITE (-2) /* linearize only */
 
 /* counts[] of simulate */
 #define SIPC_LQR_CLOSED_LOOP_COUNT_STEPS 0    /* accepted steps (event-truncated steps included) */
@@ -128,7 +130,14 @@ extern "C" {
 #ifndef SIPC_LQR_CLOSED_LOOP_MAX_STEPS_DEFAULT /* step budget (accepted + rejected); -D to lower it */
 #define SIPC_LQR_CLOSED_LOOP_MAX_STEPS_DEFAULT 100000000L
 #endif
-#define SIPC_LQR_CLOSED_LOOP_BOUND 1e6
+#define SIPC_LQR_CLOSED_LOOP_BOUND 1e6 /* default divergence threshold on max |y_i| */
+/* accepted tolerances of the adaptive methods (outside: BAD_INPUT); looser than 1e-2 the run's
+ * outcome changes (LuGre: the fall time moves by 0.16 s at atol 0.1, a false DIVERGED at 1e300) */
+#define SIPC_LQR_CLOSED_LOOP_RTOL_MIN 1e-14
+#define SIPC_LQR_CLOSED_LOOP_RTOL_MAX 1e-2
+#define SIPC_LQR_CLOSED_LOOP_ATOL_MIN 1e-16
+#define SIPC_LQR_CLOSED_LOOP_ATOL_MAX 1e-2
+#define SIPC_LQR_CLOSED_LOOP_MAX_GRID 1e9 /* most grid rows of simulate: t_final / out_step */
 
 /* The loop: model, integrator settings and state. Fill it with sipc_lqr_closed_loop_init; read t, y,
  * mode, u, F, status, t_fall and the counters; do not write it otherwise. No allocation. */
@@ -145,6 +154,8 @@ typedef struct {
     double h;                     /* RK4 step; adaptive: next step (0 before the first) */
     double h_max;                 /* adaptive methods' largest step */
     long max_steps;
+    double bound;                 /* DIVERGED beyond it (init: SIPC_LQR_CLOSED_LOOP_BOUND; may be changed
+                                     before the first step) */
     /* state */
     double t;
     double y[SIPC_LQR_CLOSED_LOOP_NY];
@@ -168,9 +179,10 @@ typedef struct {
  * plant_p: M1, M2, l, g (> 0). friction_model, friction_p: see above (friction_p may be NULL
  * for NONE). disturbance: start, end, amplitude, or NULL for none (0 <= start < end).
  * saturation: actuator limit (N), <= 0 for none. method: SIPC_LQR_CLOSED_LOOP_RK4 (h: the step, > 0) or
- * SIPC_LQR_CLOSED_LOOP_DOPRI5, SIPC_LQR_CLOSED_LOOP_DOP853 or SIPC_LQR_CLOSED_LOOP_RODAS4 (rtol, atol > 0; h: the largest step, <= 0
- * for no limit).
- * Returns SIPC_LQR_CLOSED_LOOP_OK, SIPC_LQR_CLOSED_LOOP_FELL if |theta0| >= pi/2, or SIPC_LQR_CLOSED_LOOP_BAD_INPUT. */
+ * SIPC_LQR_CLOSED_LOOP_DOPRI5, SIPC_LQR_CLOSED_LOOP_DOP853 or SIPC_LQR_CLOSED_LOOP_RODAS4 (rtol in [SIPC_LQR_CLOSED_LOOP_RTOL_MIN, _RTOL_MAX],
+ * atol in [SIPC_LQR_CLOSED_LOOP_ATOL_MIN, _ATOL_MAX]; h: the largest step, <= 0 for no limit).
+ * Returns SIPC_LQR_CLOSED_LOOP_OK, SIPC_LQR_CLOSED_LOOP_DIVERGED if a state of y0 is beyond s->bound (SIPC_LQR_CLOSED_LOOP_BOUND),
+ * SIPC_LQR_CLOSED_LOOP_FELL if |theta0| >= pi/2, or SIPC_LQR_CLOSED_LOOP_BAD_INPUT. */
 int sipc_lqr_closed_loop_init(sipc_lqr_closed_loop_t *s, const double *y0, const double *plant_p, int friction_model,
                 const double *friction_p, const double *disturbance, double saturation,
                 int method, double rtol, double atol, double h);
@@ -180,8 +192,9 @@ int sipc_lqr_closed_loop_init(sipc_lqr_closed_loop_t *s, const double *y0, const
  * Returns the status; once it is not SIPC_LQR_CLOSED_LOOP_OK the loop stays where it stopped. */
 int sipc_lqr_closed_loop_step(sipc_lqr_closed_loop_t *s, double dt);
 
-/* A whole run from t = 0 to t_final (arguments as sipc_lqr_closed_loop_init).
- * Output: out_step > 0 writes rows at t = k out_step (k = 0, 1, ...) up to the end of the
+/* A whole run from t = 0 to t_final (arguments as sipc_lqr_closed_loop_init; bound > 0, may be INFINITY:
+ * the run is DIVERGED when a state is non-finite or max |y_i| exceeds it).
+ * Output: out_step > 0 (t_final / out_step at most SIPC_LQR_CLOSED_LOOP_MAX_GRID) writes rows at t = k out_step (k = 0, 1, ...) up to the end of the
  * run, from the dense output, plus a last row at t_end if the run ended between two grid
  * times; out_step <= 0 writes t = 0 and the end of every step. Row i: out_t[i],
  * out_x[NY i .. NY i + NY - 1], out_u[i] (actuator force), out_F[i] (friction force). At
@@ -192,9 +205,9 @@ int sipc_lqr_closed_loop_step(sipc_lqr_closed_loop_t *s, double dt);
 int sipc_lqr_closed_loop_simulate(const double *y0, const double *plant_p, int friction_model,
                     const double *friction_p, const double *disturbance, double saturation,
                     double t_final, int method, double rtol, double atol, double h,
-                    double out_step, double *out_t, double *out_x, double *out_u,
-                    double *out_F, int max_out, int *n_out, double *t_end, double *y_end,
-                    long *counts);
+                    double bound, double out_step, double *out_t, double *out_x,
+                    double *out_u, double *out_F, int max_out, int *n_out, double *t_end,
+                    double *y_end, long *counts);
 
 /* The closed loop's right-hand side ydot (NY) and Jacobian J = dydot/dy (NY x NY, row-major,
  * J[i NY + j] = dydot_i/dy_j; may be NULL) at y, in contact mode `mode` (LuGre: FORWARD or
@@ -203,7 +216,8 @@ int sipc_lqr_closed_loop_simulate(const double *y0, const double *plant_p, int f
  * Jacobians differentiated by sympy, the law's gradient term by term, the friction model's
  * derivatives written out (a saturated actuator contributes none); in STUCK mode, where the
  * holding force is an implicit function of y, by central differences. This is the Jacobian
- * RODAS4 uses. Returns SIPC_LQR_CLOSED_LOOP_OK or SIPC_LQR_CLOSED_LOOP_BAD_INPUT. */
+ * RODAS4 uses. Returns SIPC_LQR_CLOSED_LOOP_OK, SIPC_LQR_CLOSED_LOOP_BAD_INPUT, or SIPC_LQR_CLOSED_LOOP_NOT_FINITE if an entry of
+ * ydot or J is not finite (y too large for the model, e.g. X = 1e300). */
 int sipc_lqr_closed_loop_linearize(const double *y, const double *plant_p, int friction_model,
                      const double *friction_p, double saturation, int mode, double d,
                      double *ydot, double *J);

@@ -14,6 +14,7 @@ import math
 from synth.cli import join_negative_values  # one rule for both command lines
 
 __all__ = [
+    "MAX_WORKERS",
     "workers",
     "Parser",
     "UsageError",
@@ -44,9 +45,13 @@ class Parser(argparse.ArgumentParser):
         raise UsageError(message)
 
 
+#: Most worker processes a command starts (``--workers``, ``--jobs``).
+MAX_WORKERS = 256
+
+
 def workers(text) -> int | None:
-    """``--workers``: None (the CPU count) or an integer >= 1."""
-    return None if text is None else integer(text, "--workers", minimum=1)
+    """``--workers``: None (the CPU count) or an integer from 1 to :data:`MAX_WORKERS`."""
+    return None if text is None else integer(text, "--workers", minimum=1, maximum=MAX_WORKERS)
 
 
 def _plural(count: int, word: str) -> str:
@@ -89,14 +94,19 @@ def number(text, option: str, *, positive: bool = False, finite: bool = True) ->
 
 
 def integers(
-    text, option: str, count: int | None = None, *, minimum: int | None = None
+    text,
+    option: str,
+    count: int | None = None,
+    *,
+    minimum: int | None = None,
+    maximum: int | None = None,
 ) -> list[int]:
     """The comma-separated integers of ``text``; ``2.5`` is an error, not 2.
 
     Raises
     ------
     UsageError
-        Not integers, the wrong count, or one below ``minimum``.
+        Not integers, the wrong count, or one below ``minimum`` or above ``maximum``.
     """
     what = "integers" if count is None else _plural(count, "integer")
     try:
@@ -107,12 +117,14 @@ def integers(
         raise UsageError(f"{option}: expected {what}, got {text!r}")
     if minimum is not None and not all(v >= minimum for v in values):
         raise UsageError(f"{option}: must be >= {minimum}, got {text!r}")
+    if maximum is not None and not all(v <= maximum for v in values):
+        raise UsageError(f"{option}: must be <= {maximum}, got {text!r}")
     return values
 
 
-def integer(text, option: str, *, minimum: int | None = None) -> int:
+def integer(text, option: str, *, minimum: int | None = None, maximum: int | None = None) -> int:
     """The single integer of ``text``; as :func:`integers` with ``count=1``."""
-    return integers(text, option, 1, minimum=minimum)[0]
+    return integers(text, option, 1, minimum=minimum, maximum=maximum)[0]
 
 
 def names(text, option: str) -> list[str]:

@@ -37,6 +37,8 @@ __all__ = [
     "CFLAGS",
     "FRICTION_MODELS",
     "MAX_OUTPUT_ROWS",
+    "RTOL_RANGE",
+    "ATOL_RANGE",
     "METHODS",
     "MODES",
     "STATUSES",
@@ -46,6 +48,7 @@ __all__ = [
     "Kernel",
     "auto_method",
     "check_output_rows",
+    "check_tolerances",
     "kernel_source",
     "linearize",
     "load_kernel",
@@ -73,6 +76,12 @@ STATUSES = {
     5: "step_too_small",
 }
 _BAD_INPUT = -1
+_NOT_FINITE = -2
+#: Accepted solver tolerances, both engines (the kernel's RTOL_MIN..ATOL_MAX): looser than
+#: 1e-2 a run's outcome changes (LuGre from the paper's x0: the fall moves by 0.16 s at
+#: atol 0.1, and atol 1e300 gives a false "diverged"); tighter ones are below rounding.
+RTOL_RANGE = (1e-14, 1e-2)
+ATOL_RANGE = (1e-16, 1e-2)
 _NY = 5
 _N_COUNTS = 5
 _FP_NAMES = ("Fc", "Fs", "vs", "Fv", "sigma0", "sigma1")
@@ -157,7 +166,7 @@ class Kernel:
         vp, c_int, c_double = ctypes.c_void_p, ctypes.c_int, ctypes.c_double
         fn.argtypes = [
             vp, vp, c_int, vp, vp, c_double,  # model
-            c_double, c_int, c_double, c_double, c_double, c_double,  # run
+            c_double, c_int, c_double, c_double, c_double, c_double, c_double,  # run
             vp, vp, vp, vp, c_int, vp, vp, vp, ctypes.POINTER(ctypes.c_long),  # output
         ]  # fmt: skip
         self._simulate = fn
@@ -181,7 +190,7 @@ class Kernel:
 
     def simulate(
         self, y0, plant_p, friction_model, friction_p, disturbance, saturation, t_final,
-        method, rtol, atol, h, out_step, max_out,
+        method, rtol, atol, h, out_step, max_out, bound=1e6,
     ):  # fmt: skip
         """Raw call: arrays in, ``(status, t, y, u, F, n_out, t_end, y_end, counts)`` out.
 
@@ -203,7 +212,8 @@ class Kernel:
         status = self._simulate(
             at, at + 8 * _NY, int(friction_model), at + 8 * (_NY + 4),
             None if disturbance is None else at + 8 * (_NY + 4 + n_fp), float(saturation),
-            float(t_final), int(method), float(rtol), float(atol), float(h), float(out_step), o, o + 8 * max_out, o + 8 * (_NY + 1) * max_out,
+            float(t_final), int(method), float(rtol), float(atol), float(h), float(bound),
+            float(out_step), o, o + 8 * max_out, o + 8 * (_NY + 1) * max_out,
             o + 8 * (_NY + 2) * max_out, int(max_out), ctypes.byref(n_out), o + 8 * (rows + _NY),
             o + 8 * rows, counts,
         )  # fmt: skip
@@ -264,6 +274,10 @@ def linearize(
     )  # fmt: skip
     if status == _BAD_INPUT:
         raise ValueError(f"compiled engine rejected the input (y={y.tolist()}, mode={mode})")
+    if status == _NOT_FINITE:
+        raise ValueError(
+            f"the closed loop's right-hand side or Jacobian is not finite at y={y.tolist()}"
+        )
     return ydot, J
 
 
@@ -336,6 +350,16 @@ def check_output_rows(t_final: float, step: float, name: str) -> None:
             f"{name} {step:g} s gives more than {MAX_OUTPUT_ROWS:.0e} output rows over "
             f"t_final = {t_final:g} s"
         )
+
+
+def check_tolerances(rtol: float, atol: float, prefix: str = "") -> None:
+    """ValueError unless ``rtol`` and ``atol`` lie in :data:`RTOL_RANGE` and
+    :data:`ATOL_RANGE` (``prefix`` names them in the message, e.g. ``"solver."``)."""
+    for name, value, (low, high) in (("rtol", rtol, RTOL_RANGE), ("atol", atol, ATOL_RANGE)):
+        if not low <= value <= high:
+            raise ValueError(
+                f"{prefix}{name} must be in [{low:g}, {high:g}] (the sane range), got {value!r}"
+            )
 
 
 def _plant_array(kernel: Kernel, plant_params) -> tuple[float, ...]:
@@ -441,6 +465,7 @@ def run_compiled(
     z0: float = 0.0,
     generated=None,
     max_steps: int | None = None,
+    bound: float = 1e6,
 ) -> CompiledRun:
     """One closed-loop run in the compiled kernel.
 
@@ -466,6 +491,8 @@ def run_compiled(
     out_step : output grid (s); ``<= 0`` for every step.
     z0 : initial LuGre bristle state.
     max_steps : step budget of the run (:func:`load_kernel`); default 1e8.
+    bound : status ``"diverged"`` when ``max |x_i|`` (z included) exceeds it, at t = 0 too,
+        or a state is not finite; ``inf`` for no bound but the latter.
 
     Raises
     ------
@@ -476,6 +503,11 @@ def run_compiled(
     """
     if method != "auto" and method not in METHODS:
         raise ValueError(f"unknown method {method!r}; expected auto, {', '.join(METHODS)}")
+    if method != "rk4":
+        check_tolerances(rtol, atol)
+    bound = float(bound)
+    if not bound > 0.0:
+        raise ValueError(f"bound must be > 0, got {bound!r}")
     code, fp = _friction_arrays(friction, friction_params)
     if method == "auto":
         method = auto_method(code, fp)
@@ -509,7 +541,7 @@ def run_compiled(
     while True:
         status, t, y, u, F, n_out, t_end, y_end, counts = kernel.simulate(
             x0 + [float(z0)], plant_p, code, fp, pulse, sat, t_final, METHODS[method],
-            rtol, atol, h, out_step, max_out,
+            rtol, atol, h, out_step, max_out, bound,
         )  # fmt: skip
         if status == _BAD_INPUT:
             raise ValueError(

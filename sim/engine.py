@@ -148,16 +148,20 @@ def compiled_fields(setup) -> dict:
         out_step=setup.output_step,
         z0=setup.z0,
         generated=folder,
+        bound=setup.bound,
     )
     k = np.round(run.t / setup.output_step)
     on_grid = np.abs(run.t - k * setup.output_step) <= 1e-9 * setup.output_step
     on_grid[0] = True
     t = run.t[on_grid]
     status = "failed" if run.status in _FAILED else run.status
+    if not (np.all(np.isfinite(run.x)) and np.all(np.isfinite(run.x_end))):
+        status = "diverged"  # a non-finite state is never reported under another status
     messages = {
         "ok": f"reached t_final = {setup.t_final:g} s",
         "fell": f"|theta| reached pi/2 at t = {run.t_end:.6g} s",
-        "diverged": f"a state left the bound 1e6 at t = {run.t_end:.6g} s",
+        "diverged": f"a state left the bound {setup.bound:g} or is not finite at "
+        f"t = {run.t_end:.6g} s",
         "chattering": f"stick-slip chattering at t = {run.t_end:.6g} s",
     }
     return dict(
@@ -169,7 +173,7 @@ def compiled_fields(setup) -> dict:
         mode=_modes(setup.friction, run.x[on_grid, 2]),
         z=None if run.z is None else run.z[on_grid],
         status=status,
-        message=messages.get(run.status, f"compiled kernel stopped: {run.status}"),
+        message=messages.get(status, f"compiled kernel stopped: {run.status}"),
         fall_time=run.time_of_fall,
         t_end=float(run.t_end),
         event_times=np.empty(0),

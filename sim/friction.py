@@ -433,6 +433,11 @@ def resolve(friction, params=None):
     """
     if isinstance(friction, str):
         return from_name(friction, **dict(params or {}))
+    if not isinstance(friction, _Static | _Dynamic):  # None, a number, ...: say what is known
+        raise ValueError(
+            f"friction must be a model name ({', '.join(MODEL_NAMES)}) or a sim.friction "
+            f"model, got {friction!r:.60}"
+        )
     if params:
         raise ValueError("friction_params apply to a friction model given by name")
     return friction

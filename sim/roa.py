@@ -67,6 +67,7 @@ import numpy as np
 from sim.atomic import json_text, replace_folder
 
 __all__ = [
+    "MAX_GRID_POINTS",
     "GROWTH_RTOL",
     "GROWTH_SLACK",
     "GROWTH_START",
@@ -92,6 +93,9 @@ __all__ = [
 #: Largest |theta| (rad) over the last quarter of a stabilised run (a LuGre limit cycle of
 #: the Q = diag(100, 1, 1, 1) LQR swings by about 0.08 rad).
 THETA_BOUND = 0.15
+#: Most cells of the (theta0, thetadot0) grid: 100 000 runs of 40 s, about 10 minutes of
+#: compiled runs on 2 cores (the default 41 x 41 is 1 681).
+MAX_GRID_POINTS = 100_000
 #: Largest |X| (m) over the last quarter of a stabilised run.
 X_BOUND = 2.0
 #: Largest ratio of max |theta| in the last growth window to the window before (beyond the
@@ -439,6 +443,11 @@ def estimate(
             raise ValueError(f"{name}: need low < high, got [{a}, {b}]")
     if n_theta < 2 or n_thetadot < 2:
         raise ValueError(f"grid needs >= 2 points per axis, got {n_theta} x {n_thetadot}")
+    if n_theta * n_thetadot > MAX_GRID_POINTS:
+        raise ValueError(
+            f"grid {n_theta} x {n_thetadot} has more than {MAX_GRID_POINTS} points "
+            "(MAX_GRID_POINTS)"
+        )
     if not (t_final > 0 and 0 < theta_hi < math.pi / 2):
         raise ValueError("t_final must be > 0 and theta_hi in (0, pi/2)")
     if not (0 < scan_step <= theta_hi and 0 < bisection_tol < scan_step):

@@ -46,7 +46,7 @@ import numpy as np
 from sim import engine as engines
 from sim import stick_slip
 from sim.artifacts import ArtifactError, load_controller, load_dynamics
-from sim.compiled import check_output_rows
+from sim.compiled import check_output_rows, check_tolerances
 from sim.controllers import ContinuousController, FeedbackLaw, SampledController
 from sim.defaults import PAPER_X0
 from sim.friction import Karnopp, NoFriction
@@ -209,7 +209,10 @@ def prepare(
     t_final = _positive("t_final", t_final)
     output_step = _positive("output_step", output_step)
     check_output_rows(t_final, output_step, "output_step")
-    rtol, atol, bound = _positive("rtol", rtol), _positive("atol", atol), _positive("bound", bound)
+    rtol, atol, bound = _finite("rtol", rtol), _finite("atol", atol), float(bound)
+    check_tolerances(rtol, atol)
+    if not bound > 0.0:  # inf allowed: only a non-finite state diverges
+        raise ValueError(f"bound must be > 0, got {bound!r}")
     max_step = float(max_step)
     if not max_step > 0.0:  # inf allowed: no bound
         raise ValueError(f"max_step must be > 0, got {max_step!r}")

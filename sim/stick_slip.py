@@ -254,6 +254,50 @@ class _Trace:
         )
 
 
+#: Default budget of right-hand-side evaluations of one reference run, about 100 s of Python
+#: (~100 us each): 20 times what a 120 s LuGre run under LQR takes (52 856, 36 246 for 30 s
+#: of classic friction).
+MAX_EVALUATIONS = 1_000_000
+
+
+class _BudgetSpentError(Exception):
+    """Raised out of the solver when the run's evaluation budget is spent."""
+
+
+class _Budget:
+    """Counts the solver's right-hand-side evaluations across the segments of a run."""
+
+    def __init__(self, limit: int):
+        if limit < 1:
+            raise ValueError(f"max_evaluations must be >= 1, got {limit}")
+        self.limit, self.used = limit, 0
+
+    def counted(self, fun):
+        def wrapped(t, y):
+            self.used += 1
+            if self.used > self.limit:
+                raise _BudgetSpentError
+            return fun(t, y)
+
+        return wrapped
+
+    def solve(self, fun, t_span, y0, **options):
+        """``solve_ivp`` on ``fun`` counted against the budget; None once it is spent."""
+        from scipy.integrate import solve_ivp  # here: compiled-engine runs never load it
+
+        try:
+            return solve_ivp(self.counted(fun), t_span, y0, **options)
+        except _BudgetSpentError:
+            return None
+
+    def exhausted(self, trace: _Trace, t) -> StickSlipResult:
+        return trace.finish(
+            "failed",
+            f"step budget of {self.limit} right-hand-side evaluations (max_evaluations) spent "
+            f"by t = {t:.6g}",
+        )
+
+
 def _solver_trouble(sol, n_mode_events=0):
     """Status and message if a segment failed, diverged or fell, else None."""
     if sol.status == 1:
@@ -318,6 +362,7 @@ def simulate(
     chatter_window: float = 1e-6,
     max_events: int = 100_000,
     bound: float = 1e8,
+    max_evaluations: int = MAX_EVALUATIONS,
 ) -> StickSlipResult:
     """Simulate ``xdot = rhs(t, x, u(t, x) - F)`` with friction ``F`` on the slider.
 
@@ -337,7 +382,11 @@ def simulate(
     chatter_events, chatter_window : ``chatter_events`` switches within ``chatter_window``
         seconds mean chattering.
     max_events : upper bound on the number of mode switches.
-    bound : the run ends with status ``"diverged"`` when ``max |x_i|`` reaches it.
+    bound : the run ends with status ``"diverged"`` when ``max |x_i|`` reaches it (or
+        already exceeds it at ``t0``; a non-finite ``x0`` too).
+    max_evaluations : budget of right-hand-side evaluations by the solver over the run; a run
+        that needs more ends with status ``"failed"`` (e.g. a stiff loop on an explicit
+        method, whose steps shrink without end).
 
     Returns
     -------
@@ -361,8 +410,13 @@ def simulate(
         method = "LSODA" if friction.is_dynamic or friction.is_smoothed else "DOP853"
     options = dict(method=method, rtol=rtol, atol=atol, max_step=max_step)
     trace = _Trace(method)
+    z_start = float(z0) if friction.is_dynamic else None  # the row of a run that ends at t0
+    if not (np.all(np.isfinite(x)) and np.max(np.abs(x), initial=0.0) <= bound):
+        trace.add(t0, x, CONTINUOUS, np.nan, z_start)
+        return trace.finish("diverged", f"the state at t0 = {t0:.6g} is beyond the bound {bound:g}")
+    options["budget"] = _Budget(int(max_evaluations))
     if stop is not None and stop(t0, x) >= 0.0:
-        trace.add(t0, x, CONTINUOUS, np.nan)
+        trace.add(t0, x, CONTINUOUS, np.nan, z_start)
         return trace.finish("fell", f"stop condition already holds at t0 = {t0:.6g}")
     if switching:
         limits = (chatter_events, chatter_window, max_events)
@@ -371,8 +425,7 @@ def simulate(
 
 
 def _run_hybrid(h: _Hybrid, x, t, ends, guards, options, trace: _Trace, limits):
-    from scipy.integrate import solve_ivp  # here: compiled-engine runs never load it
-
+    budget = options.pop("budget")
     chatter_events, chatter_window, max_events = limits
     vi = h.plant.vi
     events = trace.events
@@ -415,9 +468,11 @@ def _run_hybrid(h: _Hybrid, x, t, ends, guards, options, trace: _Trace, limits):
                 return trace.finish(*trouble)
         while t < end:
             mode_events = h.events(mode, t if mode != STUCK and x[vi] == 0.0 else None)
-            sol = solve_ivp(
+            sol = budget.solve(
                 h.fun(mode), (t, end), np.append(x, 0.0), events=mode_events + guards, **options
             )
+            if sol is None:
+                return budget.exhausted(trace, t)
             for k in range(sol.t.size):
                 xk = sol.y[:-1, k]
                 trace.add(sol.t[k], xk, mode, h.force(mode, sol.t[k], xk))
@@ -439,13 +494,14 @@ def _run_hybrid(h: _Hybrid, x, t, ends, guards, options, trace: _Trace, limits):
 
 
 def _run_continuous(c: _Continuous, x, z0, t, ends, guards, options, trace: _Trace):
-    from scipy.integrate import solve_ivp
-
+    budget = options.pop("budget")
     n = x.size
     xz = np.append(x, float(z0)) if c.n_z else x
     for end in ends:
         c.plant.segment(t, end)
-        sol = solve_ivp(c.fun, (t, end), xz, events=guards, **options)
+        sol = budget.solve(c.fun, (t, end), xz, events=guards, **options)
+        if sol is None:
+            return budget.exhausted(trace, t)
         for k in range(sol.t.size):
             z = sol.y[n, k] if c.n_z else None
             trace.add(sol.t[k], sol.y[:n, k], CONTINUOUS, c.force(sol.t[k], sol.y[:, k]), z)

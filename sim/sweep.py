@@ -70,11 +70,14 @@ from pathlib import Path
 import numpy as np
 
 from sim.atomic import json_text, write_text
-from sim.compiled import METHODS, check_output_rows
+from sim.compiled import METHODS, check_output_rows, check_tolerances
 from sim.progress import Progress
 from sim.provenance import versions
+from synth.datafile import NestingError, json_loads, toml_loads
 
 __all__ = [
+    "MAX_RUNS",
+    "MAX_STEPS",
     "COLUMNS",
     "PARAMETERS",
     "Sweep",
@@ -124,6 +127,11 @@ _DEFAULTS = {
     "thetadot0": 0.0,
 }
 _DISTRIBUTIONS = ("uniform", "loguniform", "normal", "choice")
+#: Most runs of one sweep: a million rows of results.csv (about 200 MB) and, at the default
+#: 50 000-step budget, hours of work on a laptop; a larger study is several sweeps.
+MAX_RUNS = 1_000_000
+#: Largest per-run step budget (the kernel's default, 1e8).
+MAX_STEPS = 100_000_000
 _SOLVER = {"method": "auto", "rtol": 1e-8, "atol": 1e-10, "out_step": 0.01, "max_steps": 50_000}
 #: Adaptive methods of the compiled kernel a sweep may use (auto: sim.compiled.auto_method).
 _SOLVER_METHODS = ("auto", *(m for m in METHODS if m != "rk4"))  # the adaptive ones
@@ -262,6 +270,8 @@ def parse_config(config: dict) -> Sweep:
         raise SweepError(f"sweep.runs: expected an integer >= 1, got {runs!r}")
     if runs < 1:
         raise SweepError(f"sweep.runs: sample count must be >= 1, got {runs}")
+    if runs > MAX_RUNS:
+        raise SweepError(f"sweep.runs: at most {MAX_RUNS} (MAX_RUNS), got {runs}")
     seed = head.get("seed", 0)
     if isinstance(seed, bool) or not isinstance(seed, int) or seed < 0:
         raise SweepError(f"sweep.seed: expected an integer >= 0, got {seed!r}")
@@ -285,7 +295,13 @@ def parse_config(config: dict) -> Sweep:
         if not solver[key] > 0:
             raise SweepError(f"solver.{key}: must be > 0, got {value!r}")
         if key == "max_steps":
+            if solver[key] > MAX_STEPS:
+                raise SweepError(f"solver.max_steps: at most {MAX_STEPS:.0e}, got {value!r}")
             solver[key] = int(solver[key])
+    try:
+        check_tolerances(solver["rtol"], solver["atol"], "solver.")
+    except ValueError as exc:
+        raise SweepError(str(exc)) from None
     try:
         check_output_rows(t_final, solver["out_step"], "solver.out_step:")
     except ValueError as exc:
@@ -327,9 +343,11 @@ def load_config(path) -> Sweep:
     except OSError as exc:
         raise SweepError(f"cannot read sweep config {path}: {exc.strerror or exc}") from None
     try:
-        config = tomllib.loads(text)
+        config = toml_loads(text, str(path))
     except tomllib.TOMLDecodeError as exc:
         raise SweepError(f"{path}: not valid TOML ({exc})") from None
+    except NestingError as exc:
+        raise SweepError(str(exc)) from None
     return parse_config(config)
 
 
@@ -580,7 +598,9 @@ def _read_meta(folder: Path) -> dict | None:
     if not path.is_file():
         return None
     try:
-        return json.loads(path.read_text())
+        return json_loads(path.read_text(), str(path))
+    except NestingError:
+        raise SweepError(f"{path} is nested too deep: not overwriting it") from None
     except ValueError:
         raise SweepError(f"{path} is not valid JSON: not overwriting it") from None
 

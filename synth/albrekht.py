@@ -30,9 +30,17 @@ from synth.errors import SynthesisError
 from synth.hjb_operator import SOLVERS, solve_operator
 from synth.plant import Plant
 from synth.riccati import check_weights, lqr
-from synth.specs import METHODS  # the names written once, beside the specs that use them
+from synth.specs import MAX_DEGREE, METHODS  # written once, beside the specs that use them
 
-__all__ = ["synthesize", "albrekht_series", "METHODS", "PRECISIONS", "compose_inputs"]
+__all__ = [
+    "synthesize",
+    "albrekht_series",
+    "METHODS",
+    "MAX_TERMS",
+    "PRECISIONS",
+    "check_degree",
+    "compose_inputs",
+]
 
 
 def _mul_upto(p: dict, q: dict, n: int, top: int) -> dict:
@@ -178,6 +186,26 @@ def albrekht_series(F: Mapping[int, np.ndarray], K, P, R, Rinv, degree: int, met
 PRECISIONS = ("double", "exact")
 
 
+#: Largest number of value coefficients of the top degree ``d + 1`` (``N_{d+1}(n)``): the
+#: operator of eq. (18) is solved on that many unknowns.
+MAX_TERMS = 20_000
+
+
+def check_degree(degree, n: int) -> None:
+    """SynthesisError unless ``degree`` is an integer from 1 to ``MAX_DEGREE`` whose top value
+    degree has at most ``MAX_TERMS`` coefficients on ``n`` states."""
+    if not isinstance(degree, int | np.integer) or isinstance(degree, bool):
+        raise SynthesisError(f"degree must be an integer, got {degree!r}")
+    if not 1 <= degree <= MAX_DEGREE:
+        raise SynthesisError(f"degree must be an integer from 1 to {MAX_DEGREE}, got {degree}")
+    terms = poly.count(n, int(degree) + 1)
+    if terms > MAX_TERMS:
+        raise SynthesisError(
+            f"degree {degree} on {n} states needs {terms} value coefficients of degree "
+            f"{degree + 1}, more than the limit {MAX_TERMS} (MAX_TERMS)"
+        )
+
+
 def synthesize(
     plant: Plant,
     Q,
@@ -218,8 +246,9 @@ def synthesize(
         raise SynthesisError(
             f"unknown precision {precision!r} (choose from {', '.join(PRECISIONS)})"
         )
-    if not isinstance(degree, (int, np.integer)) or isinstance(degree, bool) or degree < 1:
-        raise SynthesisError(f"degree must be an integer >= 1, got {degree!r}")
+    if not isinstance(plant, Plant):
+        raise SynthesisError(f"plant must be a synth.Plant, got {type(plant).__name__}")
+    check_degree(degree, plant.n)
     if getattr(plant, "taylor", None) is not None:  # coefficients given: no sympy, no Taylor walk
         from synth.polynomial_albrekht import synthesize_polynomial
 

@@ -86,7 +86,25 @@ def _write(out, specs) -> int:
 
     files = write_generated(out, specs)
     print(f"synth: wrote {len(files)} files to {out}")
+    _print_validity(files)
     return 0
+
+
+def _print_validity(files: dict) -> None:
+    """Each written controller's validity line (stdout) and warning (stderr)."""
+    import json
+
+    from synth.validity import describe
+
+    for fname, data in files.items():
+        if fname.endswith(".coefficients.json"):
+            document = json.loads(data)
+            validity = document.get("validity")
+            if validity:
+                name = fname[: -len(".coefficients.json")]
+                print(f"synth: {name}: {describe(validity, document['state_names'])}")
+                if validity.get("warning"):
+                    print(f"synth: warning: {name}: {validity['warning']}", file=sys.stderr)
 
 
 def _cmd_design(args) -> int:
@@ -115,9 +133,11 @@ def _cmd_config(path: str) -> int:
     import tomllib
     from pathlib import Path
 
+    from synth.datafile import toml_load
+
     try:
         with open(path, "rb") as fh:
-            data = tomllib.load(fh)
+            data = toml_load(fh, path)
     except OSError as exc:
         raise UsageError(f"cannot read {path}: {exc.strerror}") from None
     except tomllib.TOMLDecodeError as exc:
@@ -149,14 +169,15 @@ def _cmd_config(path: str) -> int:
 
 
 def _cmd_show(args) -> int:
-    import json
     from pathlib import Path
+
+    from synth.datafile import NestingError, json_loads
 
     path = Path(args.path)
     if not path.name.endswith(".json"):
         path = path.with_name(path.name + ".coefficients.json")
     try:
-        document = json.loads(path.read_text())
+        document = json_loads(path.read_text(), str(path))
         from synth.generate import _law_lines
 
         lines = _law_lines(document)
@@ -166,10 +187,22 @@ def _cmd_show(args) -> int:
         )
     except OSError as exc:
         raise UsageError(f"cannot read {path}: {exc.strerror}") from None
+    except NestingError:
+        raise
     except (ValueError, KeyError, TypeError, AttributeError) as exc:
         raise UsageError(f"{path} is not a coefficients file ({exc})") from None
     print(header)
     print("\n".join(lines))
+    validity = document.get("validity")
+    if isinstance(validity, dict):
+        from synth.validity import describe
+
+        try:
+            print(describe(validity, document["state_names"]))
+        except (KeyError, TypeError, ValueError, AttributeError) as exc:
+            raise UsageError(f"{path}: malformed validity field ({exc})") from None
+        if validity.get("warning"):
+            print(f"synth: warning: {validity['warning']}", file=sys.stderr)
     from synth.generate import stale_plant_files
 
     for line in stale_plant_files(path.parent):

@@ -38,7 +38,9 @@ import numpy as np
 from synth import polynomials as poly
 from synth.emit.base import float_literal, versions, wrap_polynomial
 from synth.files import umask
-from synth.specs import ControllerSpec, DynamicsSpec, check, load_plant
+from synth.specs import MAX_DEGREE, ControllerSpec, DynamicsSpec, check, load_plant
+from synth.validity import describe as describe_validity
+from synth.validity import estimate as estimate_validity
 
 __all__ = [
     "OutputError",
@@ -152,6 +154,11 @@ def _law_lines(document: dict) -> list[str]:
             exps = np.array([[int(e) for e in key.split(",")]])
             if exps.shape[1] != n or exps.min() < 0:
                 raise ValueError(f"{input_name} term {key!r}: expected {n} exponents >= 0")
+            if exps.sum() > MAX_DEGREE:  # a feedback term's degree; also keeps int64 exact
+                raise ValueError(
+                    f"{input_name} term {key!r}: degree {exps.sum()} exceeds {MAX_DEGREE} "
+                    "(MAX_DEGREE)"
+                )
             if isinstance(c, bool) or not isinstance(c, int | float) or not math.isfinite(c):
                 raise ValueError(f"{input_name} term {key!r}: coefficient {c!r} is not a number")
             k = int(exps.sum())
@@ -162,6 +169,15 @@ def _law_lines(document: dict) -> list[str]:
         lines.append(f"{input_name} = {wrapped[0]}")
         lines += [" " * (len(input_name) + 3) + line for line in wrapped[1:]]
     return lines
+
+
+def _validity_lines(doc: dict) -> list[str]:
+    """The README's validity line of a controller, and its warning if any."""
+    validity = doc.get("validity")
+    if not validity:
+        return []
+    lines = [f"- {describe_validity(validity, doc['state_names'])}"]
+    return lines + ([f"- warning: {validity['warning']}"] if validity["warning"] else [])
 
 
 def _readme(entries: list[tuple], files: list[str], no_kernel: dict | None = None) -> bytes:
@@ -217,6 +233,7 @@ def _readme(entries: list[tuple], files: list[str], no_kernel: dict | None = Non
             f"- Q = [{q}], R = [{r}]",
             f"- parameters: {params or 'none'}",
             *_no_kernel_note(name, no_kernel.get(name)),
+            *_validity_lines(doc),
             "",
             "```text",
             *_law_lines(doc),
@@ -295,6 +312,7 @@ def build_files(specs) -> dict[str, bytes]:
             controller = synthesize_spec(spec)
             c, h = controller_c(controller, name)
             doc = coefficients_document(controller, name)
+            doc["validity"] = estimate_validity(controller, load_plant(spec.plant)).as_dict()
             put(f"{name}.casadi", _casadi_bytes(controller_function(controller, name)))
             put(f"{name}_value.casadi", _casadi_bytes(value_function(controller, f"{name}_value")))
             put(f"{name}.coefficients.json", _json(doc))

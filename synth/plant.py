@@ -13,9 +13,10 @@ import math
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass, field
 
+import numpy as np
 import sympy as sp
 
-__all__ = ["Contact", "Plant", "PlantError", "parse_failure"]
+__all__ = ["Contact", "Plant", "PlantError", "check_assumptions", "parse_failure", "require_expressions"]
 
 
 class PlantError(ValueError):
@@ -87,6 +88,40 @@ def _finite(value, what: str) -> float:
     return out
 
 
+def require_expressions(value, what: str) -> None:
+    """PlantError unless ``value`` (nested sequences allowed) holds only sympy objects and
+    numbers: checked before anything reaches ``sympify``, which evaluates a string as Python
+    code (``"__import__('os').system(...)"``)."""
+    stack = [value]
+    while stack:
+        item = stack.pop()
+        if isinstance(item, sp.Basic | int | float) and not isinstance(item, bool):
+            continue
+        if isinstance(item, sp.MatrixBase):
+            stack.extend(item)
+            continue
+        if isinstance(item, str | bytes):
+            raise PlantError(f"{what} must be sympy expressions, not strings (got {item!r:.60})")
+        if isinstance(item, list | tuple):
+            stack.extend(item)
+            continue
+        raise PlantError(f"{what} must be sympy expressions, got {type(item).__name__}")
+
+
+def check_assumptions(symbol: sp.Symbol, value: float) -> None:
+    """PlantError if ``value`` contradicts what ``symbol`` was declared to be (positive,
+    nonnegative, nonzero, negative, nonpositive), e.g. a mass declared positive set to -0.21."""
+    for assumption, holds, word in (
+        ("is_positive", value > 0, "positive (> 0)"),
+        ("is_nonnegative", value >= 0, "nonnegative (>= 0)"),
+        ("is_negative", value < 0, "negative (< 0)"),
+        ("is_nonpositive", value <= 0, "nonpositive (<= 0)"),
+        ("is_nonzero", value != 0, "nonzero"),
+    ):
+        if getattr(symbol, assumption) and not holds:
+            raise PlantError(f"parameter {symbol} is declared {word}, got {value!r}")
+
+
 @dataclass(frozen=True)
 class Plant:
     """Smooth plant ``xdot = f(x, u, p, F)`` with its equilibrium at ``x = 0, u = 0, F = 0``.
@@ -111,6 +146,9 @@ class Plant:
         True where the plant has failed (``Abs(theta) > pi/2``: the pendulum has fallen).
     initial_state : sequence of n numbers, optional
         A default initial state for simulations.
+    typical : mapping Symbol -> float, optional
+        Typical magnitude of a state (default 1 in its units): a design whose series is
+        trusted over much less than that is warned about (:mod:`synth.validity`).
     """
 
     states: tuple
@@ -123,6 +161,7 @@ class Plant:
     full_rhs: sp.Matrix = None
     failure: object = None
     initial_state: tuple | None = None
+    typical: dict = field(default_factory=dict)
 
     def __init__(
         self,
@@ -135,7 +174,9 @@ class Plant:
         contacts: Sequence[Contact] = (),
         failure=None,
         initial_state: Sequence[float] | None = None,
+        typical: Mapping[sp.Symbol, float] | None = None,
     ):
+        require_expressions(rhs, "rhs")  # before sp.Matrix, which sympifies strings
         states = tuple(states)
         inputs = tuple(inputs)
         try:
@@ -161,9 +202,12 @@ class Plant:
             raise PlantError(
                 f"rhs uses symbols that are neither states, inputs nor parameters: {names}"
             )
-        for value in parameters.values():
-            if not isinstance(value, (int, float)) and not getattr(value, "is_number", False):
+        for sym, value in parameters.items():
+            if isinstance(value, bool) or not (
+                isinstance(value, int | float) or getattr(value, "is_number", False)
+            ):
                 raise PlantError("parameter defaults must be numbers")
+            check_assumptions(sym, float(value))
         failure = _check_failure(failure, states)
         if initial_state is not None:
             initial_state = tuple(_finite(v, "initial_state entry") for v in initial_state)
@@ -182,6 +226,13 @@ class Plant:
         object.__setattr__(self, "contacts", contacts)
         object.__setattr__(self, "failure", failure)
         object.__setattr__(self, "initial_state", initial_state)
+        typical = dict(typical or {})
+        for sym, value in typical.items():
+            if sym not in states or isinstance(value, bool) or not isinstance(value, int | float):
+                raise PlantError("typical maps states to numbers")
+            if not (math.isfinite(value) and value > 0):
+                raise PlantError(f"typical magnitude of {sym} must be finite and > 0")
+        object.__setattr__(self, "typical", {s: float(v) for s, v in typical.items()})
 
     @classmethod
     def from_polynomial(
@@ -230,7 +281,15 @@ class Plant:
             sym = by_name.get(str(key))
             if sym is None:
                 raise PlantError(f"unknown parameter {key!r} for plant {self.name}")
-            values[sym] = float(value)
+            if isinstance(value, bool) or not (
+                isinstance(value, int | float | np.number) or getattr(value, "is_number", False)
+            ):
+                raise PlantError(f"parameter {sym} must be a number, got {value!r:.60}")
+            value = float(value)
+            if not np.isfinite(value):
+                raise PlantError(f"parameter {sym} must be finite, got {value!r}")
+            check_assumptions(sym, value)
+            values[sym] = value
         return values
 
     def numeric_rhs(self, overrides: Mapping | None = None) -> sp.ImmutableMatrix:

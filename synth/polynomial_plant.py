@@ -75,6 +75,7 @@ class PolynomialPlant(Plant):
         object.__setattr__(self, "full_rhs", None)
         object.__setattr__(self, "failure", None)
         object.__setattr__(self, "initial_state", None)
+        object.__setattr__(self, "typical", {})
         object.__setattr__(self, "taylor", taylor)
 
     def _no_sympy(self):

@@ -5,6 +5,7 @@ A'P + PA - P B R^{-1} B' P + Q = 0,   K = -R^{-1} B' P,   u = Kx,   V2(x) = x'Px
 
 from __future__ import annotations
 
+import warnings
 from dataclasses import dataclass
 
 import numpy as np
@@ -156,8 +157,10 @@ def lqr(A, B, Q, R) -> LQR:
     B = np.asarray(B, dtype=float)
     n, m = B.shape
     Q, R = check_weights(Q, R, n, m)
-    try:
-        P = la.solve_continuous_are(A, B, Q, R)
+    try:  # weights near overflow (Q = 1e300) make scipy warn before failing: the error says it
+        with warnings.catch_warnings(), np.errstate(all="ignore"):
+            warnings.simplefilter("ignore", RuntimeWarning)
+            P = la.solve_continuous_are(A, B, Q, R)
     except (np.linalg.LinAlgError, ValueError) as exc:
         raise _no_design(A, B, Q, str(exc)) from None
     if not np.all(np.isfinite(P)):

@@ -317,13 +317,14 @@ def check(spec) -> None:
     """Raise :class:`SpecError` (or :class:`synth.errors.WeightError`) if ``spec`` is unusable."""
     from synth.riccati import check_weights
 
+    if isinstance(spec, ControllerSpec):  # first: a bad degree also gives a bad default name
+        degree = spec.degree
+        if isinstance(degree, bool) or not isinstance(degree, int) or not 1 <= degree <= MAX_DEGREE:
+            raise SpecError(f"degree must be an integer from 1 to {MAX_DEGREE}, got {degree!r}")
     check_name(spec.name)
     plant = load_plant(spec.plant)
     if isinstance(spec, DynamicsSpec):
         return
-    degree = spec.degree
-    if isinstance(degree, bool) or not isinstance(degree, int) or not 1 <= degree <= MAX_DEGREE:
-        raise SpecError(f"degree must be an integer from 1 to {MAX_DEGREE}, got {degree!r}")
     if spec.method not in METHODS:
         raise SpecError(f"unknown method {spec.method!r} (choose from {', '.join(METHODS)})")
     Q = np.array(weight_matrix(spec.Q, plant.n, "Q"))

@@ -225,6 +225,9 @@ def taylor_terms(
     for every other symbol. ``scalars`` (:mod:`synth.scalars`) chooses doubles (float arrays)
     or exact rationals and balls (object arrays, run inside ``scalars.working()``).
     """
+    from synth.plant import require_expressions
+
+    require_expressions(rhs, "rhs")  # sympify below evaluates strings as code
     values = dict(values or {})
     ev = _Evaluator(list(variables), values, degree, scalars)
     rows = [ev(sp.sympify(e)) for e in list(rhs)]

@@ -34,6 +34,7 @@ from sim.plant import VELOCITY_INDEX, Plant, PlantParameters
 
 __all__ = [
     "FF_WIDTH",
+    "MAX_BANDWIDTH",
     "CoulombViscousFeedforward",
     "DisturbanceObserver",
     "LuGreObserver",
@@ -42,6 +43,9 @@ __all__ = [
 
 #: ``tanh`` width of the feed-forward's ``sign(v)`` (m/s).
 FF_WIDTH = 1e-3
+#: Largest DOB bandwidth (rad/s): at 1e5 a 10 s run takes 11 s on the reference engine; from
+#: 1e6 the observer's pole makes the run diverge numerically, and 1e300 never finishes.
+MAX_BANDWIDTH = 1e5
 
 
 def believed_factor(error: float) -> float:
@@ -148,8 +152,11 @@ class DisturbanceObserver:
 
     def __init__(self, nominal: Plant, bandwidth: float = 100.0):
         bandwidth = float(bandwidth)
-        if not (math.isfinite(bandwidth) and bandwidth > 0):
-            raise ValueError(f"DOB bandwidth must be > 0, got {bandwidth!r}")
+        if not (math.isfinite(bandwidth) and 0 < bandwidth <= MAX_BANDWIDTH):
+            raise ValueError(
+                f"DOB bandwidth must be in (0, {MAX_BANDWIDTH:g}] rad/s (MAX_BANDWIDTH), "
+                f"got {bandwidth!r}"
+            )
         self.nominal, self.bandwidth = nominal, bandwidth
         zero = np.zeros(4)
         b0 = (

@@ -14,7 +14,7 @@ Only the standard library is imported at module level; bad input is one line and
 
 from __future__ import annotations
 
-from sim._args import UsageError, integer, names, number, numbers
+from sim._args import MAX_WORKERS, UsageError, integer, names, number, numbers
 from sim.compensators import METHODS
 from sim.defaults import COMPENSATION_Q, COMPENSATION_R, PAPER_X0_TEXT
 
@@ -113,7 +113,7 @@ def _report(args) -> int:
     r = number(args.r, "--r", positive=True)
     t_final = number(args.t_final, "--t-final", positive=True)
     x0 = numbers(args.x0, "--x0", 4)
-    jobs = integer(args.jobs, "--jobs", minimum=0)
+    jobs = integer(args.jobs, "--jobs", minimum=0, maximum=MAX_WORKERS)
     controllers = tuple(names(args.controllers, "--controllers"))
     out = Path(args.out)
     if out.is_dir():

@@ -30,6 +30,8 @@ import tomllib
 from dataclasses import dataclass
 from pathlib import Path
 
+from synth.datafile import NestingError, toml_load
+
 __all__ = [
     "FOLDER",
     "METRICS",
@@ -366,11 +368,13 @@ def load_scenario(source) -> Scenario:
         path = FOLDER / f"{source}.toml"
     try:
         with open(path, "rb") as fh:
-            data = tomllib.load(fh)
+            data = toml_load(fh, f"scenario {path.name}")
     except OSError as exc:
         raise ScenarioError(f"scenario {path}: cannot read ({exc.strerror})") from None
     except tomllib.TOMLDecodeError as exc:
         raise ScenarioError(f"scenario {path.name}: not valid TOML ({exc})") from None
+    except NestingError as exc:
+        raise ScenarioError(str(exc)) from None
     return _parse(data, path.stem, path)
 
 

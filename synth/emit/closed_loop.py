@@ -602,8 +602,9 @@ TEMPLATE_H = r"""/* @NAME@: closed-loop simulation kernel of controller @CONTROL
  * step-size control keeps the method stable at the cost of more steps.
  *
  * Status: OK, FELL (|theta| > pi/2: the crossing is located and the run ends there),
- * DIVERGED (a state non-finite or beyond 1e6), CHATTERING, MAX_STEPS, STEP_TOO_SMALL,
- * BAD_INPUT (invalid argument; nothing integrated).
+ * DIVERGED (a state non-finite or beyond the bound, default @UPPER@_BOUND, at t = 0 included),
+ * CHATTERING, MAX_STEPS, STEP_TOO_SMALL, BAD_INPUT (invalid argument; nothing integrated);
+ * linearize also NOT_FINITE (its right-hand side or Jacobian is not finite at y).
  */
 #ifndef @UPPER@_H
 #define @UPPER@_H
@@ -649,6 +650,7 @@ extern "C" {
 #define @UPPER@_MAX_STEPS 4
 #define @UPPER@_STEP_TOO_SMALL 5
 #define @UPPER@_BAD_INPUT (-1)
+#define @UPPER@_NOT_FINITE (-2) /* linearize only */
 
 /* counts[] of simulate */
 #define @UPPER@_COUNT_STEPS 0    /* accepted steps (event-truncated steps included) */
@@ -663,7 +665,14 @@ extern "C" {
 #ifndef @UPPER@_MAX_STEPS_DEFAULT /* step budget (accepted + rejected); -D to lower it */
 #define @UPPER@_MAX_STEPS_DEFAULT 100000000L
 #endif
-#define @UPPER@_BOUND 1e6
+#define @UPPER@_BOUND 1e6 /* default divergence threshold on max |y_i| */
+/* accepted tolerances of the adaptive methods (outside: BAD_INPUT); looser than 1e-2 the run's
+ * outcome changes (LuGre: the fall time moves by 0.16 s at atol 0.1, a false DIVERGED at 1e300) */
+#define @UPPER@_RTOL_MIN 1e-14
+#define @UPPER@_RTOL_MAX 1e-2
+#define @UPPER@_ATOL_MIN 1e-16
+#define @UPPER@_ATOL_MAX 1e-2
+#define @UPPER@_MAX_GRID 1e9 /* most grid rows of simulate: t_final / out_step */
 
 /* The loop: model, integrator settings and state. Fill it with @NAME@_init; read t, y,
  * mode, u, F, status, t_fall and the counters; do not write it otherwise. No allocation. */
@@ -680,6 +689,8 @@ typedef struct {
     double h;                     /* RK4 step; adaptive: next step (0 before the first) */
     double h_max;                 /* adaptive methods' largest step */
     long max_steps;
+    double bound;                 /* DIVERGED beyond it (init: @UPPER@_BOUND; may be changed
+                                     before the first step) */
     /* state */
     double t;
     double y[@UPPER@_NY];
@@ -703,9 +714,10 @@ typedef struct {
  * plant_p: M1, M2, l, g (> 0). friction_model, friction_p: see above (friction_p may be NULL
  * for NONE). disturbance: start, end, amplitude, or NULL for none (0 <= start < end).
  * saturation: actuator limit (N), <= 0 for none. method: @UPPER@_RK4 (h: the step, > 0) or
- * @UPPER@_DOPRI5, @UPPER@_DOP853 or @UPPER@_RODAS4 (rtol, atol > 0; h: the largest step, <= 0
- * for no limit).
- * Returns @UPPER@_OK, @UPPER@_FELL if |theta0| >= pi/2, or @UPPER@_BAD_INPUT. */
+ * @UPPER@_DOPRI5, @UPPER@_DOP853 or @UPPER@_RODAS4 (rtol in [@UPPER@_RTOL_MIN, _RTOL_MAX],
+ * atol in [@UPPER@_ATOL_MIN, _ATOL_MAX]; h: the largest step, <= 0 for no limit).
+ * Returns @UPPER@_OK, @UPPER@_DIVERGED if a state of y0 is beyond s->bound (@UPPER@_BOUND),
+ * @UPPER@_FELL if |theta0| >= pi/2, or @UPPER@_BAD_INPUT. */
 int @NAME@_init(@NAME@_t *s, const double *y0, const double *plant_p, int friction_model,
                 const double *friction_p, const double *disturbance, double saturation,
                 int method, double rtol, double atol, double h);
@@ -715,8 +727,9 @@ int @NAME@_init(@NAME@_t *s, const double *y0, const double *plant_p, int fricti
  * Returns the status; once it is not @UPPER@_OK the loop stays where it stopped. */
 int @NAME@_step(@NAME@_t *s, double dt);
 
-/* A whole run from t = 0 to t_final (arguments as @NAME@_init).
- * Output: out_step > 0 writes rows at t = k out_step (k = 0, 1, ...) up to the end of the
+/* A whole run from t = 0 to t_final (arguments as @NAME@_init; bound > 0, may be INFINITY:
+ * the run is DIVERGED when a state is non-finite or max |y_i| exceeds it).
+ * Output: out_step > 0 (t_final / out_step at most @UPPER@_MAX_GRID) writes rows at t = k out_step (k = 0, 1, ...) up to the end of the
  * run, from the dense output, plus a last row at t_end if the run ended between two grid
  * times; out_step <= 0 writes t = 0 and the end of every step. Row i: out_t[i],
  * out_x[NY i .. NY i + NY - 1], out_u[i] (actuator force), out_F[i] (friction force). At
@@ -727,9 +740,9 @@ int @NAME@_step(@NAME@_t *s, double dt);
 int @NAME@_simulate(const double *y0, const double *plant_p, int friction_model,
                     const double *friction_p, const double *disturbance, double saturation,
                     double t_final, int method, double rtol, double atol, double h,
-                    double out_step, double *out_t, double *out_x, double *out_u,
-                    double *out_F, int max_out, int *n_out, double *t_end, double *y_end,
-                    long *counts);
+                    double bound, double out_step, double *out_t, double *out_x,
+                    double *out_u, double *out_F, int max_out, int *n_out, double *t_end,
+                    double *y_end, long *counts);
 
 /* The closed loop's right-hand side ydot (NY) and Jacobian J = dydot/dy (NY x NY, row-major,
  * J[i NY + j] = dydot_i/dy_j; may be NULL) at y, in contact mode `mode` (LuGre: FORWARD or
@@ -738,7 +751,8 @@ int @NAME@_simulate(const double *y0, const double *plant_p, int friction_model,
  * Jacobians differentiated by sympy, the law's gradient term by term, the friction model's
  * derivatives written out (a saturated actuator contributes none); in STUCK mode, where the
  * holding force is an implicit function of y, by central differences. This is the Jacobian
- * RODAS4 uses. Returns @UPPER@_OK or @UPPER@_BAD_INPUT. */
+ * RODAS4 uses. Returns @UPPER@_OK, @UPPER@_BAD_INPUT, or @UPPER@_NOT_FINITE if an entry of
+ * ydot or J is not finite (y too large for the model, e.g. X = 1e300). */
 int @NAME@_linearize(const double *y, const double *plant_p, int friction_model,
                      const double *friction_p, double saturation, int mode, double d,
                      double *ydot, double *J);
@@ -1400,7 +1414,7 @@ static void write_step(loop_t *s, output_t *o, int mode, double d, dense_t *q, d
     }
     double y[NY];
     while (o->k_next <= o->k_last) {
-        const double tk = o->k_next * o->step;
+        const double tk = (double)o->k_next * o->step;
         if (tk > t1 + 1e-9 * o->step) break;
         if (tk >= t1) {
             write_row(s, o, mode, d, tk, y1);
@@ -1441,10 +1455,11 @@ static void update_outputs(loop_t *s)
     loop_forces(s, s->mode, s->d, s->y, &s->u, &s->F);
 }
 
-static int finite_state(const double *y)
+/* Every state finite and within the run's bound (NaN fails the test). */
+static int within_bound(const loop_t *s, const double *y)
 {
     for (int i = 0; i < NY; ++i)
-        if (!(fabs(y[i]) <= @UPPER@_BOUND)) return 0;
+        if (!(fabs(y[i]) <= s->bound)) return 0;
     return 1;
 }
 
@@ -1477,6 +1492,7 @@ static int integrate(loop_t *s, double t_stop, output_t *o)
 {
     double y1[NY], k7[NY];
     dense_t q;
+    if (s->status == @UPPER@_OK && !within_bound(s, s->y)) s->status = @UPPER@_DIVERGED;
     while (s->status == @UPPER@_OK && s->t < t_stop) {
         if (s->n_steps + s->n_rejected >= s->max_steps) {
             s->status = @UPPER@_MAX_STEPS;
@@ -1557,7 +1573,7 @@ static int integrate(loop_t *s, double t_stop, output_t *o)
             if (!last || h_new < s->h) s->h = h_new; /* a step cut by a breakpoint keeps h */
         }
         double t1 = last ? end : t + h;
-        if (!finite_state(y1)) {
+        if (!within_bound(s, y1)) {
             s->status = @UPPER@_DIVERGED;
             break;
         }
@@ -1655,7 +1671,8 @@ int @NAME@_init(@NAME@_t *s, const double *y0, const double *plant_p, int fricti
     if (method == @UPPER@_RK4) {
         if (!(h > 0.0 && isfinite(h))) return s->status;
     } else if (method == @UPPER@_DOPRI5 || method == @UPPER@_DOP853 || method == @UPPER@_RODAS4) {
-        if (!(rtol > 0.0 && atol > 0.0 && isfinite(rtol) && isfinite(atol)) || isnan(h))
+        if (!(rtol >= @UPPER@_RTOL_MIN && rtol <= @UPPER@_RTOL_MAX && atol >= @UPPER@_ATOL_MIN &&
+              atol <= @UPPER@_ATOL_MAX) || isnan(h))
             return s->status;
     } else {
         return s->status;
@@ -1673,6 +1690,7 @@ int @NAME@_init(@NAME@_t *s, const double *y0, const double *plant_p, int fricti
     s->h = method == @UPPER@_RK4 ? h : 0.0;
     s->h_max = (method != @UPPER@_RK4 && h > 0.0) ? h : INFINITY;
     s->max_steps = @UPPER@_MAX_STEPS_DEFAULT;
+    s->bound = @UPPER@_BOUND;
     s->t = 0.0;
     memcpy(s->y, y0, sizeof s->y);
     s->t_fall = -1.0;
@@ -1686,6 +1704,10 @@ int @NAME@_init(@NAME@_t *s, const double *y0, const double *plant_p, int fricti
         s->mode = s->y[IV] < 0.0 ? BACKWARD : FORWARD; /* at rest: set by the first step */
     } else {
         s->mode = CONTINUOUS;
+    }
+    if (!within_bound(s, s->y)) {
+        s->status = @UPPER@_DIVERGED; /* nothing to integrate: the forces there stay 0 */
+        return s->status;
     }
     if (fabs(s->y[ITH]) >= HALF_PI) {
         s->status = @UPPER@_FELL;
@@ -1706,9 +1728,9 @@ int @NAME@_step(@NAME@_t *s, double dt)
 int @NAME@_simulate(const double *y0, const double *plant_p, int friction_model,
                     const double *friction_p, const double *disturbance, double saturation,
                     double t_final, int method, double rtol, double atol, double h,
-                    double out_step, double *out_t, double *out_x, double *out_u,
-                    double *out_F, int max_out, int *n_out, double *t_end, double *y_end,
-                    long *counts)
+                    double bound, double out_step, double *out_t, double *out_x,
+                    double *out_u, double *out_F, int max_out, int *n_out, double *t_end,
+                    double *y_end, long *counts)
 {
     @NAME@_t s;
     output_t o;
@@ -1716,8 +1738,21 @@ int @NAME@_simulate(const double *y0, const double *plant_p, int friction_model,
                              saturation, method, rtol, atol, h);
     if (n_out) *n_out = 0;
     if (status == @UPPER@_BAD_INPUT || !(t_final > 0.0 && isfinite(t_final)) || isnan(out_step)
-        || max_out < 0)
+        || max_out < 0 || !(bound > 0.0))
         return @UPPER@_BAD_INPUT;
+    /* the grid's last index, cast only once it is known to fit (1e9 rows at most) */
+    if (out_step > 0.0 && !(t_final / out_step <= @UPPER@_MAX_GRID)) return @UPPER@_BAD_INPUT;
+    s.bound = bound;
+    if (!within_bound(&s, s.y)) {
+        s.status = status = @UPPER@_DIVERGED;
+    } else if (status == @UPPER@_DIVERGED) { /* init judged y0 by the default bound */
+        s.status = status = @UPPER@_OK;
+        if (fabs(s.y[ITH]) >= HALF_PI) {
+            s.status = status = @UPPER@_FELL;
+            s.t_fall = 0.0;
+        }
+        update_outputs(&s);
+    }
     o.step = out_step;
     o.k_next = 0;
     o.k_last = out_step > 0.0 ? (long)floor(t_final / out_step + 1e-9) : 0;
@@ -1731,7 +1766,7 @@ int @NAME@_simulate(const double *y0, const double *plant_p, int friction_model,
     if (out_step > 0.0) o.k_next = 1;
     status = integrate(&s, t_final, &o);
     if (s.t > o.t_written) write_row(&s, &o, s.mode, s.d, s.t, s.y);
-    if (n_out) *n_out = (int)o.n;
+    if (n_out) *n_out = o.n < 2147483647L ? (int)o.n : 2147483647;
     if (t_end) *t_end = s.t;
     if (y_end) memcpy(y_end, s.y, sizeof s.y);
     if (counts) {
@@ -1750,7 +1785,7 @@ int @NAME@_linearize(const double *y, const double *plant_p, int friction_model,
 {
     @NAME@_t s;
     const int status = @NAME@_init(&s, y, plant_p, friction_model, friction_p, NULL, saturation,
-                                   @UPPER@_DOPRI5, 1.0, 1.0, 0.0);
+                                   @UPPER@_DOPRI5, @UPPER@_RTOL_MAX, @UPPER@_ATOL_MAX, 0.0);
     if (status == @UPPER@_BAD_INPUT || ydot == NULL || !isfinite(d)) return @UPPER@_BAD_INPUT;
     if (friction_model == FRICTION_NONE) {
         mode = CONTINUOUS;
@@ -1762,7 +1797,8 @@ int @NAME@_linearize(const double *y, const double *plant_p, int friction_model,
         double M[NY][NY];
         jacobian(&s, mode, d, y, M);
         memcpy(J, M, sizeof M);
+        if (!finite_array(J, NY * NY)) return @UPPER@_NOT_FINITE;
     }
-    return @UPPER@_OK;
+    return finite_array(ydot, NY) ? @UPPER@_OK : @UPPER@_NOT_FINITE;
 }
 """

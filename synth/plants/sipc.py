@@ -86,4 +86,6 @@ def _sipc(viscous: bool) -> Plant:
         contacts=[Contact("cart", velocity=Xdot, force=F, parameters=TABLE_2_FRICTION)],
         failure=sp.Abs(theta) > sp.pi / 2,
         initial_state=(0.0, 0.3488, 0.0, 0.0),
+        # the paper's initial angle (0.3488 rad); a metre of track, 1 m/s, 1 rad/s
+        typical={X: 1.0, theta: 0.35, Xdot: 1.0, thetadot: 1.0},
     )

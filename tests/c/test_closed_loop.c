@@ -9,9 +9,16 @@
  *   thetadot tol
  * For each line the kernel runs twice: once with sipc_lqr_closed_loop_simulate, once as an
  * embedded loop (init, then step(1 ms) until t_final or a status); both must end with the
- * given status, t_end and state within tol. Exit status: the number of failures. */
+ * given status, t_end and state within tol. Exit status: the number of failures.
+ *
+ * Run:   ./a.out --hostile
+ * Hostile inputs (no reference file): states beyond the bound or not finite, tolerances and
+ * output steps outside their ranges, a state where linearize overflows; each must give its
+ * documented status, never undefined behaviour (tests/test_compiled_kernel.py builds this
+ * with -Wconversion -Werror and, where the compiler has them, ASan and UBSan). */
 #include <math.h>
 #include <stdio.h>
+#include <string.h>
 
 #include "sipc_lqr_closed_loop.h"
 
@@ -20,6 +27,78 @@
 static const double PLANT[4] = {0.815, 0.21, 0.305, 9.81};
 /* Table 2: Fc, Fs, vs, Fv, sigma0, sigma1 */
 static const double TABLE2[SIPC_LQR_CLOSED_LOOP_N_FP] = {0.431, 0.844, 0.105, 3.0, 121.0, 70.0};
+
+#define K(name) SIPC_LQR_CLOSED_LOOP_##name
+
+static int expect(const char *what, int got, int want)
+{
+    printf("hostile %-40s status %d (want %d): %s\n", what, got, want, got == want ? "ok" : "FAIL");
+    return got != want;
+}
+
+/* One whole run with out_step and bound; the status (t_end, y_end and n_out to the caller). */
+static int run(const double *y0, double t_final, double rtol, double atol, double bound,
+               double out_step, double *t_end, double *y_end, int *n_out)
+{
+    static double t[64], x[64 * NY], u[64], F[64];
+    return sipc_lqr_closed_loop_simulate(y0, PLANT, K(FRICTION_LUGRE), TABLE2, NULL, 0.0,
+                                         t_final, K(DOPRI5), rtol, atol, 0.0, bound, out_step,
+                                         t, x, u, F, 64, n_out, t_end, y_end, NULL);
+}
+
+static int hostile(void)
+{
+    int failures = 0, n_out = 0;
+    double t_end = -1.0, y_end[NY];
+    const double far[NY] = {1e300, 0.1, 0.0, 0.0, 0.0}, start[NY] = {0.0, 0.3, 0.0, 0.0, 0.0};
+    const double nan_y[NY] = {0.0, NAN, 0.0, 0.0, 0.0};
+    const double spinning[NY] = {0.0, 0.1, 0.0, 1e200, 0.0}; /* thetadot^2 overflows */
+    failures += expect("x0 = 1e300: diverged at t = 0",
+                       run(far, 1.0, 1e-8, 1e-10, K(BOUND), 0.01, &t_end, y_end, &n_out),
+                       K(DIVERGED));
+    failures += t_end != 0.0 || n_out != 1;
+    failures += expect("theta0 = NaN", run(nan_y, 1.0, 1e-8, 1e-10, K(BOUND), 0.01, &t_end,
+                                           y_end, &n_out), K(BAD_INPUT));
+    failures += expect("out_step = 1e-300 (grid index overflows a long)",
+                       run(start, 30.0, 1e-8, 1e-10, K(BOUND), 1e-300, &t_end, y_end, &n_out),
+                       K(BAD_INPUT));
+    failures += expect("t_final = 1e300, out_step = 1",
+                       run(start, 1e300, 1e-8, 1e-10, K(BOUND), 1.0, &t_end, y_end, &n_out),
+                       K(BAD_INPUT));
+    failures += expect("atol = 1e300", run(start, 1.0, 1e-8, 1e300, K(BOUND), 0.01, &t_end,
+                                           y_end, &n_out), K(BAD_INPUT));
+    failures += expect("rtol = 1e-300", run(start, 1.0, 1e-300, 1e-10, K(BOUND), 0.01, &t_end,
+                                            y_end, &n_out), K(BAD_INPUT));
+    failures += expect("bound = NaN", run(start, 1.0, 1e-8, 1e-10, NAN, 0.01, &t_end, y_end,
+                                          &n_out), K(BAD_INPUT));
+    failures += expect("bound = 0.2 below theta0 = 0.3: diverged at t = 0",
+                       run(start, 1.0, 1e-8, 1e-10, 0.2, 0.01, &t_end, y_end, &n_out),
+                       K(DIVERGED));
+    failures += t_end != 0.0;
+    failures += expect("bound = 0.5: diverged on the way",
+                       run(start, 30.0, 1e-8, 1e-10, 0.5, 0.01, &t_end, y_end, &n_out),
+                       K(DIVERGED));
+    for (int i = 0; i < NY; ++i) failures += !(fabs(y_end[i]) <= 0.5);
+    failures += expect("bound = INFINITY", run(start, 1.0, 1e-8, 1e-10, INFINITY, 0.01, &t_end,
+                                               y_end, &n_out), K(OK));
+    double ydot[NY], J[NY * NY];
+    failures += expect("linearize at thetadot = 1e200",
+                       sipc_lqr_closed_loop_linearize(spinning, PLANT, K(FRICTION_LUGRE), TABLE2, 0.0,
+                                                      K(FORWARD), 0.0, ydot, J),
+                       K(NOT_FINITE));
+    failures += expect("linearize at theta = 0.3",
+                       sipc_lqr_closed_loop_linearize(start, PLANT, K(FRICTION_LUGRE), TABLE2,
+                                                      0.0, K(FORWARD), 0.0, ydot, J),
+                       K(OK));
+    sipc_lqr_closed_loop_t s;
+    failures += expect("init at x0 = 1e300",
+                       sipc_lqr_closed_loop_init(&s, far, PLANT, K(FRICTION_LUGRE), TABLE2, NULL,
+                                                 0.0, K(DOPRI5), 1e-8, 1e-10, 0.0),
+                       K(DIVERGED));
+    failures += expect("step after it", sipc_lqr_closed_loop_step(&s, 1e-3), K(DIVERGED));
+    printf("hostile: %d failures\n", failures);
+    return failures;
+}
 
 static int compare(const char *what, int line, int status, double t_end, const double *y,
                    int want_status, double want_t, const double *want_y, double tol)
@@ -36,9 +115,10 @@ static int compare(const char *what, int line, int status, double t_end, const d
 int main(int argc, char **argv)
 {
     if (argc != 2) {
-        fprintf(stderr, "usage: %s REFERENCE_FILE\n", argv[0]);
+        fprintf(stderr, "usage: %s REFERENCE_FILE | --hostile\n", argv[0]);
         return 100;
     }
+    if (strcmp(argv[1], "--hostile") == 0) return hostile();
     FILE *f = fopen(argv[1], "r");
     if (!f) {
         fprintf(stderr, "cannot open %s\n", argv[1]);
@@ -66,8 +146,9 @@ int main(int argc, char **argv)
         long counts[SIPC_LQR_CLOSED_LOOP_N_COUNTS];
         int n_out;
         int status = sipc_lqr_closed_loop_simulate(
-            y0, PLANT, friction, TABLE2, NULL, 0.0, t_final, method, rtol, atol, h, 0.0, NULL,
-            NULL, NULL, NULL, 0, &n_out, &t_end, y_end, counts);
+            y0, PLANT, friction, TABLE2, NULL, 0.0, t_final, method, rtol, atol, h,
+            SIPC_LQR_CLOSED_LOOP_BOUND, 0.0, NULL, NULL, NULL, NULL, 0, &n_out, &t_end, y_end,
+            counts);
         failures += compare("simulate", line, status, t_end, y_end, want_status, want_t,
                             want_y, tol);
         /* embedded loop: one call per 1 ms control period */
@@ -76,7 +157,7 @@ int main(int argc, char **argv)
                                            rtol, atol, h);
         const long periods = (long)floor(t_final / 1e-3 + 0.5);
         for (long k = 0; k < periods && status == SIPC_LQR_CLOSED_LOOP_OK; ++k)
-            status = sipc_lqr_closed_loop_step(&s, t_final * (k + 1) / periods - s.t);
+            status = sipc_lqr_closed_loop_step(&s, t_final * (double)(k + 1) / (double)periods - s.t);
         failures += compare("embedded", line, status, s.t, s.y, want_status, want_t, want_y, tol);
     }
     fclose(f);

@@ -271,7 +271,7 @@ def test_bad_input_is_a_clear_error():
         run_compiled("lqr", "lugre", x0, 1.0, method="rk4", h=-1e-3)
     with pytest.raises(ValueError, match="unknown method"):
         run_compiled("lqr", "lugre", x0, 1.0, method="dop54")
-    with pytest.raises(ValueError, match="rejected"):
+    with pytest.raises(ValueError, match=r"rtol must be in \[1e-14, 0.01\]"):
         run_compiled("lqr", "lugre", x0, 1.0, method="dop853", rtol=-1.0)
     with pytest.raises(ValueError, match="no Dahl"):
         run_compiled("lqr", "dahl", x0, 1.0)
@@ -334,7 +334,7 @@ def test_rodas4_converges_at_fourth_order():
     tight = run_compiled("lqr", "none", x0, 2.0, rtol=1e-13, atol=1e-15, out_step=0.0)
     errors = []
     for h in (0.02, 0.01, 0.005):
-        run = run_compiled("lqr", "none", x0, 2.0, method="rodas4", rtol=1.0, atol=1.0, h=h,
+        run = run_compiled("lqr", "none", x0, 2.0, method="rodas4", rtol=1e-2, atol=1e-2, h=h,
                            out_step=0.0)  # fmt: skip
         assert run.n_steps == pytest.approx(2.0 / h, abs=1) and run.n_rejected == 0
         errors.append(np.abs(run.x_end - tight.x_end).max())
@@ -479,3 +479,45 @@ def test_a_pulse_too_large_to_integrate_ends_as_step_too_small_at_once(method):
     big = run_compiled("lqr", "none", (0, 0.1, 0, 0), 1.0, disturbance=(0.0, 0.5, 1e12),
                        method=method)  # fmt: skip
     assert big.status in ("fell", "diverged") and 0.0 < big.t_end < 1e-3
+
+
+def _cc(tmp_path, flags, sources, exe=None):
+    out = ["-o", str(exe)] if exe else ["-c", "-o", str(tmp_path / "k.o")]
+    cmd = ["cc", *C_FLAGS, "-Wconversion", f"-I{GENERATED}", *flags, *out, *map(str, sources)]
+    return subprocess.run([*cmd, *(["-lm"] if exe else [])], capture_output=True, text=True)
+
+
+@pytest.mark.parametrize("name", ["sipc_lqr", "sipc_noc3", "sipc_noc5"])
+def test_kernels_compile_clean_under_wconversion(tmp_path, name):
+    build = _cc(tmp_path, ["-pedantic"], [GENERATED / f"{name}_closed_loop.c"])
+    assert build.returncode == 0 and build.stderr == "", build.stderr
+
+
+SANITIZE = ["-O1", "-g", "-fno-omit-frame-pointer", "-fno-sanitize-recover=all"]
+SANITIZE += ["-fsanitize=address,undefined,float-cast-overflow"]
+
+
+@pytest.fixture(scope="module")
+def sanitizers(tmp_path_factory):
+    """Skip unless this compiler builds and runs an ASan + UBSan program."""
+    folder = tmp_path_factory.mktemp("sanitize")
+    (folder / "t.c").write_text("int main(void) { return 0; }\n")
+    exe = folder / "t"
+    cmd = ["cc", *SANITIZE, "-o", str(exe), str(folder / "t.c")]
+    if subprocess.run(cmd, capture_output=True).returncode != 0:
+        pytest.skip("the C compiler has no ASan/UBSan")
+    if subprocess.run([str(exe)], capture_output=True).returncode != 0:
+        pytest.skip("ASan programs do not run here")
+    return SANITIZE
+
+
+def test_c_driver_meets_hostile_inputs_without_undefined_behaviour(tmp_path, sanitizers):
+    """tests/c/test_closed_loop.c --hostile under ASan + UBSan (float-cast-overflow included:
+    ``(long)floor(t_final / out_step)`` at out_step = 1e-300 was undefined), -Wconversion."""
+    exe = tmp_path / "hostile"
+    sources = [ROOT / "tests/c/test_closed_loop.c", GENERATED / "sipc_lqr_closed_loop.c"]
+    build = _cc(tmp_path, sanitizers, sources, exe)
+    assert build.returncode == 0 and build.stderr == "", build.stderr
+    result = subprocess.run([str(exe), "--hostile"], capture_output=True, text=True)
+    assert result.returncode == 0, result.stdout + result.stderr
+    assert "hostile: 0 failures" in result.stdout and result.stderr == "", result.stderr

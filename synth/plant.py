@@ -16,7 +16,14 @@ from dataclasses import dataclass, field
 import numpy as np
 import sympy as sp
 
-__all__ = ["Contact", "Plant", "PlantError", "check_assumptions", "parse_failure", "require_expressions"]
+__all__ = [
+    "Contact",
+    "Plant",
+    "PlantError",
+    "check_assumptions",
+    "parse_failure",
+    "require_expressions",
+]
 
 
 class PlantError(ValueError):

@@ -290,7 +290,11 @@ class _Budget:
         except _BudgetSpentError:
             return None
 
-    def exhausted(self, trace: _Trace, t) -> StickSlipResult:
+    def exhausted(self, trace: _Trace, t, x, z=None) -> StickSlipResult:
+        """The run's result: status ``"failed"``, its rows up to the segment that ran out (the
+        state at ``t`` if none was recorded)."""
+        if not trace.t:
+            trace.add(t, x, CONTINUOUS, np.nan, z)
         return trace.finish(
             "failed",
             f"step budget of {self.limit} right-hand-side evaluations (max_evaluations) spent "
@@ -362,7 +366,7 @@ def simulate(
     chatter_window: float = 1e-6,
     max_events: int = 100_000,
     bound: float = 1e8,
-    max_evaluations: int = MAX_EVALUATIONS,
+    max_evaluations: int | None = None,
 ) -> StickSlipResult:
     """Simulate ``xdot = rhs(t, x, u(t, x) - F)`` with friction ``F`` on the slider.
 
@@ -386,7 +390,7 @@ def simulate(
         already exceeds it at ``t0``; a non-finite ``x0`` too).
     max_evaluations : budget of right-hand-side evaluations by the solver over the run; a run
         that needs more ends with status ``"failed"`` (e.g. a stiff loop on an explicit
-        method, whose steps shrink without end).
+        method, whose steps shrink without end); None: :data:`MAX_EVALUATIONS`.
 
     Returns
     -------
@@ -414,7 +418,9 @@ def simulate(
     if not (np.all(np.isfinite(x)) and np.max(np.abs(x), initial=0.0) <= bound):
         trace.add(t0, x, CONTINUOUS, np.nan, z_start)
         return trace.finish("diverged", f"the state at t0 = {t0:.6g} is beyond the bound {bound:g}")
-    options["budget"] = _Budget(int(max_evaluations))
+    options["budget"] = _Budget(
+        int(MAX_EVALUATIONS if max_evaluations is None else max_evaluations)
+    )
     if stop is not None and stop(t0, x) >= 0.0:
         trace.add(t0, x, CONTINUOUS, np.nan, z_start)
         return trace.finish("fell", f"stop condition already holds at t0 = {t0:.6g}")
@@ -472,7 +478,7 @@ def _run_hybrid(h: _Hybrid, x, t, ends, guards, options, trace: _Trace, limits):
                 h.fun(mode), (t, end), np.append(x, 0.0), events=mode_events + guards, **options
             )
             if sol is None:
-                return budget.exhausted(trace, t)
+                return budget.exhausted(trace, t, x)
             for k in range(sol.t.size):
                 xk = sol.y[:-1, k]
                 trace.add(sol.t[k], xk, mode, h.force(mode, sol.t[k], xk))
@@ -501,7 +507,7 @@ def _run_continuous(c: _Continuous, x, z0, t, ends, guards, options, trace: _Tra
         c.plant.segment(t, end)
         sol = budget.solve(c.fun, (t, end), xz, events=guards, **options)
         if sol is None:
-            return budget.exhausted(trace, t)
+            return budget.exhausted(trace, t, xz[:n], xz[n] if c.n_z else None)
         for k in range(sol.t.size):
             z = sol.y[n, k] if c.n_z else None
             trace.add(sol.t[k], sol.y[:n, k], CONTINUOUS, c.force(sol.t[k], sol.y[:, k]), z)

@@ -67,3 +67,10 @@ def test_the_reference_path_reports_a_non_finite_start_as_diverged():
         velocity_index=1,
     )  # fmt: skip
     assert sol.status == "diverged" and sol.z is not None
+
+
+def test_a_budget_spent_on_the_full_harness_is_a_failed_run_with_its_start_row(monkeypatch):
+    monkeypatch.setattr(stick_slip, "MAX_EVALUATIONS", 50)
+    result = sim.simulate("lqr", "lugre", (0.0, 0.3, 0.0, 0.0), 5.0, engine="reference")
+    assert result.status == "failed" and "(max_evaluations)" in result.message
+    assert result.t.size >= 1 and np.all(np.isfinite(result.x))

@@ -1195,7 +1195,7 @@ static void write_step(loop_t *s, output_t *o, int mode, double d, dense_t *q, d
     }
     double y[NY];
     while (o->k_next <= o->k_last) {
-        const double tk = o->k_next * o->step;
+        const double tk = (double)o->k_next * o->step;
         if (tk > t1 + 1e-9 * o->step) break;
         if (tk >= t1) {
             write_row(s, o, mode, d, tk, y1);
@@ -1236,10 +1236,11 @@ static void update_outputs(loop_t *s)
     loop_forces(s, s->mode, s->d, s->y, &s->u, &s->F);
 }
 
-static int finite_state(const double *y)
+/* Every state finite and within the run's bound (NaN fails the test). */
+static int within_bound(const loop_t *s, const double *y)
 {
     for (int i = 0; i < NY; ++i)
-        if (!(fabs(y[i]) <= SIPC_NOC3_CLOSED_LOOP_BOUND)) return 0;
+        if (!(fabs(y[i]) <= s->bound)) return 0;
     return 1;
 }
 
@@ -1272,6 +1273,7 @@ static int integrate(loop_t *s, double t_stop, output_t *o)
 {
     double y1[NY], k7[NY];
     dense_t q;
+    if (s->status == SIPC_NOC3_CLOSED_LOOP_OK && !within_bound(s, s->y)) s->status = SIPC_NOC3_CLOSED_LOOP_DIVERGED;
     while (s->status == SIPC_NOC3_CLOSED_LOOP_OK && s->t < t_stop) {
         if (s->n_steps + s->n_rejected >= s->max_steps) {
             s->status = SIPC_NOC3_CLOSED_LOOP_MAX_STEPS;
@@ -1352,7 +1354,7 @@ static int integrate(loop_t *s, double t_stop, output_t *o)
             if (!last || h_new < s->h) s->h = h_new; /* a step cut by a breakpoint keeps h */
         }
         double t1 = last ? end : t + h;
-        if (!finite_state(y1)) {
+        if (!within_bound(s, y1)) {
             s->status = SIPC_NOC3_CLOSED_LOOP_DIVERGED;
             break;
         }
@@ -1450,7 +1452,8 @@ int sipc_noc3_closed_loop_init(sipc_noc3_closed_loop_t *s, const double *y0, con
     if (method == SIPC_NOC3_CLOSED_LOOP_RK4) {
         if (!(h > 0.0 && isfinite(h))) return s->status;
     } else if (method == SIPC_NOC3_CLOSED_LOOP_DOPRI5 || method == SIPC_NOC3_CLOSED_LOOP_DOP853 || method == SIPC_NOC3_CLOSED_LOOP_RODAS4) {
-        if (!(rtol > 0.0 && atol > 0.0 && isfinite(rtol) && isfinite(atol)) || isnan(h))
+        if (!(rtol >= SIPC_NOC3_CLOSED_LOOP_RTOL_MIN && rtol <= SIPC_NOC3_CLOSED_LOOP_RTOL_MAX && atol >= SIPC_NOC3_CLOSED_LOOP_ATOL_MIN &&
+              atol <= SIPC_NOC3_CLOSED_LOOP_ATOL_MAX) || isnan(h))
             return s->status;
     } else {
         return s->status;
@@ -1468,6 +1471,7 @@ int sipc_noc3_closed_loop_init(sipc_noc3_closed_loop_t *s, const double *y0, con
     s->h = method == SIPC_NOC3_CLOSED_LOOP_RK4 ? h : 0.0;
     s->h_max = (method != SIPC_NOC3_CLOSED_LOOP_RK4 && h > 0.0) ? h : INFINITY;
     s->max_steps = SIPC_NOC3_CLOSED_LOOP_MAX_STEPS_DEFAULT;
+    s->bound = SIPC_NOC3_CLOSED_LOOP_BOUND;
     s->t = 0.0;
     memcpy(s->y, y0, sizeof s->y);
     s->t_fall = -1.0;
@@ -1481,6 +1485,10 @@ int sipc_noc3_closed_loop_init(sipc_noc3_closed_loop_t *s, const double *y0, con
         s->mode = s->y[IV] < 0.0 ? BACKWARD : FORWARD; /* at rest: set by the first step */
     } else {
         s->mode = CONTINUOUS;
+    }
+    if (!within_bound(s, s->y)) {
+        s->status = SIPC_NOC3_CLOSED_LOOP_DIVERGED; /* nothing to integrate: the forces there stay 0 */
+        return s->status;
     }
     if (fabs(s->y[ITH]) >= HALF_PI) {
         s->status = SIPC_NOC3_CLOSED_LOOP_FELL;
@@ -1501,9 +1509,9 @@ int sipc_noc3_closed_loop_step(sipc_noc3_closed_loop_t *s, double dt)
 int sipc_noc3_closed_loop_simulate(const double *y0, const double *plant_p, int friction_model,
                     const double *friction_p, const double *disturbance, double saturation,
                     double t_final, int method, double rtol, double atol, double h,
-                    double out_step, double *out_t, double *out_x, double *out_u,
-                    double *out_F, int max_out, int *n_out, double *t_end, double *y_end,
-                    long *counts)
+                    double bound, double out_step, double *out_t, double *out_x,
+                    double *out_u, double *out_F, int max_out, int *n_out, double *t_end,
+                    double *y_end, long *counts)
 {
     sipc_noc3_closed_loop_t s;
     output_t o;
@@ -1511,8 +1519,21 @@ int sipc_noc3_closed_loop_simulate(const double *y0, const double *plant_p, int 
                              saturation, method, rtol, atol, h);
     if (n_out) *n_out = 0;
     if (status == SIPC_NOC3_CLOSED_LOOP_BAD_INPUT || !(t_final > 0.0 && isfinite(t_final)) || isnan(out_step)
-        || max_out < 0)
+        || max_out < 0 || !(bound > 0.0))
         return SIPC_NOC3_CLOSED_LOOP_BAD_INPUT;
+    /* the grid's last index, cast only once it is known to fit (1e9 rows at most) */
+    if (out_step > 0.0 && !(t_final / out_step <= SIPC_NOC3_CLOSED_LOOP_MAX_GRID)) return SIPC_NOC3_CLOSED_LOOP_BAD_INPUT;
+    s.bound = bound;
+    if (!within_bound(&s, s.y)) {
+        s.status = status = SIPC_NOC3_CLOSED_LOOP_DIVERGED;
+    } else if (status == SIPC_NOC3_CLOSED_LOOP_DIVERGED) { /* init judged y0 by the default bound */
+        s.status = status = SIPC_NOC3_CLOSED_LOOP_OK;
+        if (fabs(s.y[ITH]) >= HALF_PI) {
+            s.status = status = SIPC_NOC3_CLOSED_LOOP_FELL;
+            s.t_fall = 0.0;
+        }
+        update_outputs(&s);
+    }
     o.step = out_step;
     o.k_next = 0;
     o.k_last = out_step > 0.0 ? (long)floor(t_final / out_step + 1e-9) : 0;
@@ -1526,7 +1547,7 @@ int sipc_noc3_closed_loop_simulate(const double *y0, const double *plant_p, int 
     if (out_step > 0.0) o.k_next = 1;
     status = integrate(&s, t_final, &o);
     if (s.t > o.t_written) write_row(&s, &o, s.mode, s.d, s.t, s.y);
-    if (n_out) *n_out = (int)o.n;
+    if (n_out) *n_out = o.n < 2147483647L ? (int)o.n : 2147483647;
     if (t_end) *t_end = s.t;
     if (y_end) memcpy(y_end, s.y, sizeof s.y);
     if (counts) {
@@ -1545,7 +1566,7 @@ int sipc_noc3_closed_loop_linearize(const double *y, const double *plant_p, int 
 {
     sipc_noc3_closed_loop_t s;
     const int status = sipc_noc3_closed_loop_init(&s, y, plant_p, friction_model, friction_p, NULL, saturation,
-                                   SIPC_NOC3_CLOSED_LOOP_DOPRI5, 1.0, 1.0, 0.0);
+                                   SIPC_NOC3_CLOSED_LOOP_DOPRI5, SIPC_NOC3_CLOSED_LOOP_RTOL_MAX, SIPC_NOC3_CLOSED_LOOP_ATOL_MAX, 0.0);
     if (status == SIPC_NOC3_CLOSED_LOOP_BAD_INPUT || ydot == NULL || !isfinite(d)) return SIPC_NOC3_CLOSED_LOOP_BAD_INPUT;
     if (friction_model == FRICTION_NONE) {
         mode = CONTINUOUS;
@@ -1557,6 +1578,7 @@ int sipc_noc3_closed_loop_linearize(const double *y, const double *plant_p, int 
         double M[NY][NY];
         jacobian(&s, mode, d, y, M);
         memcpy(J, M, sizeof M);
+        if (!finite_array(J, NY * NY)) return SIPC_NOC3_CLOSED_LOOP_NOT_FINITE;
     }
-    return SIPC_NOC3_CLOSED_LOOP_OK;
+    return finite_array(ydot, NY) ? SIPC_NOC3_CLOSED_LOOP_OK : SIPC_NOC3_CLOSED_LOOP_NOT_FINITE;
 }

@@ -69,7 +69,7 @@ SYNTH_CASES = {
         ["sipc", "--plant", "sipc_viscous", "--param", "Fv=-3"],
         "Fv is declared nonnegative",
     ),
-    "param_not_number": (["sipc", "--param", "M2=abc"], "expected comma-separated numbers"),
+    "param_not_number": (["sipc", "--param", "M2=abc"], "M2 takes one number"),
     "param_unknown": (["sipc", "--param", "Z=1"], "unknown parameter"),
     "param_nan": (["sipc", "--param", "M2=nan"], "must be finite"),
     "q_overflow": (["sipc", "--q", "1e300,1,1,1"], "Riccati"),

@@ -249,14 +249,15 @@ def synthesize(
     if not isinstance(plant, Plant):
         raise SynthesisError(f"plant must be a synth.Plant, got {type(plant).__name__}")
     check_degree(degree, plant.n)
-    if getattr(plant, "taylor", None) is not None:  # coefficients given: no sympy, no Taylor walk
+    polynomial = getattr(plant, "taylor", None) is not None  # coefficients given, no sympy
+    if polynomial and precision == "double":
         from synth.polynomial_albrekht import synthesize_polynomial
 
         return synthesize_polynomial(plant, Q, R, degree, method, solver)
     n, m = plant.n, plant.m
     Q, R = check_weights(Q, R, n, m)
     values = plant.resolve_parameters(parameters)
-    F = plant.taylor_terms(degree, values)
+    F = plant.taylor.joint_terms(degree) if polynomial else plant.taylor_terms(degree, values)
     if np.abs(F[0]).max() > 1e-12:
         raise SynthesisError("x = 0, u = 0 is not an equilibrium of the plant (f(0, 0) != 0)")
     F = {k: c for k, c in F.items() if k >= 1}

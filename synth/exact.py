@@ -443,7 +443,7 @@ def exact_series(plant, Q, R, degree: int, values: dict, method: str, P0) -> Exa
         balls = Balls(prec)
         with balls.working():
             if F is None or not _all_exact(F):
-                F = plant.taylor_terms(degree, values, balls)
+                F = _exact_taylor_terms(plant, degree, values, balls)
             try:
                 return _attempt(plant, F, Q, R, degree, method, P0, balls)
             except _UndecidedError as undecided:
@@ -452,6 +452,18 @@ def exact_series(plant, Q, R, degree: int, values: dict, method: str, P0) -> Exa
         f"the rounding of a coefficient is not decided at {MAX_PRECISION} bits (an exact "
         "value on a rounding boundary?)"
     )
+
+
+def _exact_taylor_terms(plant, degree: int, values: dict, balls: Balls) -> dict:
+    """The plant's Taylor terms in exact rationals and balls; a plant given by polynomial
+    coefficients (:class:`synth.polynomial_plant.PolynomialPlant`) has them as doubles,
+    which are exact rationals."""
+    from synth.scalars import exact_rational
+
+    if getattr(plant, "taylor", None) is not None:
+        to_exact = np.vectorize(exact_rational, otypes=[object])
+        return {k: to_exact(c) for k, c in plant.taylor.joint_terms(degree).items()}
+    return plant.taylor_terms(degree, values, balls)
 
 
 def _all_exact(F: dict) -> bool:

@@ -59,6 +59,30 @@ class TaylorData:
     def degree(self) -> int:
         return max(list(self.drift) + [k + 1 for k in self.input_map])
 
+    def joint_terms(self, degree: int) -> dict:
+        """Dense joint Taylor terms ``{k: (n, N_k(n + m))}``, ``k = 0..degree``, in the basis of
+        ``(x, u)`` that :func:`synth.taylor.taylor_terms` uses: what the exact path
+        (:mod:`synth.exact`) takes. Dense in ``N_k(n + m)``: for small plants only."""
+        n, m = self.n, self.m
+        nv = n + m
+        out = {k: np.zeros((n, poly.count(nv, k))) for k in range(degree + 1)}
+
+        def place(block, k: int, extra: np.ndarray) -> None:
+            if k + int(extra.sum()) > degree:
+                return
+            coo = sp.coo_matrix(block)
+            exps = poly.exponents(n, k)[coo.col]
+            joint = np.hstack([exps, np.broadcast_to(extra, (exps.shape[0], m))])
+            ranks = poly.rank_exponents(joint) if joint.shape[0] else joint[:, 0]
+            np.add.at(out[k + int(extra.sum())], (coo.row, ranks), coo.data)
+
+        for k, block in self.drift.items():
+            place(block, k, np.zeros(m, dtype=np.int64))
+        for k, columns in self.input_map.items():
+            for l, block in enumerate(columns):
+                place(block, k, np.eye(m, dtype=np.int64)[l])
+        return out
+
 
 class PolynomialPlant(Plant):
     """A :class:`synth.plant.Plant` that carries its Taylor data (``taylor``) instead of a

@@ -356,3 +356,38 @@ def test_an_equilibrium_known_only_as_a_ball_around_zero_is_accepted():
     ctrl = synthesize(plant, [[1.0]], [[1.0]], 3, precision="exact")
     fast = synthesize(plant, [[1.0]], [[1.0]], 3)
     assert ctrl.K[0, 0] == pytest.approx(fast.K[0, 0], rel=1e-15)
+
+
+def test_polynomial_coefficient_plant_gives_the_same_correctly_rounded_law_as_its_sympy_twin():
+    """Plant.from_polynomial (monomial dictionaries, doubles) and the same plant written in
+    sympy: both exact paths solve the same exact problem, so the doubles are identical."""
+    from synth.plant import Plant
+
+    n, m = 3, 1
+    rng = np.random.default_rng(11)
+    drift = {1: rng.standard_normal((n, n)), 2: 0.3 * rng.standard_normal((n, poly.count(n, 2)))}
+    drift[3] = 0.1 * rng.standard_normal((n, poly.count(n, 3)))
+    inputs = {0: rng.standard_normal((n, m)), 1: 0.2 * rng.standard_normal((n, m, n))}
+    xs = sp.symbols("x1:4", real=True)
+    us = sp.symbols("u1:2", real=True)
+    rows = [sp.Integer(0)] * n
+    for k, c in drift.items():
+        for j, e in enumerate(poly.exponents(n, k)):
+            mono = sp.Mul(*[x ** int(p) for x, p in zip(xs, e, strict=True)])
+            for i in range(n):
+                rows[i] += _rational(c[i, j]) * mono
+    for i in range(n):
+        rows[i] += _rational(inputs[0][i, 0]) * us[0]
+        for j in range(n):
+            rows[i] += _rational(inputs[1][i, 0, j]) * xs[j] * us[0]
+    twin = Plant(xs, us, sp.Matrix(rows), name="twin")
+    coefficients = Plant.from_polynomial(drift=drift, input_map=inputs)
+    Q, R = np.diag([1.0, 2.0, 0.5]), np.array([[0.7]])
+    a = synthesize(coefficients, Q, R, 3, precision="exact")
+    b = synthesize(twin, Q, R, 3, precision="exact")
+    assert a.precision == b.precision == "exact"
+    assert np.array_equal(a.K, b.K) and np.array_equal(a.P, b.P)
+    for k in b.feedback_terms:
+        assert np.array_equal(a.feedback_terms[k], b.feedback_terms[k]), k
+    for k in b.value_terms:
+        assert np.array_equal(a.value_terms[k], b.value_terms[k]), k

@@ -37,6 +37,7 @@ __all__ = [
     "albrekht_series",
     "METHODS",
     "MAX_TERMS",
+    "MAX_POLYNOMIAL_TERMS",
     "PRECISIONS",
     "check_degree",
     "compose_inputs",
@@ -191,18 +192,25 @@ PRECISIONS = ("double", "exact")
 MAX_TERMS = 20_000
 
 
-def check_degree(degree, n: int) -> None:
+#: the same for plants given by polynomial coefficients, whose solver's memory is
+#: proportional to the unknowns (:mod:`synth.kronecker_solver`; issue 14's n = 512 at
+#: degree 2 has 22.5 M): a vector of this many doubles is 320 MB
+MAX_POLYNOMIAL_TERMS = 40_000_000
+
+
+def check_degree(degree, n: int, max_terms: int = MAX_TERMS) -> None:
     """SynthesisError unless ``degree`` is an integer from 1 to ``MAX_DEGREE`` whose top value
-    degree has at most ``MAX_TERMS`` coefficients on ``n`` states."""
+    degree has at most ``max_terms`` coefficients on ``n`` states."""
     if not isinstance(degree, int | np.integer) or isinstance(degree, bool):
         raise SynthesisError(f"degree must be an integer, got {degree!r}")
     if not 1 <= degree <= MAX_DEGREE:
         raise SynthesisError(f"degree must be an integer from 1 to {MAX_DEGREE}, got {degree}")
     terms = poly.count(n, int(degree) + 1)
-    if terms > MAX_TERMS:
+    if terms > max_terms:
+        name = "MAX_TERMS" if max_terms == MAX_TERMS else "MAX_POLYNOMIAL_TERMS"
         raise SynthesisError(
             f"degree {degree} on {n} states needs {terms} value coefficients of degree "
-            f"{degree + 1}, more than the limit {MAX_TERMS} (MAX_TERMS)"
+            f"{degree + 1}, more than the limit {max_terms} ({name})"
         )
 
 
@@ -248,8 +256,8 @@ def synthesize(
         )
     if not isinstance(plant, Plant):
         raise SynthesisError(f"plant must be a synth.Plant, got {type(plant).__name__}")
-    check_degree(degree, plant.n)
     polynomial = getattr(plant, "taylor", None) is not None  # coefficients given, no sympy
+    check_degree(degree, plant.n, MAX_POLYNOMIAL_TERMS if polynomial else MAX_TERMS)
     if polynomial and precision == "double":
         from synth.polynomial_albrekht import synthesize_polynomial
 

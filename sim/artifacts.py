@@ -68,18 +68,53 @@ class ArtifactError(Exception):
     """A generated file is missing, inconsistent with its manifest, or cannot be produced."""
 
 
+def source_checkout() -> bool:
+    """Whether ``synth`` and ``sim`` run from a source checkout (the project's
+    ``pyproject.toml`` beside them), not from an installed package."""
+    return (_REPO / "pyproject.toml").is_file() and (_REPO / "synth").is_dir()
+
+
+def installed_generated() -> Path:
+    """The default set installed with the package (``generated/`` ships as the package data
+    ``hjb_synth_generated``), for an installed, not editable, hjb-synth."""
+    import importlib.util
+
+    spec = importlib.util.find_spec("hjb_synth_generated")
+    if spec is None or not spec.submodule_search_locations:
+        raise ArtifactError("no generated artefacts: the package hjb_synth_generated is missing")
+    return Path(list(spec.submodule_search_locations)[0])
+
+
 def generated_dir(generated: str | os.PathLike | None = None) -> Path:
-    """Folder of generated artefacts: ``generated``, ``$HJB_GENERATED`` or ``<repo>/generated``."""
+    """Folder of generated artefacts: ``generated``, ``$HJB_GENERATED``, the checkout's
+    ``generated/`` (in a source checkout), or the default set installed with the package."""
     if generated is not None:
         return Path(generated)
     env = os.environ.get("HJB_GENERATED")
-    return Path(env) if env else _REPO / "generated"
+    if env:
+        return Path(env)
+    if source_checkout():
+        return _REPO / "generated"
+    return installed_generated()
+
+
+def user_cache() -> Path:
+    """``$XDG_CACHE_HOME/hjb-synth/VERSION`` (default ``~/.cache``): the cache of an
+    installed hjb-synth, one per package version (never keyed by a repository path)."""
+    from synth._version import __version__  # a constant: no sympy is imported
+
+    base = os.environ.get("XDG_CACHE_HOME") or os.path.join(os.path.expanduser("~"), ".cache")
+    return Path(base) / "hjb-synth" / __version__
 
 
 def cache_dir() -> Path:
-    """Cache folder: ``$HJB_CACHE`` or ``<repo>/.cache`` (created, git-ignored)."""
+    """Cache folder: ``$HJB_CACHE``, ``<repo>/.cache`` in a source checkout, else
+    :func:`user_cache` (created; git-ignored)."""
     env = os.environ.get("HJB_CACHE")
-    folder = Path(env) if env else _REPO / ".cache"
+    if env:
+        folder = Path(env)
+    else:
+        folder = _REPO / ".cache" if source_checkout() else user_cache()
     folder.mkdir(parents=True, exist_ok=True)
     ignore = folder / ".gitignore"
     if not ignore.exists():
@@ -386,7 +421,8 @@ def _synthesize(request: ControllerRequest) -> ControllerArtifact:
             str(out),
         ]
         env = dict(os.environ)
-        env["PYTHONPATH"] = os.pathsep.join(filter(None, [str(_REPO), env.get("PYTHONPATH")]))
+        if source_checkout():  # the checkout's synth, also when it is not installed
+            env["PYTHONPATH"] = os.pathsep.join(filter(None, [str(_REPO), env.get("PYTHONPATH")]))
         proc = subprocess.run(cmd, capture_output=True, text=True, env=env)
         if proc.returncode != 0:
             lines = (proc.stderr or proc.stdout).strip().splitlines() or ["(no output)"]

@@ -51,6 +51,7 @@ __all__ = [
     "load_controller",
     "load_dynamics",
     "sha256_file",
+    "verify_files",
 ]
 
 PLANT = "sipc"
@@ -141,21 +142,42 @@ def _manifest(folder: Path) -> dict:
 
 
 def _checked_files(folder: Path, manifest: dict, names: list[str]) -> dict[str, str]:
-    """``{name: sha256}`` of ``names``, each present and matching the manifest."""
+    """``{name: sha256}`` of ``names``, each present, listed in the manifest and matching it:
+    nothing the manifest does not vouch for is compiled or loaded."""
     recorded = manifest.get("files", {})
+    if not isinstance(recorded, dict):
+        raise ArtifactError(f"{folder / 'manifest.json'}: no 'files' table of sha256 digests")
     digests = {}
     for name in names:
         path = folder / name
         if not path.is_file():
             raise ArtifactError(f"generated file missing: {path}")
+        if name not in recorded:
+            raise ArtifactError(
+                f"{path} is not listed in {folder / 'manifest.json'}: not using it "
+                "(regenerate the folder)"
+            )
         digest = sha256_file(path)
-        if name in recorded and recorded[name] != digest:
+        if recorded[name] != digest:
             raise ArtifactError(
                 f"{path} does not match the sha256 in {folder / 'manifest.json'} "
                 "(edited or stale: regenerate the folder)"
             )
         digests[name] = digest
     return digests
+
+
+def verify_files(folder, names) -> dict[str, str]:
+    """``{name: sha256}`` of the files ``names`` of the generated ``folder``, each listed in its
+    manifest with that digest (call it before compiling or loading them).
+
+    Raises
+    ------
+    ArtifactError
+        No manifest, or a file missing, not listed, or not matching (one line naming it).
+    """
+    folder = Path(folder)
+    return _checked_files(folder, _manifest(folder), list(names))
 
 
 @dataclass(frozen=True)

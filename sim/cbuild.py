@@ -5,7 +5,10 @@ closed-loop kernels (:func:`sim.compiled.load_kernel`) are built here. A library
 ``CACHE/<hash>/libNAME.so``, the hash covering the sources, the headers beside them, the
 compiler and the flags, so a change to any of them builds a new library and an unchanged
 request reuses the old one. The library is compiled into a temporary file in that folder and
-renamed into place, so a concurrent build never sees a half-written file.
+renamed into place, so a concurrent build never sees a half-written file; its sha256 is written
+beside it (``libNAME.so.sha256``), and a cached library is loaded only when it still has that
+digest: a truncated or altered one (which ``dlopen`` would map and crash on, a bus error) is
+built again.
 """
 
 from __future__ import annotations
@@ -49,7 +52,7 @@ def _key(compiler: str, flags: Sequence[str], sources: Sequence[Path]) -> str:
 #: $CC and PATH (what :func:`find_compiler` reads), the cache, name and flags, and the path,
 #: inode, size and mtime_ns of each source and header. Loaders call it once per load (hashing
 #: 60 kB of C each time cost 0.1 ms, a tenth of a 20 s run).
-_BUILT: dict[tuple, Path] = {}
+_BUILT: dict[tuple, tuple[Path, tuple | None]] = {}  # stamp -> (library, its file_stamp)
 
 
 def file_stamp(path) -> tuple | None:
@@ -59,6 +62,26 @@ def file_stamp(path) -> tuple | None:
     except OSError:
         return None
     return st.st_ino, st.st_size, st.st_mtime_ns
+
+
+def _digest_path(library: Path) -> Path:
+    return library.with_name(library.name + ".sha256")
+
+
+def _file_digest(path: Path) -> str | None:
+    try:
+        return hashlib.sha256(path.read_bytes()).hexdigest()
+    except OSError:
+        return None
+
+
+def _intact(library: Path) -> bool:
+    """Is the cached ``library`` the file its build recorded (digest beside it)?"""
+    try:
+        recorded = _digest_path(library).read_text().strip()
+    except OSError:
+        return False
+    return recorded != "" and _file_digest(library) == recorded
 
 
 def _compile(cmd: list[str], name: str) -> None:
@@ -103,17 +126,23 @@ def build_library(
     paths = [Path(src) for src in sources]
     stamp = (os.environ.get("CC"), os.environ.get("PATH"), str(cache), name, tuple(flags))
     stamp += tuple((str(src), file_stamp(src), file_stamp(src.with_suffix(".h"))) for src in paths)
-    library = _BUILT.get(stamp)
-    if library is not None and library.is_file():
-        return library
+    known = _BUILT.get(stamp)
+    if known is not None and file_stamp(known[0]) == known[1]:  # the very file checked before
+        return known[0]
     compiler = find_compiler()
     if not compiler:
         raise BuildError("no C compiler found (set $CC, or install cc or gcc)")
     folder = Path(cache) / _key(compiler, flags, paths)[:16]
     library = folder / f"lib{name}.so"
-    if library.is_file():
-        _BUILT[stamp] = library
-        return library
+    if not (library.is_file() and _intact(library)):
+        _build(compiler, flags, paths, name, library)
+    _BUILT[stamp] = (library, file_stamp(library))
+    return library
+
+
+def _build(compiler: str, flags, paths: list[Path], name: str, library: Path) -> None:
+    """Compile into a temporary file, rename it to ``library``, record its digest beside it."""
+    folder = library.parent
     folder.mkdir(parents=True, exist_ok=True)
     fd, tmp = tempfile.mkstemp(prefix=f".lib{name}.", suffix=".so", dir=folder)
     os.close(fd)
@@ -121,8 +150,10 @@ def build_library(
     try:
         command = shlex.split(compiler)
         _compile([*command, *flags, *includes, "-o", tmp, *map(str, paths), "-lm"], name)
+        digest = _file_digest(Path(tmp))
         os.replace(tmp, library)
     finally:  # the temporary file goes whatever happens (after the rename it is not there)
         Path(tmp).unlink(missing_ok=True)
-    _BUILT[stamp] = library
-    return library
+    from synth.files import write_text
+
+    write_text(_digest_path(library), f"{digest}\n")

@@ -125,11 +125,11 @@ def _options(args) -> dict:
 def _cmd_run(args) -> int:
     from pathlib import Path
 
+    from sim.atomic import check_folder
     from sim.simulate import prepare, run
 
     out = Path(args.out)
-    if out.exists() and not out.is_dir():
-        raise UsageError(f"--out: {out} exists and is not a folder")
+    check_folder(out)  # before computing: a folder hjb-synth did not write is refused
     result = run(prepare(args.controller, args.friction, **_options(args)))
     from sim.output import write_outputs
 
@@ -182,10 +182,15 @@ def main(argv: list[str] | None = None) -> int:
     Bad input (:class:`UsageError`, ``ValueError``, ``OSError``, missing artefacts, a failing
     C compiler, a malformed scenario) is one line ``sim: error: ...`` on stderr, never a
     traceback; the commands write their outputs atomically, so nothing is half-written.
+    Ctrl-C (SIGINT) is one line ``sim: interrupted`` and exit code 130 (a sweep keeps the
+    rows it appended: the same command resumes it).
     """
     argv = join_negative_values(sys.argv[1:] if argv is None else list(argv))
     try:
         return _dispatch(_parser().parse_args(argv))
+    except KeyboardInterrupt:
+        print("sim: interrupted", file=sys.stderr)
+        return 130
     except Exception as exc:
         if not _is_bad_input(exc):
             raise

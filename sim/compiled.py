@@ -29,7 +29,7 @@ from pathlib import Path
 
 import numpy as np
 
-from sim.artifacts import cache_dir, generated_dir
+from sim.artifacts import cache_dir, generated_dir, verify_files
 from sim.cbuild import BuildError, build_library, file_stamp
 from sim.plant import PARAMETER_NAMES
 
@@ -161,7 +161,12 @@ class Kernel:
         self.name = source.stem
         self.library = library
         self._lib = ctypes.CDLL(str(library))
-        fn = getattr(self._lib, f"{self.name}_simulate")
+        try:
+            fn = getattr(self._lib, f"{self.name}_simulate")
+        except AttributeError:
+            raise CompiledError(
+                f"{source} defines no {self.name}_simulate: not a closed-loop kernel"
+            ) from None
         fn.restype = ctypes.c_int
         vp, c_int, c_double = ctypes.c_void_p, ctypes.c_int, ctypes.c_double
         fn.argtypes = [
@@ -297,10 +302,16 @@ def load_kernel(controller: str, generated=None, max_steps: int | None = None) -
     A repeated call returns the loaded kernel unless a candidate source or header changed
     (checked by stat).
 
+    The kernel's source, header and coefficients file are checked against the sha256 in their
+    folder's ``manifest.json`` before anything is compiled or loaded.
+
     Raises
     ------
     CompiledError
         No kernel source, no C compiler, or compilation failed.
+    sim.artifacts.ArtifactError
+        No manifest, or a kernel file it does not list or whose digest differs (edited,
+        damaged, emptied): one line naming the file, never a fallback.
     """
     key = (controller, None if generated is None else os.fspath(generated), max_steps)
     key += tuple(os.environ.get(name) for name in _ENVIRONMENT)
@@ -326,6 +337,7 @@ def _load_kernel(source: Path, max_steps: int | None) -> Kernel:
     header = source.with_suffix(".h")
     if not header.is_file():
         raise CompiledError(f"{header} is missing")
+    verify_files(source.parent, [source.name, header.name, _coefficients_path(source).name])
     flags = list(CFLAGS)
     if max_steps is not None:
         if int(max_steps) < 1:

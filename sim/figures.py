@@ -169,17 +169,15 @@ def _record(scenario, runs, results) -> dict:
 def write_figures(scenarios, out_dir, *, progress: Progress | None = None) -> list[Path]:
     """Run ``scenarios``, write their PNGs and ``results.json`` into ``out_dir``; return paths.
 
-    Controllers are synthesised on demand (cache) before anything is drawn; files appear in
-    ``out_dir`` only once all are drawn (in memory), each by an atomic rename
-    (:func:`sim.atomic.write_bytes`), ``results.json`` last. Other files in ``out_dir`` are
-    kept.
+    Controllers are synthesised on demand (cache) before anything is drawn; ``out_dir`` is
+    replaced as a whole once all are drawn (in memory), and only if hjb-synth wrote it
+    (:func:`sim.atomic.replace_folder`).
     """
-    from sim.atomic import json_text, write_bytes
+    from sim.atomic import check_folder, json_text, replace_folder
     from sim.provenance import versions
 
     out = Path(out_dir)
-    if out.exists() and not out.is_dir():
-        raise ValueError(f"{out} exists and is not a folder")
+    check_folder(out)
     all_results = {}
     for scenario in scenarios:
         all_results[scenario.name] = run_scenario(scenario, progress)
@@ -197,4 +195,8 @@ def write_figures(scenarios, out_dir, *, progress: Progress | None = None) -> li
                 progress.update(what=f"draw {figure.file}")
         record["scenarios"][scenario.name] = _record(scenario, runs, results)
     files[RESULTS] = (json_text(record, indent=1, sort_keys=True) + "\n").encode("utf-8")
-    return [write_bytes(out / name, data) for name, data in files.items()]
+    with replace_folder(out, "sim figures") as tmp:
+        for name, data in files.items():
+            (tmp / name).parent.mkdir(parents=True, exist_ok=True)
+            (tmp / name).write_bytes(data)
+    return [out / name for name in files]

@@ -85,9 +85,10 @@ def _plot(path: Path, result) -> None:
 
 
 def write_outputs(out, result) -> Path:
-    """Write the files of :data:`FILES` for ``result`` to the folder ``out`` (replaced)."""
+    """Write the files of :data:`FILES` for ``result`` to the folder ``out``: replaced as a
+    whole if hjb-synth wrote it, else refused (:func:`sim.atomic.check_folder`)."""
     out = Path(out)
-    with replace_folder(out) as tmp:
+    with replace_folder(out, "sim run") as tmp:
         config = relative_paths(result.config)  # no machine paths inside the repository
         write_columns_csv(tmp / "trajectory.csv", _columns(result))
         _write_npz(tmp / "trajectory.npz", result, config)

@@ -117,12 +117,12 @@ def _split_labels(text: str) -> list[str]:
 
 
 def _figures(args) -> int:
+    from sim.atomic import check_folder
     from sim.figures import write_figures
     from sim.scenarios import check_figure_names, load_scenario, load_scenarios
 
     out = Path(args.out)
-    if out.exists() and not out.is_dir():
-        raise UsageError(f"--out: {out} exists and is not a folder")
+    check_folder(out)  # before computing: a folder hjb-synth did not write is refused
     scenarios = [load_scenario(s) for s in args.scenario] if args.scenario else load_scenarios()
     check_figure_names(scenarios, "the scenarios given")
     total = sum(len(s.runs()) + len(s.figures) for s in scenarios)

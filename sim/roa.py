@@ -607,7 +607,7 @@ def write_outputs(result: ROAResult, out) -> list[Path]:
     """``roa.json``, ``roa.md``, ``roa.png`` and ``roa_grid.csv`` in ``out`` (replaced as a
     whole, atomically); their paths."""
     out = Path(out)
-    with replace_folder(out) as tmp:
+    with replace_folder(out, "sim roa") as tmp:
         _write_files(result, tmp)
     return [out / "roa.json", out / "roa.md", out / "roa.png", out / "roa_grid.csv"]
 

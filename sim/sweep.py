@@ -49,9 +49,13 @@ order, chunking or machine the sweep ran with.
 
 Outputs in the results folder: ``results.csv`` (one row per run, :data:`COLUMNS`, appended per
 completed chunk), ``runs.jsonl`` (per run: index, seed, spawn key, sampled parameters, status
-message) and ``sweep.json`` (the config, its digest, the kernels used, versions). A sweep
-started again on the same folder with the same config skips the indices already written; a
-different config is an error (nothing is overwritten).
+message), ``sweep.json`` (the config, its digest, the kernels used, versions) and the marker
+:data:`synth.files.MARKER` (hjb-synth wrote this folder). A sweep started again on the same
+folder with the same config skips the indices already written; a different config, or a
+non-empty folder hjb-synth did not write, is an error (nothing is overwritten). One sweep at a
+time writes a folder: it holds ``sweep.lock`` (:mod:`sim.lock`, owner pid and host) while it
+runs, and a second one is refused. Its local worker processes end with it, even when it is
+killed (:func:`run_chunk` watches the parent).
 
 Failures are results: a run that falls, diverges, chatters or is rejected by the kernel (for
 example a sampled mass <= 0) is a row with that ``status``.
@@ -63,17 +67,21 @@ import hashlib
 import json
 import math
 import os
+import signal
+import threading
 import tomllib
 from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
 
-from sim.atomic import json_text, write_text
+from sim.atomic import check_folder, json_text, write_bytes, write_text
 from sim.compiled import METHODS, check_output_rows, check_tolerances
+from sim.lock import LOCK, folder_lock
 from sim.progress import Progress
 from sim.provenance import versions
 from synth.datafile import NestingError, json_loads, toml_loads
+from synth.files import MARKER, marker_bytes
 
 __all__ = [
     "MAX_RUNS",
@@ -503,8 +511,36 @@ def run_one(sweep: Sweep, kernels: dict, index: int, params: dict | None = None)
     return _row(index, params, run), run, run.status
 
 
-def run_chunk(sweep: Sweep, kernels: dict, indices) -> list[tuple[dict, dict]]:
-    """``[(row, meta), ...]`` for ``indices``: the unit of work sent to a process or worker."""
+#: Seconds between a local worker's checks that the sweep that started it is alive.
+PARENT_POLL = 0.2
+_WATCHED: list[int] = []  # the parent pid this worker process watches, once set
+
+
+def _serve_parent(parent: int) -> None:
+    """In a local worker process of the sweep ``parent``: leave Ctrl-C to the parent (which
+    stops the workers and reports in one line), and exit as soon as the parent is gone, so a
+    SIGKILLed sweep leaves no worker running. Idempotent; nothing happens in the parent."""
+    if os.getpid() == parent or _WATCHED:
+        return
+    _WATCHED.append(parent)
+    if threading.current_thread() is threading.main_thread():
+        signal.signal(signal.SIGINT, signal.SIG_IGN)
+
+    def watch():
+        while os.getppid() == parent:
+            threading.Event().wait(PARENT_POLL)
+        os._exit(1)  # orphaned: the parent died without stopping us
+
+    threading.Thread(target=watch, name="sweep-parent-watch", daemon=True).start()
+
+
+def run_chunk(sweep: Sweep, kernels: dict, indices, parent: int | None = None):
+    """``[(row, meta), ...]`` for ``indices``: the unit of work sent to a process or worker.
+
+    ``parent``: pid of the sweep, when this runs in one of its local worker processes
+    (:func:`_serve_parent`)."""
+    if parent is not None:
+        _serve_parent(parent)
     out = []
     for i in indices:
         params = sample(sweep, i)
@@ -610,7 +646,8 @@ def _open_results(folder: Path, sweep: Sweep, kernels: dict) -> set[int]:
     if folder.exists() and not folder.is_dir():
         raise SweepError(f"results path {folder} exists and is not a folder")
     meta = _read_meta(folder) if folder.is_dir() else None
-    if meta is None and folder.is_dir() and any(folder.iterdir()):
+    ours = {LOCK, MARKER}
+    if meta is None and folder.is_dir() and any(p.name not in ours for p in folder.iterdir()):
         raise SweepError(f"results folder {folder} is not empty and holds no sweep.json")
     if meta is not None:
         if meta.get("digest") != sweep.digest:
@@ -709,10 +746,16 @@ def _chunk_results(sweep: Sweep, kernels: dict, chunks: list, client, workers):
         for c in chunks:
             yield run_chunk(sweep, kernels, c)
         return
+    import warnings
+
     from joblib import Parallel, delayed
 
+    # an interrupted sweep says so in one line (sim.cli); joblib's note that it cancelled the
+    # chunks in flight would be a second (they run again on resume)
+    warnings.filterwarnings("ignore", r"\d+ tasks which were still being processed")
     parallel = Parallel(n_jobs=workers, return_as="generator_unordered")
-    yield from parallel(delayed(run_chunk)(sweep, kernels, c) for c in chunks)
+    parent = os.getpid()
+    yield from parallel(delayed(run_chunk)(sweep, kernels, c, parent) for c in chunks)
 
 
 def _dask_client(scheduler, timeout: float):
@@ -764,9 +807,38 @@ def run_sweep(
     SweepError
         The folder holds another sweep or is not a sweep folder, an unreachable scheduler, a
         controller that cannot be made.
+    sim.atomic.FolderError
+        A non-empty folder hjb-synth did not write.
+    sim.lock.LockedError
+        Another sweep writes the folder now.
     """
     folder = Path(out)
-    if folder.is_dir() and (meta := _read_meta(folder)) is not None:
+    check_folder(folder)  # a folder hjb-synth did not write is refused, untouched
+    created = not folder.exists()
+    folder.mkdir(parents=True, exist_ok=True)
+    marked = not (folder / MARKER).exists()
+    if marked:  # before the lock: a second sweep sees a folder of ours, held by the first
+        write_bytes(folder / MARKER, marker_bytes("sim sweep", _FILES))
+    try:
+        with folder_lock(folder):
+            return _run_locked(
+                sweep, folder, workers, scheduler, connect_timeout, progress, generated, max_chunks
+            )
+    finally:  # a sweep refused before its first file leaves the folder as it found it
+        if marked and {p.name for p in folder.iterdir()} == {MARKER}:
+            (folder / MARKER).unlink()
+            if created:
+                folder.rmdir()
+
+
+#: The files of a results folder (the marker aside).
+_FILES = ("results.csv", "runs.jsonl", "sweep.json", LOCK)
+
+
+def _run_locked(
+    sweep, folder, workers, scheduler, connect_timeout, progress, generated, max_chunks
+):
+    if (meta := _read_meta(folder)) is not None:
         if meta.get("digest") != sweep.digest:  # before any synthesis or connection
             _open_results(folder, sweep, {})
     client, owned = (None, False)

@@ -102,8 +102,10 @@ def _same(a, b) -> bool:
 
 
 def _roa(args) -> int:
+    from sim.atomic import check_folder
     from sim.roa import estimate, write_outputs
 
+    check_folder(args.out)  # before computing: a folder hjb-synth did not write is refused
     controllers = names(args.controller, "--controller")
     n_theta, n_thetadot = integers(args.grid, "--grid", 2, minimum=2)
     q = None if args.q is None else numbers(args.q, "--q", 4)

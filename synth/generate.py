@@ -11,25 +11,24 @@ For a :class:`~synth.specs.ControllerSpec` called ``NAME``:
 
 For a :class:`~synth.specs.DynamicsSpec` called ``NAME``: ``NAME.c``, ``NAME.h`` and
 ``NAME.casadi`` with ``(x, u, p) -> xdot``. Every folder also gets ``README.md`` (the laws as
-readable polynomials, the conventions) and ``manifest.json`` (the specifications, the facts of
+readable polynomials, the conventions), the marker :data:`synth.files.MARKER` (hjb-synth wrote
+this folder, and which files) and ``manifest.json`` (the specifications, the facts of
 each plant they name (``plants``: spec -> :meth:`synth.Plant.facts`), the versions and the
 sha256 of every other file).
 
-The whole folder is built in a sibling temporary directory and renamed into place, so a reader
-never sees a half-written set; no file holds a timestamp or a path, so the same inputs and
-versions give the same bytes.
+The whole folder is built in a sibling temporary directory and swapped into place
+(:func:`synth.files.replace_folder`), so a reader never sees a half-written set, and only over a
+folder hjb-synth wrote; no file holds a timestamp or a path, so the same inputs and versions
+give the same bytes.
 """
 
 from __future__ import annotations
 
-import ctypes
 import hashlib
 import json
 import math
 import os
 import re
-import shutil
-import sys
 import tempfile
 from pathlib import Path
 
@@ -37,7 +36,8 @@ import numpy as np
 
 from synth import polynomials as poly
 from synth.emit.base import float_literal, versions, wrap_polynomial
-from synth.files import umask
+from synth.files import MARKER as FOLDER_MARKER
+from synth.files import FolderError, check_folder, marker_bytes, replace_folder
 from synth.specs import MAX_DEGREE, ControllerSpec, DynamicsSpec, check, load_plant
 from synth.validity import describe as describe_validity
 from synth.validity import estimate as estimate_validity
@@ -56,7 +56,12 @@ MANIFEST = "manifest.json"
 
 
 class OutputError(ValueError):
-    """The output folder cannot be (re)placed: it is a file or holds files not written by us."""
+    """The output folder cannot be (re)placed (a file, or a folder hjb-synth did not write), or
+    the specifications give clashing file names."""
+
+
+#: The command a generated folder's marker names.
+COMMAND = "synth"
 
 
 def synthesize_spec(spec: ControllerSpec, precision: str | None = None):
@@ -294,7 +299,7 @@ def build_files(specs) -> dict[str, bytes]:
     files: dict[str, bytes] = {}
 
     def put(fname: str, data: bytes) -> None:
-        if fname in files or fname in ("README.md", MANIFEST):
+        if fname in files or fname in ("README.md", MANIFEST, FOLDER_MARKER):
             raise OutputError("specification names give clashing file names")
         files[fname] = data
 
@@ -331,7 +336,9 @@ def build_files(specs) -> dict[str, bytes]:
                 no_kernel[name] = _kernel_refusal(design)
         put(f"{name}.c", c.encode())
         put(f"{name}.h", h.encode())
-    files["README.md"] = _readme(entries, sorted(files) + ["README.md", MANIFEST], no_kernel)
+    names = [*sorted(files), "README.md", FOLDER_MARKER, MANIFEST]
+    files["README.md"] = _readme(entries, names, no_kernel)
+    files[FOLDER_MARKER] = marker_bytes(COMMAND, names)
     files[MANIFEST] = _json(
         {
             "generator": "hjb-synth",
@@ -383,59 +390,21 @@ def stale_plant_files(folder) -> list[str]:
     return stale
 
 
-def _check_replaceable(out: Path) -> None:
-    if out.is_symlink() or (out.exists() and not out.is_dir()):
-        raise OutputError(f"{out} exists and is not a directory")
-    if out.is_dir() and any(out.iterdir()) and not (out / MANIFEST).is_file():
-        raise OutputError(f"{out} is not empty and has no {MANIFEST}: not replacing it")
-
 
 def write_generated(out_dir, specs) -> dict[str, bytes]:
     """Build ``specs`` and replace ``out_dir`` with the result, atomically; return the files.
 
-    ``out_dir`` must be absent, empty, or a folder written by this function (it has a
-    ``manifest.json``): it is replaced as a whole. Everything is built before anything is
-    written, so an invalid specification leaves ``out_dir`` untouched.
+    ``out_dir`` must be absent, empty, or a folder hjb-synth wrote (its marker says so and it
+    holds nothing else, :func:`synth.files.check_folder`): it is replaced as a whole. The folder
+    is checked, then everything is built, then written, so a refused folder or an invalid
+    specification leaves ``out_dir`` untouched.
     """
-    out = Path(out_dir)
-    _check_replaceable(out)
-    files = build_files(specs)
-    parent = out.absolute().parent
-    parent.mkdir(parents=True, exist_ok=True)
-    tmp = Path(tempfile.mkdtemp(prefix=f".{out.name}.new-", dir=parent))
     try:
-        for fname, data in files.items():
-            (tmp / fname).write_bytes(data)
-        mode = out.stat().st_mode & 0o7777 if out.is_dir() else 0o777 & ~umask()
-        os.chmod(tmp, mode)
-        if not out.is_dir():
-            os.replace(tmp, out)
-        elif _exchange(tmp, out):
-            shutil.rmtree(tmp)  # now the old folder
-        else:  # no atomic exchange here: two renames, out_dir briefly absent, never partial
-            old = Path(tempfile.mkdtemp(prefix=f".{out.name}.old-", dir=parent))
-            os.replace(out, old / out.name)
-            try:
-                os.replace(tmp, out)
-            except BaseException:
-                os.replace(old / out.name, out)
-                raise
-            shutil.rmtree(old, ignore_errors=True)
-    finally:
-        if tmp.exists():
-            shutil.rmtree(tmp, ignore_errors=True)
+        out = check_folder(out_dir)
+        files = build_files(specs)
+        with replace_folder(out, COMMAND) as tmp:
+            for fname, data in files.items():
+                (tmp / fname).write_bytes(data)
+    except FolderError as exc:
+        raise OutputError(str(exc)) from None
     return files
-
-
-def _exchange(a: Path, b: Path) -> bool:
-    """Swap two paths atomically with Linux ``renameat2(RENAME_EXCHANGE)``; False if absent."""
-    if not sys.platform.startswith("linux"):
-        return False
-    try:
-        libc = ctypes.CDLL(None, use_errno=True)
-        renameat2 = libc.renameat2
-    except (OSError, AttributeError):
-        return False
-    at_fdcwd, rename_exchange = -100, 2
-    rc = renameat2(at_fdcwd, os.fsencode(a), at_fdcwd, os.fsencode(b), rename_exchange)
-    return rc == 0

@@ -365,6 +365,10 @@ def main(argv: list[str] | None = None) -> int:
     plant = load_plant(args.plant)
     q = [1.0] * plant.n if args.q is None else _parse_list(args.q, float, "--q")
     r = [1.0] * plant.m if args.r is None else _parse_list(args.r, float, "--r")
+    if args.out:
+        from synth.files import check_file
+
+        check_file(args.out)  # before the (minutes of) computing
     text = summary(
         args.plant,
         q,

@@ -3,26 +3,27 @@
 import pytest
 
 from sim.atomic import replace_folder, write_text
+from synth.files import MARKER
 
 
 def test_replace_folder_swaps_in_the_new_content(tmp_path):
     out = tmp_path / "out"
-    out.mkdir()
-    (out / "old.txt").write_text("old")
-    with replace_folder(out) as tmp:
+    with replace_folder(out, "test") as tmp:
+        (tmp / "old.txt").write_text("old")
+    with replace_folder(out, "test") as tmp:
         (tmp / "new.txt").write_text("new")
-    assert sorted(p.name for p in out.iterdir()) == ["new.txt"]
+    assert sorted(p.name for p in out.iterdir()) == [MARKER, "new.txt"]
     assert [p.name for p in tmp_path.iterdir()] == ["out"]
 
 
 def test_replace_folder_keeps_the_old_folder_when_building_fails(tmp_path):
     out = tmp_path / "out"
-    out.mkdir()
-    (out / "old.txt").write_text("old")
-    with pytest.raises(RuntimeError), replace_folder(out) as tmp:
+    with replace_folder(out, "test") as tmp:
+        (tmp / "old.txt").write_text("old")
+    with pytest.raises(RuntimeError), replace_folder(out, "test") as tmp:
         (tmp / "half.txt").write_text("half")
         raise RuntimeError("boom")
-    assert sorted(p.name for p in out.iterdir()) == ["old.txt"]
+    assert sorted(p.name for p in out.iterdir()) == [MARKER, "old.txt"]
     assert [p.name for p in tmp_path.iterdir()] == ["out"]
 
 

@@ -6,6 +6,7 @@ keyed by sources, headers, compiler and flags, and a one-line error when the bui
 """
 
 import ctypes
+import hashlib
 import json
 import shutil
 
@@ -31,6 +32,13 @@ def twice(tmp_path):
     src.write_text(GOOD)
     src.with_suffix(".h").write_text(HEADER)
     return src
+
+
+def _vouch(folder):
+    """A manifest listing the sha256 of every file in ``folder``, as ``synth`` writes one."""
+    files = {p.name: hashlib.sha256(p.read_bytes()).hexdigest() for p in folder.iterdir()}
+    files.pop("manifest.json", None)
+    (folder / "manifest.json").write_text(json.dumps({"files": files}))
 
 
 def _temporary_files(cache):
@@ -102,6 +110,8 @@ def test_load_kernel_compile_error_is_a_one_line_compiled_error(tmp_path, monkey
     generated.mkdir()
     (generated / "sipc_bad_closed_loop.c").write_text(BAD)
     (generated / "sipc_bad_closed_loop.h").write_text("")
+    (generated / "sipc_bad.coefficients.json").write_text("{}")
+    _vouch(generated)
     with pytest.raises(CompiledError) as exc_info:
         load_kernel("bad", generated)
     _assert_one_line(exc_info, "compiling sipc_bad_closed_loop failed:")
@@ -140,6 +150,7 @@ def test_load_kernel_returns_the_loaded_kernel_until_its_source_changes(tmp_path
     generated.mkdir()
     for name in ("sipc_lqr_closed_loop.c", "sipc_lqr_closed_loop.h", "sipc_lqr.coefficients.json"):
         shutil.copy(GENERATED / name, generated / name)
+    _vouch(generated)
     first = load_kernel("lqr", generated)
     assert load_kernel("lqr", generated) is first
     assert load_kernel("sipc_lqr", generated).library == first.library
@@ -147,6 +158,7 @@ def test_load_kernel_returns_the_loaded_kernel_until_its_source_changes(tmp_path
     changed = generated / "changed.c"
     changed.write_text(source.read_text() + "/* a regenerated kernel */\n")
     changed.replace(source)  # as write_generated does: a new file renamed into place
+    _vouch(generated)
     second = load_kernel("lqr", generated)
     assert second is not first and second.library != first.library
     assert load_kernel("lqr", generated) is second
@@ -156,6 +168,7 @@ def test_load_kernel_returns_the_loaded_kernel_until_its_source_changes(tmp_path
     changed = generated / "changed.json"
     changed.write_text(json.dumps(document))
     changed.replace(coefficients)
+    _vouch(generated)
     third = load_kernel("lqr", generated)
     assert third.library == second.library and third.design_parameters[0] == 1.5
 

@@ -111,6 +111,7 @@ def test_sipc_writes_the_controller_files_and_show_prints_its_law(tmp_path, caps
     out = tmp_path / "ctl"
     assert cli.main(["sipc", "--degree", "3", "--q", "1,1,1,1", "--r", "1", "--out", str(out)]) == 0
     assert sorted(p.name for p in out.iterdir()) == [
+        ".hjb-synth-output.json",
         "README.md",
         "manifest.json",
         "sipc_noc3.c",
@@ -149,7 +150,7 @@ def test_sipc_name_and_parameter_overrides_are_recorded(tmp_path):
 def test_sipc_refuses_to_replace_a_folder_it_did_not_write(tmp_path, capsys):
     (tmp_path / "keep.txt").write_text("mine")
     assert cli.main(["sipc", "--degree", "1", "--out", str(tmp_path)]) == 2
-    assert "no manifest.json" in capsys.readouterr().err
+    assert "hjb-synth did not write it" in capsys.readouterr().err
     assert [p.name for p in tmp_path.iterdir()] == ["keep.txt"]
 
 

@@ -9,6 +9,7 @@ import pytest
 
 from sim.cli import main
 from sim.provenance import REPOSITORY
+from synth.files import MARKER
 
 METRIC_KEYS = {
     "error_energy",
@@ -29,6 +30,7 @@ def test_run_writes_trajectory_metrics_plot_and_config(tmp_path, capsys):
     assert main(argv) == 0
     assert sorted(p.name for p in out.iterdir()) == sorted(
         ["config.json", "metrics.json", "trajectory.csv", "trajectory.npz", "trajectory.png"]
+        + [MARKER]
     )
     metrics = json.loads((out / "metrics.json").read_text())
     assert METRIC_KEYS <= set(metrics)
@@ -53,14 +55,13 @@ def test_run_writes_trajectory_metrics_plot_and_config(tmp_path, capsys):
     assert "ok" in capsys.readouterr().out
 
 
-def test_run_replaces_an_existing_output_folder(tmp_path):
+def test_run_replaces_an_output_folder_it_wrote(tmp_path):
     out = tmp_path / "run"
-    out.mkdir()
-    (out / "stale.txt").write_text("old")
     argv = ["run", "--controller", "lqr", "--friction", "none", "--t-final", "0.5"]
     assert main([*argv, "--out", str(out)]) == 0
-    assert not (out / "stale.txt").exists()
-    assert (out / "metrics.json").is_file()
+    (out / "metrics.json").write_text("stale")
+    assert main([*argv, "--out", str(out)]) == 0
+    assert (out / "metrics.json").read_text() != "stale"
 
 
 @pytest.mark.parametrize(

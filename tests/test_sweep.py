@@ -1,5 +1,6 @@
 """Monte Carlo sweeps: seeds per index, replay, resumption, dask equals local, bad input."""
 
+import hashlib
 import json
 import shutil
 import time
@@ -149,6 +150,9 @@ def test_resuming_with_a_changed_kernel_is_refused(tmp_path, capsys):
     run_sweep(sweep, out, workers=1, max_chunks=1, progress=False, generated=generated)
     source = generated / "sipc_noc3_closed_loop.c"
     source.write_text(source.read_text() + "/* regenerated */\n")
+    manifest = json.loads((generated / "manifest.json").read_text())  # as regenerating does
+    manifest["files"][source.name] = hashlib.sha256(source.read_bytes()).hexdigest()
+    (generated / "manifest.json").write_text(json.dumps(manifest))
     before = {p.name: p.read_bytes() for p in out.iterdir()}
     with pytest.raises(SweepError, match="other kernels .*noc3"):
         run_sweep(sweep, out, workers=1, progress=False, generated=generated)

@@ -67,9 +67,10 @@ def run_command(args, options) -> int:
 def _compensate(args, options) -> int:
     from pathlib import Path
 
+    from sim.atomic import check_folder
+
     out = Path(args.out)
-    if out.exists() and not out.is_dir():
-        raise UsageError(f"--out: {out} exists and is not a folder")
+    check_folder(out)  # before computing: a folder hjb-synth did not write is refused
     if args.method not in METHODS:
         raise UsageError(f"--method: unknown method {args.method!r} (known: {', '.join(METHODS)})")
     count = integer(args.count, "--count", minimum=1)  # number of ANC frequencies

@@ -119,7 +119,7 @@ def _figures(folder: Path, run) -> None:
 
 def write_run(out, run) -> None:
     """Write ``run`` (:class:`sim.compensators.experiment.CompensationRun`) into ``out``."""
-    with replace_folder(out) as tmp:
+    with replace_folder(out, "sim compensate") as tmp:
         cols = _columns(run)
         write_columns_csv(tmp / "trajectory.csv", cols)
         arrays = dict(cols)

@@ -41,12 +41,15 @@ def config(tmp_path):
 
 
 def _start(config, out, workers=2):
-    """``sim sweep`` in a process of its own (a session of its own: signals reach it alone)."""
+    """``sim sweep`` in a process of its own (a session of its own: signals reach it alone);
+    its stderr goes to ``stderr.txt`` beside ``out`` (a pipe would stay open in a worker that
+    outlives it)."""
     cmd = [sys.executable, "-m", "sim", "sweep", str(config), "--out", str(out)]
     cmd += ["--workers", str(workers), "--no-progress"]
     env = {**os.environ, "PYTHONPATH": str(ROOT)}
-    return subprocess.Popen(cmd, env=env, stdout=subprocess.PIPE, stderr=subprocess.PIPE,
-                            text=True, start_new_session=True)  # fmt: skip
+    with open(out.parent / "stderr.txt", "w") as err:
+        return subprocess.Popen(cmd, env=env, stdout=subprocess.DEVNULL, stderr=err,
+                                start_new_session=True)  # fmt: skip
 
 
 def _wait_for(predicate, timeout=60.0, what="a state"):
@@ -86,7 +89,7 @@ def _alive(pid) -> bool:
 def _stop(proc):
     if proc.poll() is None:
         os.killpg(proc.pid, signal.SIGKILL)
-    proc.communicate()
+    proc.wait()
 
 
 def _reference(tmp_path):
@@ -105,17 +108,19 @@ needs_proc = pytest.mark.skipif(not Path("/proc/self/task").is_dir(), reason="ne
 def _signal_mid_sweep(config, out, signum):
     """Start a sweep on 2 workers, send ``signum`` to its main process once a chunk is
     written, wait for it and for its workers to end; its exit code and stderr."""
-    proc = _start(config, out)
+    proc, workers = _start(config, out), []
     try:
         _wait_for(lambda: _rows(out) >= 2 and _children(proc.pid), what="a chunk and workers")
         workers = _children(proc.pid)
         assert _rows(out) < RUNS, "the sweep ended before the signal: make it longer"
         os.kill(proc.pid, signum)
-        _, stderr = proc.communicate(timeout=60)
+        proc.wait(timeout=60)
         _wait_for(lambda: not any(map(_alive, workers)), timeout=15, what="the workers to end")
     finally:
         _stop(proc)
-    return proc.returncode, stderr
+        for pid in filter(_alive, workers):  # a failed test leaves no process behind either
+            os.kill(pid, signal.SIGKILL)
+    return proc.returncode, (out.parent / "stderr.txt").read_text()
 
 
 @needs_proc
@@ -142,10 +147,10 @@ def test_a_second_sweep_on_a_folder_being_written_is_refused(config, tmp_path, c
         err = capsys.readouterr().err.splitlines()
         assert len(err) == 1, err
         assert f"pid {proc.pid} on {socket.gethostname()}" in err[0] and LOCK in err[0]
-        stdout, stderr = proc.communicate(timeout=120)
+        proc.wait(timeout=120)
     finally:
         _stop(proc)
-    assert proc.returncode == 0, stderr
+    assert proc.returncode == 0, (tmp_path / "stderr.txt").read_text()
     assert len((out / "results.csv").read_text().splitlines()) == RUNS + 1  # written once
     assert load_results(out) == _reference(tmp_path)
 

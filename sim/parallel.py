@@ -2,18 +2,51 @@
 
 with process_pool(2) as pool:
     results = list(pool.map(task, items))
+
+Every worker ends with the process that started it (:func:`exit_with_parent`): a batch
+command killed with SIGKILL leaves no worker computing on.
 """
 
 from __future__ import annotations
 
 import multiprocessing
+import os
+import threading
+import time
 from concurrent.futures import ProcessPoolExecutor
 
-__all__ = ["process_pool"]
+__all__ = ["PARENT_POLL", "exit_with_parent", "process_pool"]
+
+#: Seconds between a worker's checks that its parent is alive.
+PARENT_POLL = 0.2
+_WATCHED: list[int] = []  # the parent this process watches, once set
+
+
+def exit_with_parent(parent: int) -> bool:
+    """In a worker started by the process ``parent``: exit as soon as that parent is gone
+    (a daemon thread polls ``os.getppid()``; a killed parent cannot stop its workers itself).
+    Nothing happens in ``parent`` itself or on a second call; True if the watch started."""
+    if os.getpid() == parent or _WATCHED:
+        return False
+    _WATCHED.append(parent)
+
+    def watch():
+        while os.getppid() == parent:
+            time.sleep(PARENT_POLL)
+        os._exit(1)  # orphaned: the parent died without stopping us
+
+    threading.Thread(target=watch, name="exit-with-parent", daemon=True).start()
+    return True
 
 
 def process_pool(workers: int) -> ProcessPoolExecutor:
     """A pool of ``workers`` processes, forked where the platform can (no re-import of the
-    package and of loaded kernels in each worker), else the platform's default start."""
+    package and of loaded kernels in each worker), else the platform's default start; each
+    worker exits with this process (:func:`exit_with_parent`)."""
     method = "fork" if "fork" in multiprocessing.get_all_start_methods() else None
-    return ProcessPoolExecutor(max_workers=workers, mp_context=multiprocessing.get_context(method))
+    return ProcessPoolExecutor(
+        max_workers=workers,
+        mp_context=multiprocessing.get_context(method),
+        initializer=exit_with_parent,
+        initargs=(os.getpid(),),
+    )

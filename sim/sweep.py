@@ -511,27 +511,15 @@ def run_one(sweep: Sweep, kernels: dict, index: int, params: dict | None = None)
     return _row(index, params, run), run, run.status
 
 
-#: Seconds between a local worker's checks that the sweep that started it is alive.
-PARENT_POLL = 0.2
-_WATCHED: list[int] = []  # the parent pid this worker process watches, once set
-
-
 def _serve_parent(parent: int) -> None:
-    """In a local worker process of the sweep ``parent``: leave Ctrl-C to the parent (which
-    stops the workers and reports in one line), and exit as soon as the parent is gone, so a
-    SIGKILLed sweep leaves no worker running. Idempotent; nothing happens in the parent."""
-    if os.getpid() == parent or _WATCHED:
-        return
-    _WATCHED.append(parent)
-    if threading.current_thread() is threading.main_thread():
+    """In a local worker process of the sweep ``parent``: exit as soon as the parent is gone,
+    so a SIGKILLed sweep leaves no worker running (:func:`sim.parallel.exit_with_parent`), and
+    leave Ctrl-C to the parent, which stops the workers and reports in one line. Nothing
+    happens in the parent."""
+    from sim.parallel import exit_with_parent
+
+    if exit_with_parent(parent) and threading.current_thread() is threading.main_thread():
         signal.signal(signal.SIGINT, signal.SIG_IGN)
-
-    def watch():
-        while os.getppid() == parent:
-            threading.Event().wait(PARENT_POLL)
-        os._exit(1)  # orphaned: the parent died without stopping us
-
-    threading.Thread(target=watch, name="sweep-parent-watch", daemon=True).start()
 
 
 def run_chunk(sweep: Sweep, kernels: dict, indices, parent: int | None = None):

@@ -225,7 +225,7 @@ def test_write_generated_refuses_a_folder_it_did_not_write(tmp_path):
     out = tmp_path / "notes"
     out.mkdir()
     (out / "mine.txt").write_text("keep me")
-    with pytest.raises(OutputError, match="manifest"):
+    with pytest.raises(OutputError, match="hjb-synth did not write it"):
         write_generated(out, SMALL)
     assert (out / "mine.txt").read_text() == "keep me"
 

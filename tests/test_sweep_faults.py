@@ -206,3 +206,31 @@ def test_a_stale_lock_of_a_dead_process_on_this_host_is_taken_over(tmp_path, mon
         with pytest.raises(LockedError, match=f"pid {os.getppid()}"):
             with folder_lock(tmp_path):
                 pass
+
+
+POOL = """
+import os, time
+from sim.parallel import process_pool
+pool = process_pool(1)
+print(pool.submit(os.getpid).result(), flush=True)
+pool.submit(time.sleep, 300)
+time.sleep(300)
+"""
+
+
+@needs_proc
+def test_the_workers_of_a_killed_batch_command_exit_with_it(tmp_path):
+    """sim roa, weight-sweep and compensate-report run on sim.parallel.process_pool."""
+    env = {**os.environ, "PYTHONPATH": str(ROOT)}
+    proc = subprocess.Popen([sys.executable, "-c", POOL], env=env, stdout=subprocess.PIPE,
+                            text=True, start_new_session=True)  # fmt: skip
+    worker = int(proc.stdout.readline())
+    try:
+        assert _alive(worker)
+        proc.kill()
+        proc.wait(timeout=30)
+        _wait_for(lambda: not _alive(worker), timeout=15, what="the worker to end")
+    finally:
+        _stop(proc)
+        if _alive(worker):
+            os.kill(worker, signal.SIGKILL)

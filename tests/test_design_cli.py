@@ -67,6 +67,7 @@ def test_design_writes_a_plant_files_controller(tmp_path, capsys, vdp_file):
     argv = ["design", "--plant", f"{vdp_file}:vdp", "--degree", "3", "--q", "1,2", "--r", "0.5"]
     assert cli.main([*argv, "--param", "mu=0.5", "--out", str(out)]) == 0
     assert sorted(p.name for p in out.iterdir()) == [
+        ".hjb-synth-output.json",
         "README.md",
         "manifest.json",
         "vdp_noc3.c",

@@ -188,8 +188,9 @@ PRECISIONS = ("double", "exact")
 
 
 #: Largest number of value coefficients of the top degree ``d + 1`` (``N_{d+1}(n)``): the
-#: operator of eq. (18) is solved on that many unknowns.
-MAX_TERMS = 20_000
+#: operator of eq. (18) is solved on that many unknowns (the 64-state Burgers plant of
+#: tests/test_polynomial_plant.py at d = 2 has 45 760; at d = 3 it would have 766 480).
+MAX_TERMS = 200_000
 
 
 #: the same for plants given by polynomial coefficients, whose solver's memory is

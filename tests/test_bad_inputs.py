@@ -272,7 +272,7 @@ API_CASES = {
         "must be an integer",
     ),
     "degree_too_many_terms": (
-        lambda: synth.synthesize(_chain(10), np.eye(10), [[1.0]], 8),
+        lambda: synth.synthesize(_chain(12), np.eye(12), [[1.0]], 10),
         "SynthesisError",
         "(MAX_TERMS)",
     ),

@@ -51,18 +51,22 @@ def test_the_default_design_is_trusted_beyond_the_papers_angle_and_not_warned(si
 
 
 def test_synth_records_prints_and_warns_about_the_radius(tmp_path, capsys):
+    """Q = diag(1e3, 1, 1, 1), R = 1e-3: trusted to |X| <= 0.07 m (a tenth of the typical 1 m
+    is 0.1). The CLI writes exact coefficients, whose rounding is not decided for the heavier
+    1e8 / 1e-8 design: that one is checked through the API above."""
     out = tmp_path / "heavy"
-    argv = ["sipc", "--degree", "3", "--q", "1e8,1,1,1", "--r", "1e-8", "--out", str(out)]
+    argv = ["sipc", "--degree", "3", "--q", "1e3,1,1,1", "--r", "1e-3", "--out", str(out)]
     assert synth_main(argv) == 0
     captured = capsys.readouterr()
     assert "validity: series trusted to" in captured.out
     warning = [line for line in captured.err.splitlines() if line.startswith("synth: warning:")]
     assert len(warning) == 1 and "check the weights" in warning[0]
     doc = json.loads((out / "sipc_noc3.coefficients.json").read_text())
-    assert 5e-4 < doc["validity"]["extent"]["theta"] < 5e-3 and doc["validity"]["warning"]
+    extent = doc["validity"]["extent"]
+    assert extent["X"] < 0.1 < extent["theta"] < 0.35 and doc["validity"]["warning"]
     assert synth_main(["show", str(out / "sipc_noc3")]) == 0
     shown = capsys.readouterr()
-    assert "|theta| <= 0.00" in shown.out and "check the weights" in shown.err
+    assert "|X| <= 0.07" in shown.out and "check the weights" in shown.err
 
 
 def test_the_generated_default_set_carries_a_radius_and_no_warning():

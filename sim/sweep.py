@@ -736,14 +736,25 @@ def _chunk_results(sweep: Sweep, kernels: dict, chunks: list, client, workers):
         return
     import warnings
 
-    from joblib import Parallel, delayed
+    from joblib import Parallel, delayed, parallel_config
 
     # an interrupted sweep says so in one line (sim.cli); joblib's note that it cancelled the
     # chunks in flight would be a second (they run again on resume)
     warnings.filterwarnings("ignore", r"\d+ tasks which were still being processed")
-    parallel = Parallel(n_jobs=workers, return_as="generator_unordered")
     parent = os.getpid()
-    yield from parallel(delayed(run_chunk)(sweep, kernels, c, parent) for c in chunks)
+    with parallel_config(backend="loky", initializer=_serve_parent, initargs=(parent,)):
+        parallel = Parallel(n_jobs=workers, return_as="generator_unordered")
+    # Ctrl-C in a terminal signals the workers too. This call starts them, with SIGINT ignored:
+    # a disposition they keep across exec, so none prints a traceback while it imports (a
+    # Ctrl-C during the call itself, a fraction of a second, is ignored: press it again).
+    main = threading.current_thread() is threading.main_thread()
+    previous = signal.signal(signal.SIGINT, signal.SIG_IGN) if main else None
+    try:
+        results = parallel(delayed(run_chunk)(sweep, kernels, c, parent) for c in chunks)
+    finally:
+        if main:
+            signal.signal(signal.SIGINT, previous)
+    yield from results
 
 
 def _dask_client(scheduler, timeout: float):

@@ -390,7 +390,6 @@ def stale_plant_files(folder) -> list[str]:
     return stale
 
 
-
 def write_generated(out_dir, specs) -> dict[str, bytes]:
     """Build ``specs`` and replace ``out_dir`` with the result, atomically; return the files.
 

@@ -105,15 +105,16 @@ def parse_config_text(text):
 needs_proc = pytest.mark.skipif(not Path("/proc/self/task").is_dir(), reason="needs /proc")
 
 
-def _signal_mid_sweep(config, out, signum):
-    """Start a sweep on 2 workers, send ``signum`` to its main process once a chunk is
-    written, wait for it and for its workers to end; its exit code and stderr."""
+def _signal_mid_sweep(config, out, signum, group=False):
+    """Start a sweep on 2 workers, send ``signum`` to its main process (``group``: to its
+    process group, workers included, as Ctrl-C in a terminal does) once a chunk is written,
+    wait for it and for its workers to end; its exit code and stderr."""
     proc, workers = _start(config, out), []
     try:
         _wait_for(lambda: _rows(out) >= 2 and _children(proc.pid), what="a chunk and workers")
         workers = _children(proc.pid)
         assert _rows(out) < RUNS, "the sweep ended before the signal: make it longer"
-        os.kill(proc.pid, signum)
+        (os.killpg if group else os.kill)(proc.pid, signum)
         proc.wait(timeout=60)
         _wait_for(lambda: not any(map(_alive, workers)), timeout=15, what="the workers to end")
     finally:
@@ -158,10 +159,52 @@ def test_a_second_sweep_on_a_folder_being_written_is_refused(config, tmp_path, c
 @needs_proc
 def test_ctrl_c_is_one_line_exit_130_and_stops_the_workers(config, tmp_path):
     out = tmp_path / "out"
-    assert _signal_mid_sweep(config, out, signal.SIGINT) == (130, "sim: interrupted\n")
+    assert _signal_mid_sweep(config, out, signal.SIGINT, group=True) == (130, "sim: interrupted\n")
     assert not (out / LOCK).exists()
     rows = load_results(out)
     assert len({r["index"] for r in rows}) == len(rows) < RUNS  # kept, none twice
+
+
+def _cmdline(pid) -> bytes:
+    try:
+        return Path(f"/proc/{pid}/cmdline").read_bytes()
+    except OSError:
+        return b""
+
+
+def _sigint(pid) -> str:
+    """What SIGINT does to ``pid``: "ignored", "caught" (a handler) or "default"."""
+    masks = {}
+    try:
+        for line in Path(f"/proc/{pid}/status").read_text().splitlines():
+            key, _, value = line.partition(":")
+            masks[key] = int(value, 16) if key in ("SigIgn", "SigCgt") else 0
+    except OSError:
+        return "default"
+    bit = 1 << (signal.SIGINT - 1)
+    return "ignored" if masks["SigIgn"] & bit else "caught" if masks["SigCgt"] & bit else "default"
+
+
+@needs_proc
+def test_ctrl_c_while_the_workers_start_is_one_line_too(config, tmp_path):
+    """Ctrl-C reaches the workers while they import (Python has set up its signals): none
+    may print a traceback."""
+    out = tmp_path / "out"
+    proc = _start(config, out)
+    try:
+
+        def started():
+            workers = [pid for pid in _children(proc.pid) if b"popen_loky" in _cmdline(pid)]
+            ready = [_sigint(pid) != "default" for pid in workers]
+            return len(workers) == 2 and all(ready) and _sigint(proc.pid) == "caught"
+
+        _wait_for(started, what="the workers started")
+        assert _rows(out) == 0  # still starting
+        os.killpg(proc.pid, signal.SIGINT)
+        proc.wait(timeout=60)
+    finally:
+        _stop(proc)
+    assert (proc.returncode, (tmp_path / "stderr.txt").read_text()) == (130, "sim: interrupted\n")
 
 
 def _dead_pid() -> int:

@@ -226,9 +226,10 @@ def riccati_enclosure(A, B, Q, R, P0: np.ndarray):
 
     Newton's steps solve their Lyapunov equations by :func:`refined_solve`; the Krawczyk
     operator ``K(X) = P̃ - Y F(P̃) + (I - Y F'(X))(X - P̃)`` takes ``Y`` from
-    :func:`_approximate_inverse` and forms ``I - Y F'(X)`` at :data:`INVERSE_PRECISION` bits
+    :func:`_approximate_inverse` (flint's inverse at the working precision when the double one
+    is too ill-conditioned to contract) and forms ``I - Y F'(X)`` at :data:`INVERSE_PRECISION` bits
     (it multiplies a box of radius ~2^-prec: its own accuracy hardly matters)."""
-    from flint import arb, arb_mat, ctx
+    from flint import arb_mat, ctx
 
     A, B, Q, R = (_arb_mat(M) for M in (A, B, Q, R))
     n = A.nrows()
@@ -239,9 +240,24 @@ def riccati_enclosure(A, B, Q, R, P0: np.ndarray):
             step = refined_solve(_lyapunov_matrix(A - S * X), _vec(-(Q + X * S * X)))
             X = _unvec(arb_mat(n * n, 1, step), n).mid()
             X = ((X + X.transpose()) / 2).mid()
-        Y = _approximate_inverse(_lyapunov_matrix(A - S * X))
     except _UndecidedError:
         return None
+    J = _lyapunov_matrix(A - S * X)
+    for inverse in (_approximate_inverse, lambda M: M.mid().inv().mid()):  # doubles, else flint
+        try:
+            K = _krawczyk(A, S, Q, X, inverse(J), P0)
+        except (_UndecidedError, ZeroDivisionError):
+            continue
+        if K is not None:
+            return K
+    return None
+
+
+def _krawczyk(A, S, Q, X, Y, P0):
+    """``K(box)`` if it lies inside the box around ``X`` (and near ``P0``), else None."""
+    from flint import arb, arb_mat, ctx
+
+    n = A.nrows()
     step = Y * _vec(_care_residual(A, S, Q, X))
     size = max(abs(step[i, 0]).upper() for i in range(n * n))
     scale = max(abs(X[i, j]).upper() for i in range(n) for j in range(n))
@@ -327,16 +343,23 @@ def refined_solve(L, b) -> list:
 
     N = L.nrows()
     prec = ctx.prec
-    ctx.prec = INVERSE_PRECISION
-    try:
-        C = _approximate_inverse(L)
-        E = C * L
-        for i in range(N):
-            E[i, i] -= 1
-        eta = max(sum((abs(E[i, j]).upper() for j in range(N)), arb(0)) for i in range(N))
-    finally:
-        ctx.prec = prec
-    if not eta < 0.5:
+    C, eta = None, None
+    for bits in (INVERSE_PRECISION, prec):  # a double inverse; if too ill-conditioned, flint's
+        ctx.prec = bits
+        try:
+            try:
+                C = _approximate_inverse(L) if bits == INVERSE_PRECISION else L.mid().inv().mid()
+            except (_UndecidedError, ZeroDivisionError):
+                continue
+            E = C * L
+            for i in range(N):
+                E[i, i] -= 1
+            eta = max(sum((abs(E[i, j]).upper() for j in range(N)), arb(0)) for i in range(N))
+        finally:
+            ctx.prec = prec
+        if eta < 0.5:
+            break
+    if eta is None or not eta < 0.5:
         raise _UndecidedError
     x = arb_mat(N, 1)
     gain = max(1.0, -float(eta.log()) / math.log(2))
@@ -449,8 +472,8 @@ def exact_series(plant, Q, R, degree: int, values: dict, method: str, P0) -> Exa
             except _UndecidedError as undecided:
                 prec = _next_precision(prec, undecided.balls)
     raise SynthesisError(
-        f"the rounding of a coefficient is not decided at {MAX_PRECISION} bits (an exact "
-        "value on a rounding boundary?)"
+        f"the exact coefficients are not decided at {MAX_PRECISION} bits: a value on a "
+        "rounding boundary, or a design too ill-conditioned (use precision='double')"
     )
 
 

@@ -391,3 +391,13 @@ def test_polynomial_coefficient_plant_gives_the_same_correctly_rounded_law_as_it
         assert np.array_equal(a.feedback_terms[k], b.feedback_terms[k]), k
     for k in b.value_terms:
         assert np.array_equal(a.value_terms[k], b.value_terms[k]), k
+
+
+def test_an_ill_conditioned_design_is_decided_with_flints_inverse():
+    """Q = diag(1e8, 1, 1, 1), R = 1e-8: the Lyapunov and Krawczyk systems are too
+    ill-conditioned for a double approximate inverse; flint's at the working precision
+    decides them. K_X = sqrt(Q11 / R) = 1e8 exactly, as K_X = 1 for Q = I, R = 1."""
+    ctrl = synthesize(load_plant("sipc"), np.diag([1e8, 1, 1, 1]), [[1e-8]], 3, precision="exact")
+    assert ctrl.K[0, 0] == 1e8
+    fast = synthesize(load_plant("sipc"), np.diag([1e8, 1, 1, 1]), [[1e-8]], 3)
+    assert np.allclose(ctrl.K, fast.K, rtol=1e-9, atol=0)

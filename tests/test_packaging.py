@@ -43,7 +43,8 @@ def test_installed_package_runs_sim_from_any_folder_without_the_repository(tmp_p
         capture_output=True, text=True,
     )  # fmt: skip
     assert install.returncode == 0, install.stderr[-2000:]
-    assert (target / "hjb_synth_generated" / "manifest.json").is_file()
+    shipped = {p.name for p in (target / "hjb_synth_generated").iterdir() if p.is_file()}
+    assert shipped >= {p.name for p in (ROOT / "generated").iterdir() if p.is_file()}
     assert not (target / "generated").exists()
     shutil.rmtree(source)  # nothing may read the sources any more
     elsewhere = tmp_path / "elsewhere"

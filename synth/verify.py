@@ -212,11 +212,13 @@ def summary(
     horizon: float = 25.0,
     intervals: int = 40,
     parameters=None,
+    scale: float = 1.0,
 ) -> str:
     """Markdown summary for the plant ``plant_spec`` (a name or plant file,
     :func:`synth.specs.load_plant`) at ``Q = diag(q)``, ``R = diag(r)``: residual slopes for
     each degree (and the paper's eq. (19) for the SIPC) and the IPOPT reference; ``parameters``
-    ({name: value}) overrides the plant's defaults.
+    ({name: value}) overrides the plant's defaults; ``scale`` multiplies every ray scale and
+    reference state (for a plant whose series holds only closer to 0, as the DIPC's).
 
     Residual rays: :data:`SIPC_DIRECTIONS` for the SIPC, otherwise three seeded random unit
     rays; reference initial states ``x0 = s * dir`` for ``s`` in :data:`REFERENCE_SCALES`, along
@@ -268,13 +270,17 @@ def summary(
         rays = "; ".join("[" + ", ".join(f"{v:.3f}" for v in d) + "]" for d in directions)
         lines += [f"Rays (x = [{', '.join(plant.state_names)}]): {rays}.", ""]
     lines += ["| controller | s range | expected | slopes along the rays |", "|---|---|---|---|"]
+
+    def _scaled(scales):
+        return tuple(scale * v for v in scales)
+
     rows = [
-        (f"albrekht d={d}", ctrl.truncated(d), RESIDUAL_SCALES, expected_order(d, odd))
+        (f"albrekht d={d}", ctrl.truncated(d), _scaled(RESIDUAL_SCALES), expected_order(d, odd))
         for d in degrees
     ]
     if sipc:
         eq19 = synthesize(plant, Q, R, 3, parameters=parameters, method="paper-eq19")
-        rows.append(("paper-eq19 d=3", eq19, EQ19_SCALES, 4))
+        rows.append(("paper-eq19 d=3", eq19, _scaled(EQ19_SCALES), 4))
     for label, c, scales, order in rows:
         slopes = [residual_slope(plant, c, d, scales).slope for d in directions]
         text = ", ".join(f"{s:.3f}" for s in slopes)
@@ -282,12 +288,14 @@ def summary(
     if reference:
         p = [values[s] for s in plant.parameters]
         lines += _reference_lines(
-            plant, ctrl, Q, R, degrees, sipc, directions, p, horizon, intervals
+            plant, ctrl, Q, R, degrees, sipc, directions, p, horizon, intervals, scale
         )
     return "\n".join(lines) + "\n"
 
 
-def _reference_lines(plant, ctrl, Q, R, degrees, sipc, directions, p, horizon, intervals) -> list:
+def _reference_lines(
+    plant, ctrl, Q, R, degrees, sipc, directions, p, horizon, intervals, scale
+) -> list:
     from synth.emit.casadi import dynamics_function
     from synth.trajectory_optimization import optimal_cost
 
@@ -304,8 +312,8 @@ def _reference_lines(plant, ctrl, Q, R, degrees, sipc, directions, p, horizon, i
         "|---|---|" + "---|" * len(columns),
     ]
     ray = np.array(SIPC_DIRECTIONS[0] if sipc else directions[0])
-    for scale in REFERENCE_SCALES:
-        x0 = scale * ray
+    for size in (scale * v for v in REFERENCE_SCALES):
+        x0 = size * ray
         ref = optimal_cost(
             lambda x, u, f=f, p=p: f(x, u, p),
             x0,
@@ -319,14 +327,14 @@ def _reference_lines(plant, ctrl, Q, R, degrees, sipc, directions, p, horizon, i
             raise ValueError(f"the IPOPT reference failed at x0 = {x0.tolist()}: {ref.status}")
         errs = [abs(ctrl.truncated(d).value(x0) - ref.cost) for d in columns]
         cells = " | ".join(f"{e:.2e}" for e in errs)
-        label = f"θ0 = {scale:g}" if sipc else f"{scale:g}·dir1"
+        label = f"θ0 = {size:g}" if sipc else f"{size:g}·dir1"
         lines.append(f"| {label} | {ref.cost:.10f} | {cells} |")
     return lines
 
 
 def main(argv: list[str] | None = None) -> int:
     """``synth verify [--plant SPEC] [--q 1,...] [--r 1,...] [--param NAME=VALUE] [--degrees 3,5,7]
-    [--no-reference] [--horizon 25] [--intervals 40] [--out FILE]``."""
+    [--no-reference] [--scale 1] [--horizon 25] [--intervals 40] [--out FILE]``."""
     import argparse
 
     from synth.cli import add_param_option
@@ -347,6 +355,9 @@ def main(argv: list[str] | None = None) -> int:
     add_param_option(parser)
     parser.add_argument("--degrees", default="3,5,7", help="feedback degrees to check")
     parser.add_argument("--no-reference", action="store_true", help="skip the IPOPT reference")
+    parser.add_argument(
+        "--scale", default="1", help="multiplies the rays' scales and the reference states (1)"
+    )
     parser.add_argument("--horizon", default="25", help="IPOPT reference horizon T in s (25)")
     parser.add_argument("--intervals", default="40", help="IPOPT reference mesh intervals (40)")
     parser.add_argument("--out", help="also write the summary (markdown) to this file")
@@ -354,12 +365,15 @@ def main(argv: list[str] | None = None) -> int:
     degrees = _parse_list(args.degrees, int, "--degrees")
     horizon = _parse_list(args.horizon, float, "--horizon")
     intervals = _parse_list(args.intervals, int, "--intervals")
+    scale = _parse_list(args.scale, float, "--scale")
     from synth.specs import MAX_DEGREE, load_plant, parameter_assignments
 
     if not degrees or min(degrees) < 1 or max(degrees) > MAX_DEGREE:
         raise ValueError(f"--degrees must be integers between 1 and {MAX_DEGREE}")
     if len(horizon) != 1 or not np.isfinite(horizon[0]) or horizon[0] <= 0:
         raise ValueError(f"--horizon: expected one number > 0, got {args.horizon!r}")
+    if len(scale) != 1 or not np.isfinite(scale[0]) or scale[0] <= 0:
+        raise ValueError(f"--scale: expected one number > 0, got {args.scale!r}")
     if len(intervals) != 1 or intervals[0] < 2:
         raise ValueError(f"--intervals: expected one integer >= 2, got {args.intervals!r}")
     plant = load_plant(args.plant)
@@ -378,6 +392,7 @@ def main(argv: list[str] | None = None) -> int:
         horizon=horizon[0],
         intervals=intervals[0],
         parameters=parameter_assignments(args.param),
+        scale=scale[0],
     )
     print(text, end="")
     if args.out:

@@ -257,8 +257,10 @@ def test_verify_a_plant_file_measures_the_expected_residual_orders(tmp_path, cap
 def test_verify_of_a_non_odd_plant_expects_d_plus_2(tmp_path, capsys, vdp_file):
     vdp_file.write_text(VDP.replace("mu * (1 - x1**2) * x2", "mu * (1 - x1) * x2"))
     argv = ["verify", "--plant", f"{vdp_file}:vdp", "--degrees", "2", "--no-reference"]
-    assert cli.main(argv) == 0
-    ((order, values),) = _slopes(capsys.readouterr().out).values()
+    assert cli.main([*argv, "--scale", "0.5"]) == 0
+    text = capsys.readouterr().out
+    assert "| albrekht d=2 | 0.05–0.1 | 4 |" in text  # --scale 0.5 halves the rays' scales
+    ((order, values),) = _slopes(text).values()
     assert order == 4 and all(abs(v - 4) < 0.15 for v in values), values
 
 
@@ -269,6 +271,7 @@ def test_verify_of_a_non_odd_plant_expects_d_plus_2(tmp_path, capsys, vdp_file):
         (["--r", "1,1"], "--r needs 1 value for"),
         (["--horizon", "0"], "--horizon"),
         (["--intervals", "1"], "--intervals"),
+        (["--scale", "-1"], "--scale: expected one number > 0"),
         (["--param", "k=1"], "unknown parameter 'k' for plant vdp"),
         (["--param", "mu"], "--param: expected NAME=VALUE"),
     ],

@@ -91,6 +91,13 @@ class Controller:
             }
         )
 
+    def to_iosystem(self, name: str | None = None):
+        """The law ``u(x)`` as a static ``control.NonlinearIOSystem`` (python-control): inputs
+        the states, outputs ``u`` (:func:`synth.interop.controller_iosystem`)."""
+        from synth.interop import controller_iosystem
+
+        return controller_iosystem(self, name)
+
     def coefficients(self) -> dict:
         """Plain-data form: {"value": {exps: c}, "feedback": [{exps: c} per input]}."""
 

@@ -158,17 +158,22 @@ class Plant:
         trusted over much less than that is warned about (:mod:`synth.validity`).
     """
 
+    # rhs and full_rhs have no class-level default: for a mass-matrix plant they are built on
+    # first use, by __getattr__
     states: tuple
     inputs: tuple
     rhs: sp.Matrix
+    full_rhs: sp.Matrix
     parameters: dict = field(default_factory=dict)
     name: str = "plant"
     units: dict = field(default_factory=dict)
     contacts: tuple = ()
-    full_rhs: sp.Matrix = None
     failure: object = None
     initial_state: tuple | None = None
     typical: dict = field(default_factory=dict)
+    kinematics: tuple | None = None
+    mass_matrix: sp.Matrix | None = None
+    forcing: sp.Matrix | None = None
 
     def __init__(
         self,
@@ -184,13 +189,84 @@ class Plant:
         typical: Mapping[sp.Symbol, float] | None = None,
     ):
         require_expressions(rhs, "rhs")  # before sp.Matrix, which sympifies strings
+        rhs = _column(rhs, "rhs")
+        if rhs.shape[0] != len(tuple(states)):
+            raise PlantError(f"rhs has {rhs.shape[0]} rows for {len(tuple(states))} states")
+        self._setup(
+            states, inputs, rhs, parameters, name, units, contacts, failure, initial_state, typical
+        )
+        forces = self.contact_forces
+        full = sp.ImmutableMatrix(rhs)
+        object.__setattr__(self, "full_rhs", full)
+        object.__setattr__(self, "rhs", full.subs({F: 0 for F in forces}) if forces else full)
+
+    @classmethod
+    def from_mass_matrix(
+        cls,
+        coordinates: Sequence[sp.Symbol],
+        speeds: Sequence[sp.Symbol],
+        mass_matrix,
+        forcing,
+        inputs: Sequence[sp.Symbol],
+        parameters: Mapping[sp.Symbol, float] | None = None,
+        name: str | None = None,
+        units: Mapping[sp.Symbol, str] | None = None,
+        contacts: Sequence[Contact] = (),
+        failure=None,
+        initial_state: Sequence[float] | None = None,
+        kinematics=None,
+    ) -> Plant:
+        """The plant ``q' = kinematics``, ``M(q) speeds' = forcing(q, speeds, u, F)``.
+
+        State ``x = [coordinates, speeds]``; ``kinematics`` defaults to ``q' = speeds`` (then
+        the speeds are ``q'``, as for Lagrange's equations). ``M`` is never inverted
+        symbolically for synthesis: :meth:`taylor_terms` solves ``M a = forcing`` in
+        power-series arithmetic (:func:`synth.taylor.mass_matrix_taylor_terms`). The explicit
+        ``rhs``, which the emitters print, is built on first use by sympy's LU solve without
+        simplification (common-subexpression elimination then shares the elimination steps:
+        in effect a fixed-size symbolic LU in the generated C). dynamicsymbols are accepted
+        and mapped to plain Symbols as in :meth:`from_mechanics`. A mass matrix singular at
+        ``x = 0`` (default parameters) is a :class:`PlantError`.
+        """
+        from synth.mechanics import plant_from_mass_matrix
+
+        return plant_from_mass_matrix(
+            cls, coordinates, speeds, mass_matrix, forcing, inputs, parameters, name, units,
+            contacts, failure, initial_state, kinematics,
+        )  # fmt: skip
+
+    @classmethod
+    def from_mechanics(
+        cls,
+        method,
+        inputs: Sequence,
+        parameters: Mapping[sp.Symbol, float] | None = None,
+        name: str | None = None,
+        contacts: Sequence[Contact] = (),
+        units: Mapping | None = None,
+        failure=None,
+        initial_state: Sequence[float] | None = None,
+    ) -> Plant:
+        """The plant of a sympy.physics.mechanics ``LagrangesMethod`` or ``KanesMethod`` whose
+        equations are formed: state ``q`` then ``q'`` (Lagrange) or ``q`` then ``u`` (Kane).
+
+        dynamicsymbols (coordinates, speeds, ``q'``, inputs, contact velocities and forces) are
+        mapped to plain real Symbols: ``q(t) -> q``, ``q'(t) -> qdot``, ``u(t) -> u``; ``units``
+        and ``failure`` may use either. See :func:`synth.mechanics.plant_from_mechanics`.
+        """
+        from synth.mechanics import plant_from_mechanics
+
+        return plant_from_mechanics(
+            cls, method, inputs, parameters, name, contacts, units, failure, initial_state
+        )
+
+    def _setup(
+        self, states, inputs, rows, parameters, name, units, contacts, failure, x0, typical=None
+    ):
+        """Validate and store everything but the right-hand side; ``rows`` (a column) holds
+        every expression of the plant, for the symbol checks."""
         states = tuple(states)
         inputs = tuple(inputs)
-        try:
-            rhs = sp.Matrix(rhs)
-        except (TypeError, ValueError, sp.SympifyError):
-            raise PlantError("rhs must be a sympy Matrix or a sequence of expressions") from None
-        rhs = rhs.reshape(len(rhs), 1)
         parameters = dict(parameters or {})
         if not states or not inputs:
             raise PlantError("a plant needs at least one state and one input")
@@ -199,11 +275,12 @@ class Plant:
             raise PlantError("states, inputs and parameters must be sympy Symbols")
         if len(set(symbols)) != len(symbols):
             raise PlantError("states, inputs and parameters must be distinct symbols")
-        if rhs.shape != (len(states), 1):
-            raise PlantError(f"rhs has {rhs.shape[0]} rows for {len(states)} states")
+        names = [str(s) for s in symbols]
+        if len(set(names)) != len(names):
+            raise PlantError("states, inputs and parameters must have distinct names")
         contacts = tuple(contacts)
-        forces = _check_contacts(contacts, states, symbols, rhs)
-        unknown = rhs.free_symbols - set(symbols) - set(forces)
+        forces = _check_contacts(contacts, states, symbols, rows)
+        unknown = rows.free_symbols - set(symbols) - set(forces)
         if unknown:
             names = ", ".join(sorted(str(s) for s in unknown))
             raise PlantError(
@@ -216,23 +293,18 @@ class Plant:
                 raise PlantError("parameter defaults must be numbers")
             check_assumptions(sym, float(value))
         failure = _check_failure(failure, states)
-        if initial_state is not None:
-            initial_state = tuple(_finite(v, "initial_state entry") for v in initial_state)
-            if len(initial_state) != len(states):
-                raise PlantError(
-                    f"initial_state has {len(initial_state)} entries for {len(states)} states"
-                )
+        if x0 is not None:
+            x0 = tuple(_finite(v, "initial_state entry") for v in x0)
+            if len(x0) != len(states):
+                raise PlantError(f"initial_state has {len(x0)} entries for {len(states)} states")
         object.__setattr__(self, "states", states)
         object.__setattr__(self, "inputs", inputs)
-        full = sp.ImmutableMatrix(rhs)
-        object.__setattr__(self, "full_rhs", full)
-        object.__setattr__(self, "rhs", full.subs({F: 0 for F in forces}) if forces else full)
         object.__setattr__(self, "parameters", {s: float(v) for s, v in parameters.items()})
         object.__setattr__(self, "name", name or "plant")
         object.__setattr__(self, "units", dict(units or {}))
         object.__setattr__(self, "contacts", contacts)
         object.__setattr__(self, "failure", failure)
-        object.__setattr__(self, "initial_state", initial_state)
+        object.__setattr__(self, "initial_state", x0)
         typical = dict(typical or {})
         for sym, value in typical.items():
             if sym not in states or isinstance(value, bool) or not isinstance(value, int | float):
@@ -240,6 +312,22 @@ class Plant:
             if not (math.isfinite(value) and value > 0):
                 raise PlantError(f"typical magnitude of {sym} must be finite and > 0")
         object.__setattr__(self, "typical", {s: float(v) for s, v in typical.items()})
+        object.__setattr__(self, "kinematics", None)
+        object.__setattr__(self, "mass_matrix", None)
+        object.__setattr__(self, "forcing", None)
+
+    def __getattr__(self, attribute):
+        # rhs and full_rhs of a mass-matrix plant: solved on first use (see from_mass_matrix)
+        if attribute in ("rhs", "full_rhs") and self.__dict__.get("mass_matrix") is not None:
+            kinematics = self.kinematics
+            full = sp.ImmutableMatrix(
+                list(kinematics) + list(sp.Matrix(self.mass_matrix).LUsolve(self.forcing))
+            )
+            forces = {F: 0 for F in self.contact_forces}
+            object.__setattr__(self, "full_rhs", full)
+            object.__setattr__(self, "rhs", full.subs(forces) if forces else full)
+            return self.__dict__[attribute]
+        raise AttributeError(f"{type(self).__name__!r} object has no attribute {attribute!r}")
 
     @classmethod
     def from_polynomial(
@@ -305,15 +393,31 @@ class Plant:
 
     def taylor_terms(self, degree: int, values: Mapping | None = None, scalars=None) -> dict:
         """Taylor terms ``{k: (n, N_k(n + m))}`` of the design model about ``x = 0, u = 0``
-        (:func:`synth.taylor.taylor_terms`), parameters from ``values`` ({Symbol: float}),
-        numbers from ``scalars`` (:mod:`synth.scalars`; doubles by default)."""
+        (:func:`synth.taylor.taylor_terms`; for a mass-matrix plant
+        :func:`synth.taylor.mass_matrix_taylor_terms`), parameters from ``values``
+        ({Symbol: float}, default the plant's), numbers from ``scalars``
+        (:mod:`synth.scalars`; doubles by default)."""
         from synth.scalars import DOUBLES
-        from synth.taylor import taylor_terms
+        from synth.taylor import mass_matrix_taylor_terms, taylor_terms
 
         values = self.resolve_parameters() if values is None else values
-        return taylor_terms(
-            self.design_rhs, self.states + self.inputs, degree, values, scalars or DOUBLES
+        variables = self.states + self.inputs
+        scalars = scalars or DOUBLES
+        if self.mass_matrix is None:
+            return taylor_terms(self.design_rhs, variables, degree, values, scalars)
+        zero = {F: 0 for F in self.contact_forces}
+        kinematics = [e.subs(zero) for e in self.kinematics]
+        mass, forcing = self.mass_matrix.subs(zero), self.forcing.subs(zero)
+        return mass_matrix_taylor_terms(
+            kinematics, mass, forcing, variables, degree, values, scalars
         )
+
+    def to_iosystem(self, parameters: Mapping | None = None):
+        """The plant as a ``control.NonlinearIOSystem`` (python-control): states and outputs
+        ``x``, inputs ``u`` then the contact forces (:func:`synth.interop.plant_iosystem`)."""
+        from synth.interop import plant_iosystem
+
+        return plant_iosystem(self, parameters)
 
     def facts(self) -> dict:
         """The plant's declaration as JSON-able data (for ``manifest.json``).
@@ -343,6 +447,14 @@ class Plant:
             "failure": None if self.failure is None else str(self.failure),
             "initial_state": None if self.initial_state is None else list(self.initial_state),
         }
+
+
+def _column(value, what: str) -> sp.Matrix:
+    try:
+        column = sp.Matrix(value)
+    except (TypeError, ValueError, sp.SympifyError):
+        raise PlantError(f"{what} must be a sympy Matrix or a sequence of expressions") from None
+    return column.reshape(len(column), 1)
 
 
 def _check_contacts(contacts, states, symbols, rhs) -> tuple:

@@ -20,7 +20,7 @@ from synth import polynomials as poly
 from synth.errors import SynthesisError
 from synth.scalars import DOUBLES
 
-__all__ = ["taylor_terms", "Series"]
+__all__ = ["taylor_terms", "mass_matrix_taylor_terms", "check_mass_matrix", "Series"]
 
 
 class Series:
@@ -237,3 +237,94 @@ def taylor_terms(
         k: np.array([r.terms[k] for r in rows], dtype=dtype).reshape(len(rows), poly.count(nv, k))
         for k in range(degree + 1)
     }
+
+
+def mass_matrix_taylor_terms(
+    explicit: Sequence,
+    mass: sp.MatrixBase,
+    forcing: sp.MatrixBase,
+    variables: Sequence[sp.Symbol],
+    degree: int,
+    values: dict | None = None,
+    scalars=DOUBLES,
+) -> dict[int, np.ndarray]:
+    """Taylor terms of ``xdot = [explicit; M^-1 forcing]`` about 0, never inverting ``M``
+    symbolically: ``explicit``, ``M`` and ``forcing`` are expanded as series (one evaluator,
+    so shared subexpressions such as ``cos(q2)`` are expanded once) and ``M a = forcing`` is
+    solved in power-series arithmetic. With ``M = M0 + ΔM`` (``M0`` the value at 0), the
+    Neumann series ``a = Σ_j (-M0^-1 ΔM)^j M0^-1 forcing`` truncated at ``degree`` is, degree by
+    degree, ``a_k = M0^-1 (forcing_k - Σ_{j=1}^{k} ΔM_j a_{k-j})``: one solve with ``M0`` per
+    degree and ``r^2`` polynomial products per pair of degrees. ``scalars`` as for
+    :func:`taylor_terms` (exact scalars solve with ``M0`` by Gauss-Jordan elimination).
+    """
+    values = dict(values or {})
+    ev = _Evaluator(list(variables), values, degree, scalars)
+    nv = len(variables)
+    r = mass.shape[0]
+    dtype = object if scalars.exact else float
+    rows = [ev(sp.sympify(e)) for e in explicit]
+    M = [[ev(sp.sympify(mass[i, j])) for j in range(r)] for i in range(r)]
+    f = [ev(sp.sympify(e)) for e in forcing]
+    M0 = np.array([[M[i][j].c0 for j in range(r)] for i in range(r)], dtype=dtype)
+    solve = _exact_solver(M0, scalars) if scalars.exact else _double_solver(M0)
+    dM = {
+        k: np.array([[M[i][j].terms[k] for j in range(r)] for i in range(r)], dtype=dtype)
+        for k in range(1, degree + 1)
+    }
+    dM = {k: c for k, c in dM.items() if scalars.any_nonzero(c)}
+    acc: dict[int, np.ndarray] = {}
+    for k in range(degree + 1):
+        b = np.array([fi.terms[k] for fi in f], dtype=dtype).reshape(r, poly.count(nv, k))
+        for j, Mj in dM.items():
+            if j <= k and scalars.any_nonzero(acc[k - j]):
+                for i in range(r):
+                    b[i] = b[i] - poly.dot(Mj[i], j, acc[k - j], k - j, nv)
+        acc[k] = solve(b)
+    return {
+        k: np.concatenate(
+            [
+                np.array([s.terms[k] for s in rows], dtype=dtype).reshape(
+                    len(rows), poly.count(nv, k)
+                ),
+                acc[k],
+            ]
+        )
+        for k in range(degree + 1)
+    }
+
+
+def check_mass_matrix(M0: np.ndarray) -> None:
+    """A SynthesisError if the mass matrix at the equilibrium is singular (to rounding)."""
+    s = np.linalg.svd(np.asarray(M0, dtype=float), compute_uv=False)
+    if not np.all(np.isfinite(s)) or s[-1] <= 1e3 * np.finfo(float).eps * s[0]:
+        raise SynthesisError(
+            "the mass matrix is singular at the equilibrium x = 0 "
+            f"(singular values {', '.join(f'{v:.3g}' for v in s)})"
+        )
+
+
+def _double_solver(M0: np.ndarray):
+    check_mass_matrix(M0)
+    return lambda b: np.linalg.solve(M0, b)
+
+
+def _exact_solver(M0: np.ndarray, scalars):
+    """``b -> M0^-1 b`` by Gauss-Jordan elimination in ``scalars`` (pivot: the first entry of
+    the column whose sign is decided and not 0)."""
+    r = M0.shape[0]
+    A = M0.copy()
+    inverse = np.zeros((r, r), dtype=object)
+    for i in range(r):
+        inverse[i, i] = 1
+    for col in range(r):
+        pivot = next((i for i in range(col, r) if scalars.sign(A[i, col]) not in (0, None)), None)
+        if pivot is None:
+            raise SynthesisError("the mass matrix is singular at the equilibrium x = 0")
+        A[[col, pivot]], inverse[[col, pivot]] = A[[pivot, col]], inverse[[pivot, col]]
+        scale = 1 / A[col, col]
+        A[col], inverse[col] = A[col] * scale, inverse[col] * scale
+        for i in range(r):
+            if i != col and not scalars.is_zero(A[i, col]):
+                factor = A[i, col]
+                A[i], inverse[i] = A[i] - factor * A[col], inverse[i] - factor * inverse[col]
+    return lambda b: inverse @ b

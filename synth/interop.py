@@ -50,8 +50,8 @@ def plant_iosystem(plant, parameters=None):
             args = (*x, *u)
             M = np.array(mass(*args), dtype=float).reshape(r, r)
             rhs = np.array(forcing(*args), dtype=float).ravel()
-            q = np.array(kin(*args), dtype=float).ravel()
-            return np.concatenate([q * np.ones(n - r), np.linalg.solve(M, rhs)])
+            q = np.array(kin(*args), dtype=float).reshape(n - r)
+            return np.concatenate([q, np.linalg.solve(M, rhs)])
 
     inputs = list(plant.input_names) + [str(F) for F in plant.contact_forces]
     return control.nlsys(

@@ -81,6 +81,7 @@ def plant_from_mass_matrix(
     failure=None,
     initial_state: Sequence[float] | None = None,
     kinematics=None,
+    typical: Mapping | None = None,
 ) -> Plant:
     """:meth:`synth.Plant.from_mass_matrix` (its documentation)."""
     coordinates, speeds, inputs = tuple(coordinates), tuple(speeds), tuple(inputs)
@@ -126,6 +127,7 @@ def plant_from_mass_matrix(
         _map_contacts(contacts, mapping),
         failure if failure is None or isinstance(failure, str) else _replace(failure, mapping),
         initial_state,
+        _map_keys(typical, mapping),
     )
     for F in plant.contact_forces:
         if not (forcing.has(F) or any(e.has(F) for e in kinematics)):
@@ -138,12 +140,14 @@ def plant_from_mass_matrix(
 
 
 def _map_keys(units, mapping):
+    """``units`` or ``typical`` with dynamicsymbol (or name) keys on the plant's Symbols."""
     if not units:
         return units
+    by_name = {str(v): v for v in mapping.values()}
     out = {}
     for key, value in units.items():
         if isinstance(key, str):
-            out[sp.Symbol(key)] = value
+            out[by_name.get(key, sp.Symbol(key))] = value
         else:
             out[mapping.get(key, plain_symbols([key])[key])] = value
     return out
@@ -175,6 +179,7 @@ def plant_from_mechanics(
     units: Mapping | None = None,
     failure=None,
     initial_state: Sequence[float] | None = None,
+    typical: Mapping | None = None,
 ) -> Plant:
     """:meth:`synth.Plant.from_mechanics` (its documentation)."""
     from sympy.physics.mechanics import KanesMethod, LagrangesMethod
@@ -203,5 +208,5 @@ def plant_from_mechanics(
         )
     return plant_from_mass_matrix(
         cls, q, speeds, method.mass_matrix, method.forcing, inputs, parameters, name, units,
-        contacts, failure, initial_state, kinematics,
+        contacts, failure, initial_state, kinematics, typical,
     )  # fmt: skip

@@ -215,6 +215,7 @@ class Plant:
         failure=None,
         initial_state: Sequence[float] | None = None,
         kinematics=None,
+        typical: Mapping | None = None,
     ) -> Plant:
         """The plant ``q' = kinematics``, ``M(q) speeds' = forcing(q, speeds, u, F)``.
 
@@ -232,7 +233,7 @@ class Plant:
 
         return plant_from_mass_matrix(
             cls, coordinates, speeds, mass_matrix, forcing, inputs, parameters, name, units,
-            contacts, failure, initial_state, kinematics,
+            contacts, failure, initial_state, kinematics, typical,
         )  # fmt: skip
 
     @classmethod
@@ -246,18 +247,19 @@ class Plant:
         units: Mapping | None = None,
         failure=None,
         initial_state: Sequence[float] | None = None,
+        typical: Mapping | None = None,
     ) -> Plant:
         """The plant of a sympy.physics.mechanics ``LagrangesMethod`` or ``KanesMethod`` whose
         equations are formed: state ``q`` then ``q'`` (Lagrange) or ``q`` then ``u`` (Kane).
 
         dynamicsymbols (coordinates, speeds, ``q'``, inputs, contact velocities and forces) are
-        mapped to plain real Symbols: ``q(t) -> q``, ``q'(t) -> qdot``, ``u(t) -> u``; ``units``
-        and ``failure`` may use either. See :func:`synth.mechanics.plant_from_mechanics`.
+        mapped to plain real Symbols: ``q(t) -> q``, ``q'(t) -> qdot``, ``u(t) -> u``; ``units``,
+        ``failure`` and ``typical`` may use either. See :func:`synth.mechanics.plant_from_mechanics`.
         """
         from synth.mechanics import plant_from_mechanics
 
         return plant_from_mechanics(
-            cls, method, inputs, parameters, name, contacts, units, failure, initial_state
+            cls, method, inputs, parameters, name, contacts, units, failure, initial_state, typical
         )
 
     def _setup(

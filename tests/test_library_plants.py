@@ -1,9 +1,12 @@
 """The Furuta and DIPC library plants against independent sympy.physics.mechanics derivations."""
 
+import json
+
 import numpy as np
 import pytest
 import sympy as sp
 
+from synth.plant import parse_failure
 from synth.plants import BUILTIN, dipc, furuta
 from synth.plants.dipc import BOGDANOV_2004
 from synth.plants.furuta import QUBE_SERVO_2
@@ -76,6 +79,10 @@ def test_library_plants_declare_their_facts():
     assert {str(s): v for s, v in d.parameters.items()} == BOGDANOV_2004
     t1, t2 = d.states[1:3]
     assert bool(d.failure.subs({t1: 0.1, t2: 1.6})) and not bool(d.failure.subs({t1: 1, t2: 1}))
+    for plant in (f, d):  # the manifest's form: JSON, the failure read back without eval
+        facts = json.loads(json.dumps(plant.facts()))
+        assert parse_failure(facts["failure"], plant.states) == plant.failure
+        assert [c["name"] for c in facts["contacts"]] == [c.name for c in plant.contacts]
 
 
 @pytest.mark.parametrize("make", [furuta, dipc], ids=["furuta", "dipc"])

@@ -39,7 +39,16 @@ def _sipc_lagrange():
     lm = me.LagrangesMethod(me.Lagrangian(N, *bodies), list(q), forcelist=loads, frame=N)
     lm.form_lagranges_equations()
     contact = Contact("cart", velocity=q[0].diff(), force=F)
-    return Plant.from_mechanics(lm, [u], params, name="sipc_lagrange", contacts=[contact])
+    return Plant.from_mechanics(
+        lm,
+        [u],
+        params,
+        name="sipc_lagrange",
+        contacts=[contact],
+        units={q[0]: "m", "theta": "rad", q[0].diff(): "m/s", F: "N"},
+        failure=abs(q[1]) > sp.pi / 2,
+        typical={q[1]: 0.35},
+    )
 
 
 def _assert_same_taylor_terms(a, b, degree, tol=1e-12):
@@ -55,6 +64,9 @@ def test_lagrange_sipc_has_q_then_qdot_states_and_the_taylor_terms_of_eq_1():
     assert plant.input_names == ("u",) and tuple(map(str, plant.contact_forces)) == ("F",)
     (contact,) = plant.contacts
     assert contact.velocity == plant.states[2]
+    X, theta, Xdot, _ = plant.states
+    assert plant.units == {X: "m", theta: "rad", Xdot: "m/s", plant.contact_forces[0]: "N"}
+    assert plant.failure == (abs(theta) > sp.pi / 2) and plant.typical == {theta: 0.35}
     # the library SIPC solves eq. (1) by its adjugate, symbolically: an independent route
     _assert_same_taylor_terms(plant, sipc(), 5)
 

@@ -324,3 +324,48 @@ def test_the_readme_plant_file_goes_through_synth_design_and_show(tmp_path, monk
     capsys.readouterr()
     assert cli.main(show.group(1).split()) == 0
     assert show.group(2) in capsys.readouterr().out
+
+
+# ------------------------------------------------------------------------------- library plants
+
+README_DESIGNS = re.findall(
+    r"^synth (design --plant (\w+) .*--out build/\w+)", README.read_text(), re.M
+)
+README_VERIFIES = re.findall(r"^synth (verify --plant (\w+)[^#\n]*)", README.read_text(), re.M)
+
+
+def test_the_readme_runs_the_sipc_the_furuta_and_the_dipc_through_design_and_verify():
+    assert {p for _, p in README_DESIGNS} >= {"sipc", "furuta", "dipc"}
+    assert {p for _, p in README_VERIFIES} >= {"sipc", "furuta", "dipc"}
+
+
+@pytest.mark.parametrize("line, plant", [d for d in README_DESIGNS if d[1] in ("furuta", "dipc")])
+def test_readme_design_of_a_library_plant_writes_its_folder_and_facts(
+    tmp_path, monkeypatch, capsys, line, plant
+):
+    monkeypatch.chdir(tmp_path)
+    assert cli.main(line.split()) == 0
+    out = tmp_path / "build" / plant
+    doc = json.loads((out / f"{plant}_noc3.coefficients.json").read_text())
+    facts = json.loads((out / "manifest.json").read_text())["plants"][plant]
+    assert [s["name"] for s in facts["states"]] == doc["state_names"]
+    assert facts["name"] == plant and facts["contacts"] and facts["failure"]
+    kernel = (out / f"{plant}_noc3_closed_loop.c").exists()
+    assert kernel != ("no closed-loop kernel" in (out / "README.md").read_text())
+    capsys.readouterr()
+    assert cli.main(["show", str(out / f"{plant}_noc3")]) == 0
+    assert capsys.readouterr().out.startswith(f"{plant}_noc3: plant {plant}, degree 3")
+
+
+@pytest.mark.parametrize("line, plant", [v for v in README_VERIFIES if v[1] in ("furuta", "dipc")])
+def test_readme_verify_of_a_library_plant_measures_the_expected_orders(capsys, line, plant):
+    # the README's options, on a shorter mesh and two degrees (a fast test)
+    argv = [*line.split(), "--degrees", "1,3", "--horizon", "10", "--intervals", "20"]
+    assert cli.main(argv) == 0
+    text = capsys.readouterr().out
+    slopes = _slopes(text)
+    assert sorted(slopes) == ["albrekht d=1", "albrekht d=3"]
+    for order, values in slopes.values():
+        assert all(abs(v - order) < 0.1 for v in values), (plant, order, values)
+    errors = re.findall(r"^\| [\d.]+·dir1 \| [\d.]+ \| ([\d.e+-]+) \| ([\d.e+-]+) \|$", text, re.M)
+    assert len(errors) == 3 and all(float(d3) < 0.1 * float(d1) for d1, d3 in errors), errors

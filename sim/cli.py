@@ -72,8 +72,8 @@ def _parser() -> argparse.ArgumentParser:
         default="frictionless",
         help="design model: frictionless or viscous (frictionless)",
     )
-    run.add_argument("--rtol", help="solver relative tolerance (1e-8)")
-    run.add_argument("--atol", help="solver absolute tolerance (1e-10)")
+    run.add_argument("--rtol", help="solver relative tolerance, 1e-14..1e-2 (1e-8)")
+    run.add_argument("--atol", help="solver absolute tolerance, 1e-16..1e-2 (1e-10)")
     run.add_argument("--output-step", default="0.001", help="output grid step in s (0.001)")
     run.add_argument(
         "--engine",

@@ -13,17 +13,17 @@ records the seed of every run so any one of them can be replayed alone by its in
 Config (data only)::
 
     [sweep]
-    runs = 1000            # >= 1
+    runs = 1000            # 1 .. 1 000 000 (MAX_RUNS)
     seed = 20261212        # root of numpy.random.SeedSequence
     t_final = 20.0
     chunk = 100            # runs per task and per append (optional)
     [solver]               # optional: the compiled kernel's integrator
     method = "auto"        # auto (per run: rodas4 for stiff LuGre sigma0, else dopri5),
                            # dopri5, dop853 or rodas4
-    rtol = 1e-8
-    atol = 1e-10
+    rtol = 1e-8            # 1e-14 .. 1e-2
+    atol = 1e-10           # 1e-16 .. 1e-2
     out_step = 0.01        # metrics grid (s)
-    max_steps = 50000      # step budget per run: a run needing more is "max_steps"
+    max_steps = 50000      # step budget per run (at most 1e8): a run needing more is "max_steps"
     [parameters]           # each a number, a string, or one distribution table
     controller = {choice = ["lqr", "noc3", "noc5"]}
     friction = "lugre"

@@ -21,9 +21,10 @@ optimal (or stabilising). The estimate here measures that directly, with the pla
   magnitude of that state (:attr:`synth.plant.Plant.typical`, 1 in the state's units unless
   the plant says otherwise; for the SIPC the paper's ``theta0 = 0.35 rad``).
 
-SIPC, degree 3: ``Q = I, R = 1`` is trusted to ``theta = 0.73 rad`` (no warning);
-``Q = diag(1e8, 1, 1, 1), R = 1e-8`` only to ``theta = 2.4e-3 rad`` (warning), where the
-issue measured a residual of a third of the terms at ``theta = 0.01``.
+SIPC, ``Q = I, R = 1``: trusted to ``|theta| <= 0.29, 0.58, 0.74 rad`` at degrees 1, 3, 5 (no
+warning); ``Q = diag(1e8, 1, 1, 1), R = 1e-8`` only to ``1.9e-3 rad`` at degree 3 (warning;
+``|X| <= 7.9e-4 m``), where the issue measured a residual of a third of the terms at
+``theta = 0.01``.
 """
 
 from __future__ import annotations

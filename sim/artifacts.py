@@ -135,8 +135,10 @@ def _manifest(folder: Path) -> dict:
             f"no generated artefacts in {folder}: {path.name} is missing "
             "(run 'make synth' or 'synth generate --out DIR', or set HJB_GENERATED)"
         )
+    from synth.datafile import json_loads  # a manifest nested 5000 deep: one line, no traceback
+
     try:
-        return json.loads(path.read_text())
+        return json_loads(path.read_text(), str(path))
     except (OSError, ValueError) as exc:
         raise ArtifactError(f"{path}: unreadable manifest ({exc})") from None
 

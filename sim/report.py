@@ -20,7 +20,6 @@ The thresholds are stated with each claim (e.g. "about four times": a ratio betw
 
 from __future__ import annotations
 
-import json
 import math
 import os
 import re
@@ -31,6 +30,7 @@ from pathlib import Path
 
 from sim.atomic import write_text
 from sim.weight_sweep import THETA0, THETA0_ENERGY
+from synth.datafile import json_loads
 
 #: Initial angles of the sweep the claims read (:mod:`sim.weight_sweep`): Figs. 3-4 (LQR limit
 #: cycles), Figs. 7-8 (NOC under friction), Figs. 5-6 (error energies, no friction).
@@ -726,7 +726,7 @@ def write_report(
 
     results_path = Path(results_path)
     try:
-        records = json.loads(results_path.read_text())["scenarios"]
+        records = json_loads(results_path.read_text(), str(results_path))["scenarios"]
     except OSError as exc:
         raise ValueError(
             f"cannot read {results_path}: {exc.strerror} (run 'sim figures')"

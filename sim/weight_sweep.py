@@ -43,6 +43,7 @@ from concurrent.futures import ThreadPoolExecutor
 from dataclasses import asdict, dataclass
 
 from sim.parallel import process_pool
+from synth.datafile import json_loads
 
 __all__ = [
     "CONTROLLERS",
@@ -348,7 +349,7 @@ def load_sweep(path) -> tuple[list[SweepRun], dict]:
 
     path = Path(path)
     try:
-        doc = json.loads(path.read_text())
+        doc = json_loads(path.read_text(), str(path))
         return [SweepRun.from_dict(d) for d in doc["runs"]], dict(doc["meta"])
     except OSError as exc:
         raise ValueError(

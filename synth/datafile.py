@@ -1,11 +1,13 @@
 """Reading TOML and JSON data files with a bound on their nesting (standard library only).
 
 ``tomllib`` and ``json`` parse nested arrays and tables recursively: a file nested 5 000 deep
-ends in a ``RecursionError`` whose traceback is thousands of lines. Every configuration and
-artefact the tools read goes through :func:`toml_loads` / :func:`json_loads`, which refuse
+ends in a ``RecursionError`` whose traceback is thousands of lines. The files a user hands the
+tools go through :func:`toml_loads` / :func:`json_loads`, which refuse
 anything nested deeper than :data:`MAX_DEPTH` with one :class:`NestingError` line (a
-``ValueError``, so both command lines report it as bad input, exit code 2). No file the tools
-write or ship is nested deeper than 5.
+``ValueError``, so both command lines report it as bad input, exit code 2): the configurations
+(``synth --config``, ``sim sweep``, scenarios), ``synth show``'s coefficients file, the generated
+folder's manifest, a sweep's ``sweep.json``, a weight sweep and the figures' results. No file
+the tools write or ship is nested deeper than 5.
 """
 
 from __future__ import annotations

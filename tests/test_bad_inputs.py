@@ -27,6 +27,7 @@ FILES = {
     "deep_inline.toml": DEEP_INLINE_TOML,
     "deep.json": DEEP_JSON,
     "deep_object.json": '{"a": ' * 3000 + "1" + "}" * 3000,
+    "deep_generated/manifest.json": DEEP_JSON,
     "degree50.toml": 'out = "x"\ndegree = 50\n',
     "degree_text.toml": 'out = "x"\ndegree = "3"\n',
     "negative_mass.toml": 'out = "x"\n[parameters]\nM2 = -0.21\n',
@@ -107,6 +108,10 @@ SIM_CASES = {
     "output_step_tiny": (["run", "--output-step", "1e-300"], "output rows"),
     "friction_unknown": (["run", "--friction", "teflon"], "teflon"),
     "x0_nan": (["run", "--x0", "nan,0,0,0"], "must be finite"),
+    "generated_deep_manifest": (
+        ["run", "--generated", "IN/deep_generated", "--t-final", "1"],
+        "nested deeper than 32 levels",
+    ),
     "sweep_deep_config": (["sweep", "IN/deep.toml"], "nested deeper than 32 levels"),
     "sweep_runs_huge": (["sweep", "IN/runs_huge.toml"], "at most 1000000 (MAX_RUNS)"),
     "sweep_runs_zero": (["sweep", "IN/runs_zero.toml"], "must be >= 1"),
@@ -135,6 +140,7 @@ def inputs(tmp_path):
     folder = tmp_path / "in"
     folder.mkdir()
     for name, text in FILES.items():
+        (folder / name).parent.mkdir(exist_ok=True)
         (folder / name).write_text(text)
 
     def resolve(argv):

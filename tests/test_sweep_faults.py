@@ -186,24 +186,45 @@ def _sigint(pid) -> str:
 
 
 @needs_proc
-def test_ctrl_c_while_the_workers_start_is_one_line_too(config, tmp_path):
+def test_ctrl_c_while_the_workers_start_is_one_line_too(tmp_path):
     """Ctrl-C reaches the workers while they import (Python has set up its signals): none
-    may print a traceback."""
-    out = tmp_path / "out"
-    proc = _start(config, out)
-    try:
+    may print a traceback.
 
-        def started():
-            workers = [pid for pid in _children(proc.pid) if b"popen_loky" in _cmdline(pid)]
-            ready = [_sigint(pid) != "default" for pid in workers]
-            return len(workers) == 2 and all(ready) and _sigint(proc.pid) == "caught"
+    On a loaded machine the poll below can see the workers only after they have imported
+    and written rows; that attempt has lost its premise and is made again (up to 3 times).
+    A Ctrl-C in the moment a worker is spawned is ignored by design, so the test presses
+    again, as a user would, while nothing was printed (a second press during the exit would
+    kill it by the default handler); the sweep is long enough not to end meanwhile."""
+    config = tmp_path / "long.toml"
+    config.write_text(CONFIG.replace(f"runs = {RUNS}", "runs = 4000").replace("12.0", "60.0"))
+    for attempt in range(3):
+        out = tmp_path / f"out{attempt}"
+        proc = _start(config, out)
+        try:
 
-        _wait_for(started, what="the workers started")
-        assert _rows(out) == 0  # still starting
-        os.killpg(proc.pid, signal.SIGINT)
-        proc.wait(timeout=60)
-    finally:
-        _stop(proc)
+            def started(proc=proc):
+                workers = [pid for pid in _children(proc.pid) if b"popen_loky" in _cmdline(pid)]
+                ready = [_sigint(pid) != "default" for pid in workers]
+                return len(workers) == 2 and all(ready) and _sigint(proc.pid) == "caught"
+
+            _wait_for(started, what="the workers started")
+            if _rows(out) > 0:  # the workers had already imported: not the case under test
+                continue
+            stderr = tmp_path / "stderr.txt"
+            for _ in range(100):  # pressed again only while the last press went unheard
+                os.killpg(proc.pid, signal.SIGINT)
+                try:
+                    proc.wait(timeout=0.2)
+                    break
+                except subprocess.TimeoutExpired:
+                    if stderr.read_text():
+                        break
+            proc.wait(timeout=60)
+            break
+        finally:
+            _stop(proc)
+    else:
+        pytest.fail("the workers were never caught while starting in 3 attempts")
     assert (proc.returncode, (tmp_path / "stderr.txt").read_text()) == (130, "sim: interrupted\n")
 
 

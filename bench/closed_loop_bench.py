@@ -48,6 +48,7 @@ from scipy.integrate import solve_ivp
 
 from sim import stick_slip
 from sim.atomic import write_text
+from sim.cbuild import FP_FLAGS
 from sim.compiled import CFLAGS, run_compiled
 from sim.compiled import METHODS as METHOD_CODES
 from sim.friction import LuGre
@@ -211,7 +212,9 @@ def libm_costs(tmp: Path) -> dict:
     src = tmp / "libm.c"
     src.write_text(LIBM_BENCH)
     exe = tmp / "libm"
-    subprocess.run(["cc", "-std=gnu99", "-O2", "-o", str(exe), str(src), "-lm"], check=True)
+    subprocess.run(
+        ["cc", "-std=gnu99", "-O2", *FP_FLAGS, "-o", str(exe), str(src), "-lm"], check=True
+    )
     out = subprocess.run([str(exe)], check=True, capture_output=True, text=True).stdout
     return {k: float(v) for k, v in (line.split() for line in out.splitlines())}
 

@@ -14,6 +14,7 @@ from pathlib import Path
 import casadi as ca
 import numpy as np
 
+from sim.cbuild import FP_FLAGS
 from synth.generate import synthesize_spec
 from synth.specs import DEFAULT_SPECS, ControllerSpec
 
@@ -56,7 +57,7 @@ def main():
             Path(tmp, "loop.c").write_text(LOOP.format(name=name))
             start = time.perf_counter()
             subprocess.run(
-                [cc, "-std=c99", "-O2", "-Wall", "-Wextra", "-Werror", "-shared", "-fPIC",
+                [cc, "-std=c99", "-O2", *FP_FLAGS, "-Wall", "-Wextra", "-Werror", "-shared", "-fPIC",
                  "-o", f"{tmp}/lib.so", f"{tmp}/{name}.c", f"{tmp}/loop.c"],
                 check=True,
             )  # fmt: skip

@@ -35,7 +35,8 @@ import sys
 from dataclasses import dataclass
 from pathlib import Path
 
-from sim.cbuild import BuildError, build_library, find_compiler  # find_compiler: re-exported
+# find_compiler: re-exported
+from sim.cbuild import FP_FLAGS, BuildError, build_library, find_compiler
 
 __all__ = [
     "CLIB_FLAGS",
@@ -455,7 +456,7 @@ def _synthesize(request: ControllerRequest) -> ControllerArtifact:
 
 
 #: Flags of the controller and dynamics libraries (the closed-loop kernels: sim.compiled.CFLAGS).
-CLIB_FLAGS = ("-std=c99", "-O2", "-shared", "-fPIC")
+CLIB_FLAGS = ("-std=c99", "-O2", *FP_FLAGS, "-shared", "-fPIC")
 
 
 def load_c_library(sources: list[Path], tag: str) -> ctypes.CDLL:

@@ -22,7 +22,15 @@ import tempfile
 from collections.abc import Sequence
 from pathlib import Path
 
-__all__ = ["BuildError", "build_library", "file_stamp", "find_compiler"]
+__all__ = ["FP_FLAGS", "BuildError", "build_library", "file_stamp", "find_compiler"]
+
+#: Floating-point flags of every C build of the project (kernels, controller and dynamics
+#: libraries, the tests' and benchmarks' programs), so that the same C gives the same bits on
+#: any x86-64 or arm64 machine: no contraction of ``a * b + c`` into a fused multiply-add (GCC
+#: contracts by default in GNU C mode, clang in every mode, and arm64 and x86-64 CPUs with FMA
+#: then round once where others round twice). Never ``-march=native``: code for the build
+#: machine's vector units and instruction set would be another program on each CPU.
+FP_FLAGS = ("-ffp-contract=off",)
 
 
 class BuildError(Exception):

@@ -30,7 +30,7 @@ from pathlib import Path
 import numpy as np
 
 from sim.artifacts import cache_dir, generated_dir, verify_files
-from sim.cbuild import BuildError, build_library, file_stamp
+from sim.cbuild import FP_FLAGS, BuildError, build_library, file_stamp
 from sim.plant import PARAMETER_NAMES
 
 __all__ = [
@@ -56,9 +56,10 @@ __all__ = [
 ]
 
 #: Flags of the cached build (-O3: ~6% faster than -O2; -fno-math-errno: libm calls need not
-#: set errno, so the compiler may schedule them freely, a few % faster, values unchanged; the
-#: kernel also compiles with -Wall -Wextra -Werror).
-CFLAGS = ("-std=c99", "-O3", "-fno-math-errno", "-fPIC", "-shared")
+#: set errno, so the compiler may schedule them freely, a few % faster, values unchanged;
+#: FP_FLAGS: no fused multiply-add, the same bits on any CPU; the kernel also compiles with
+#: -Wall -Wextra -Werror).
+CFLAGS = ("-std=c99", "-O3", "-fno-math-errno", *FP_FLAGS, "-fPIC", "-shared")
 #: friction_model codes of the kernel.
 FRICTION_MODELS = {"none": 0, "classic": 1, "exponential": 2, "lugre": 3}
 #: method codes of the kernel.

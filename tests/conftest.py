@@ -6,7 +6,9 @@ import subprocess
 
 import pytest
 
-C_FLAGS = ["-std=c99", "-O2", "-Wall", "-Wextra", "-Werror"]
+from sim.cbuild import FP_FLAGS
+
+C_FLAGS = ["-std=c99", "-O2", *FP_FLAGS, "-Wall", "-Wextra", "-Werror"]
 
 
 @pytest.fixture

@@ -84,6 +84,14 @@ def test_kernels_build_at_O3_and_libraries_at_O2():
     assert "-O2" in CLIB_FLAGS
 
 
+def test_every_build_is_portable_and_does_not_fuse_multiply_adds():
+    """The same bits on any CPU: no code for the build machine alone, no contraction into FMA."""
+    for flags in (CFLAGS, CLIB_FLAGS):
+        assert "-ffp-contract=off" in flags
+        assert not [f for f in flags if f.startswith(("-march", "-mtune", "-mcpu", "-Ofast"))]
+        assert not [f for f in flags if "fast-math" in f or "unsafe-math" in f]
+
+
 def test_compile_error_is_one_line_and_leaves_no_temporary_file(tmp_path):
     src = tmp_path / "broken.c"
     src.write_text(BAD)

@@ -19,13 +19,14 @@ import pytest
 from scipy.integrate import solve_ivp
 
 from sim import metrics, stick_slip
+from sim.cbuild import FP_FLAGS
 from sim.compiled import STIFF_BRISTLE_RATE, CompiledError, linearize, run_compiled
 from sim.friction import from_name
 
 ROOT = Path(__file__).resolve().parents[1]
 GENERATED = ROOT / "generated"
 P = [0.815, 0.21, 0.305, 9.81]
-C_FLAGS = ["-std=c99", "-O2", "-Wall", "-Wextra", "-Werror"]
+C_FLAGS = ["-std=c99", "-O2", *FP_FLAGS, "-Wall", "-Wextra", "-Werror"]
 FRICTION_CODES = {"none": 0, "classic": 1, "exponential": 2, "lugre": 3}
 METHOD_CODES = {"rk4": 0, "dopri5": 1, "dop853": 2, "rodas4": 3}
 EXPLICIT = ["dopri5", "dop853"]
@@ -461,7 +462,7 @@ def test_rodas4_lu_solves_systems_that_need_row_exchanges(tmp_path):
     src.write_text(LU_PROGRAM)
     exe = tmp_path / "lu"
     build = subprocess.run(
-        ["cc", "-std=c99", "-O2", f"-I{GENERATED}", "-o", str(exe), str(src), "-lm"],
+        ["cc", "-std=c99", "-O2", *FP_FLAGS, f"-I{GENERATED}", "-o", str(exe), str(src), "-lm"],
         capture_output=True, text=True,
     )  # fmt: skip
     assert build.returncode == 0, build.stderr

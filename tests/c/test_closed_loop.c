@@ -1,8 +1,8 @@
 /* The embedded use case: drive a generated closed-loop kernel from C alone and compare with
  * reference values computed in Python by sim.stick_slip (tests/test_compiled_kernel.py).
  *
- * Build: cc -std=c99 -O2 -Wall -Wextra -Werror -I generated tests/c/test_closed_loop.c
- *        generated/sipc_lqr_closed_loop.c -lm
+ * Build: cc -std=c99 -O2 -ffp-contract=off -Wall -Wextra -Werror -I generated
+ *        tests/c/test_closed_loop.c generated/sipc_lqr_closed_loop.c -lm
  * Run:   ./a.out REFERENCE_FILE
  * Each non-comment line of REFERENCE_FILE:
  *   friction method rtol atol h t_final X0 theta0 Xdot0 thetadot0 status t_end X theta Xdot

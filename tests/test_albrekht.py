@@ -154,7 +154,15 @@ def test_feedback_is_vectorised_over_a_batch(sipc_noc7):
     X = np.random.default_rng(0).standard_normal((6, 4)) * 0.1
     batch = sipc_noc7.feedback(X)
     assert batch.shape == (6, 1)
-    np.testing.assert_allclose(batch[2], sipc_noc7.feedback(X[2]), rtol=1e-15)
+    # One row of a batch and the row alone reach BLAS as gemm and gemv, whose kernels sum in
+    # other orders: each is within gamma_N sum |c m(x)| of the exact sum (N: the terms, plus
+    # the degree for the products forming each monomial), so they differ by at most twice that
+    # (Higham, Accuracy and Stability of Numerical Algorithms, sec. 3.1).
+    scale = poly.evaluate({k: np.abs(c) for k, c in sipc_noc7.feedback_terms.items()}, abs(X))
+    N = sum(c.size for c in sipc_noc7.feedback_terms.values()) + sipc_noc7.degree
+    u = 2.0**-53
+    gamma = N * u / (1 - N * u)
+    assert np.abs(batch[2] - sipc_noc7.feedback(X[2])).max() <= 2 * gamma * scale[2].max()
     assert sipc_noc7.feedback(X[0]).shape == (1,)
     assert sipc_noc7.value(X).shape == (6,)
 
@@ -217,11 +225,33 @@ def test_lqr_does_not_depend_on_the_units_of_the_states(sipc_plant, units):
 
 @pytest.mark.parametrize("q_x,r", [(1.0, 1.0), (4.0, 0.5), (10.0, 3.0)])
 def test_lqr_cart_position_gain_is_sqrt_q_over_r(sipc_plant, q_x, r):
-    # X does not enter f (first column of A is zero), so the (1,1) entry of the CARE reads
-    # (P B R^-1 B' P)_11 = Q_11, i.e. K_X^2 R = Q_11 exactly.
+    """X does not enter f (first column of A is zero), so the (1,1) entry of the CARE reads
+    (P B R^-1 B' P)_11 = Q_11, i.e. K_X^2 R = Q_11 exactly. The double P solves it up to its
+    residual r_11 = Q_11 - s^2 / R, s = (B'P)_1, computed here exactly (rationals): then
+    K_X(P) = -s / R = -sqrt((Q_11 - r_11) / R) exactly, and the computed K_X = fl(-fl(s) / R)
+    lies within gamma_5 * sum_j |B_j P_j1| / R of it (gamma_k = k u / (1 - k u), u = 2^-53:
+    the 4-term dot product and the division). Which ulp the BLAS kernel lands on is left
+    free: OpenBLAS's Haswell and Sandybridge kernels give K_X = 1.0 and 0.9999999999999996 at
+    Q_11 = R = 1 and differ again at Q_11 = 10, R = 3 (a 4e-16 test failed on one or the
+    other). The residual must be at rounding level: 64 u Q_11 (measured: up to 7.2 u Q_11)."""
+    from fractions import Fraction
+
+    F = taylor_terms(
+        sipc_plant.rhs, sipc_plant.states + sipc_plant.inputs, 1, sipc_plant.parameters
+    )
+    B = np.array(F[1][:, 4], dtype=float)
     Q = np.diag([q_x, 1.0, 1.0, 1.0])
     ctrl = synthesize(sipc_plant, Q, [[r]], 1)
-    assert abs(ctrl.K[0, 0]) == pytest.approx(np.sqrt(q_x / r), rel=4e-16)
+    s = sum(Fraction(b) * Fraction(p) for b, p in zip(B, ctrl.P[:, 0], strict=True))
+    residual = Fraction(q_x) - s * s / Fraction(r)
+    u = 2.0**-53
+    assert abs(residual) <= 64 * u * q_x  # P solves the (1,1) entry to rounding level
+    exact_from_P = np.sqrt(float((Fraction(q_x) - residual) / Fraction(r)))  # to 1 ulp
+    gamma5 = 5 * u / (1 - 5 * u)
+    bound = gamma5 * float(np.abs(B) @ np.abs(ctrl.P[:, 0])) / r + 2 * u * exact_from_P
+    assert abs(abs(ctrl.K[0, 0]) - exact_from_P) <= bound
+    residual_effect = abs(float(residual)) / (2 * np.sqrt(q_x * r))  # d(K_X) = r_11 / (2 K_X R)
+    assert abs(abs(ctrl.K[0, 0]) - np.sqrt(q_x / r)) <= bound + 2 * residual_effect
 
 
 def test_riccati_solution_has_rounding_level_residual(sipc_plant, sipc_noc7):

@@ -173,7 +173,7 @@ def write_figures(scenarios, out_dir, *, progress: Progress | None = None) -> li
     replaced as a whole once all are drawn (in memory), and only if hjb-synth wrote it
     (:func:`sim.atomic.replace_folder`).
     """
-    from sim.atomic import check_folder, json_text, replace_folder
+    from sim.atomic import SIMULATION, check_folder, json_text, replace_folder
     from sim.provenance import versions
 
     out = Path(out_dir)
@@ -194,7 +194,8 @@ def write_figures(scenarios, out_dir, *, progress: Progress | None = None) -> li
             if progress:
                 progress.update(what=f"draw {figure.file}")
         record["scenarios"][scenario.name] = _record(scenario, runs, results)
-    files[RESULTS] = (json_text(record, indent=1, sort_keys=True) + "\n").encode("utf-8")
+    text = json_text(record, SIMULATION, indent=1, sort_keys=True)  # simulation results
+    files[RESULTS] = (text + "\n").encode("utf-8")
     with replace_folder(out, "sim figures") as tmp:
         for name, data in files.items():
             (tmp / name).parent.mkdir(parents=True, exist_ok=True)

@@ -64,7 +64,7 @@ from pathlib import Path
 
 import numpy as np
 
-from sim.atomic import json_text, replace_folder
+from sim.atomic import SIMULATION, json_text, replace_folder
 
 __all__ = [
     "MAX_GRID_POINTS",
@@ -73,6 +73,7 @@ __all__ = [
     "GROWTH_START",
     "PERIOD_MARGIN",
     "THETA_BOUND",
+    "TIMINGS",
     "X_BOUND",
     "AxisEstimate",
     "ControllerROA",
@@ -108,6 +109,10 @@ GROWTH_SLACK = 0.005
 GROWTH_START = 0.25
 #: Each growth window spans at least this many times the estimated period of theta.
 PERIOD_MARGIN = 1.1
+#: The wall times of a run, in a file of their own beside roa.json (git-ignored in docs/:
+#: they change on every run, the estimate does not).
+TIMINGS = "timings.json"
+TIMINGS_NOTE = "wall-clock seconds of this run: they change on every run (kept out of roa.json)"
 
 
 def oscillation_period(t, theta, t_final: float) -> float:
@@ -564,8 +569,8 @@ def _markdown(result: ROAResult) -> str:
     lines += [
         "| controller | stabilised share of the grid | area (rad²/s) | theta_max (contiguous "
         "from 0, thetadot0 = 0) | largest stabilised theta0 sampled | grid edge along theta | "
-        "outcomes | time (s) |",
-        "|---|---|---|---|---|---|---|---|",
+        "outcomes |",
+        "|---|---|---|---|---|---|---|",
     ]
     for c in result.controllers.values():
         outcomes = ", ".join(f"{k} {v}" for k, v in sorted(c.status_counts.items()))
@@ -576,7 +581,7 @@ def _markdown(result: ROAResult) -> str:
         sampled = _degrees(c.theta_max_sampled) if math.isfinite(c.theta_max_sampled) else "–"
         lines.append(
             f"| {c.controller} | {c.fraction:.3f} | {c.area:.3f} | {largest} | {sampled} | "
-            f"{edge} | {outcomes} | {c.seconds:.2f} |"
+            f"{edge} | {outcomes} |"
         )
     gaps = [c.controller for c in result.controllers.values() if not_an_interval(c)]
     if gaps:
@@ -600,16 +605,18 @@ def _markdown(result: ROAResult) -> str:
             "theta_max overstates the contiguous interval there; the grid edge is the "
             "contiguous one at the grid's resolution.",
         ]
+    lines += ["", f"Wall times: `{TIMINGS}` beside this file (they change on every run)."]
     return "\n".join(lines) + "\n"
 
 
 def write_outputs(result: ROAResult, out) -> list[Path]:
-    """``roa.json``, ``roa.md``, ``roa.png`` and ``roa_grid.csv`` in ``out`` (replaced as a
-    whole, atomically); their paths."""
+    """``roa.json``, ``roa.md``, ``roa.png``, ``roa_grid.csv`` and :data:`TIMINGS` in ``out``
+    (replaced as a whole, atomically); their paths. The floats of ``roa.json`` are written to
+    :data:`sim.atomic.SIMULATION` digits, its wall times go to :data:`TIMINGS`."""
     out = Path(out)
     with replace_folder(out, "sim roa") as tmp:
         _write_files(result, tmp)
-    return [out / "roa.json", out / "roa.md", out / "roa.png", out / "roa_grid.csv"]
+    return [out / name for name in ("roa.json", "roa.md", "roa.png", "roa_grid.csv", TIMINGS)]
 
 
 def _write_files(result: ROAResult, out: Path) -> list[Path]:
@@ -622,9 +629,14 @@ def _write_files(result: ROAResult, out: Path) -> list[Path]:
 
     doc = asdict(result)
     doc["versions"] = versions()
+    # Wall times change on every run: timings.json, apart from what a run computes.
+    timings = {"note": TIMINGS_NOTE, "seconds": doc.pop("seconds"), "controllers": {}}
+    for name, c in doc["controllers"].items():
+        timings["controllers"][name] = c.pop("seconds")
     paths = [out / "roa.json", out / "roa.md", out / "roa.png", out / "roa_grid.csv"]
-    paths[0].write_text(json_text(doc, indent=1) + "\n")
+    paths[0].write_text(json_text(doc, SIMULATION, indent=1) + "\n")
     paths[1].write_text(_markdown(result))
+    (out / TIMINGS).write_text(json_text(timings, indent=1) + "\n")
     n = len(result.controllers)
     fig, axes = plt.subplots(1, n, figsize=(4.2 * n, 3.8), squeeze=False, sharey=True)
     th, thd = np.array(result.theta0), np.array(result.thetadot0)

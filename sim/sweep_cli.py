@@ -131,7 +131,8 @@ def _roa(args) -> int:
         f"{c.controller} theta_max {c.theta_max:.4f} rad, {c.fraction:.0%} of grid"
         for c in result.controllers.values()
     ]
-    print(f"sim: roa ({result.friction}): {'; '.join(parts)}; wrote {args.out}")
+    summary = f"sim: roa ({result.friction}): {'; '.join(parts)}"
+    print(f"{summary}; {result.seconds:.1f} s; wrote {args.out}")
     return 0
 
 

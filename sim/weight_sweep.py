@@ -36,7 +36,6 @@ the measured sweep, never to a paper figure.
 
 from __future__ import annotations
 
-import json
 import math
 import os
 from concurrent.futures import ThreadPoolExecutor
@@ -330,11 +329,12 @@ def sweep_table(runs: list[SweepRun], controller: str, design: str, theta0: floa
 
 
 def write_sweep(path, runs: list[SweepRun], meta: dict) -> None:
-    """Write the sweep as JSON, atomically (temporary file + rename)."""
-    from sim.atomic import write_text
+    """Write the sweep as JSON, atomically (temporary file + rename), its floats to
+    :data:`sim.atomic.SIMULATION` digits (simulation results)."""
+    from sim.atomic import SIMULATION, json_text, write_text
 
     doc = {"meta": meta, "runs": [r.to_dict() for r in runs]}
-    write_text(path, json.dumps(doc, indent=1, sort_keys=True, allow_nan=False) + "\n")
+    write_text(path, json_text(doc, SIMULATION, indent=1, sort_keys=True) + "\n")
 
 
 def load_sweep(path) -> tuple[list[SweepRun], dict]:

@@ -85,3 +85,28 @@ def test_one_versions_helper_for_every_output():
     assert {"python", "numpy", "scipy", "casadi", "hjb-synth"} <= set(v)
     assert v == versions()
     assert not hasattr(sweep, "_versions") and not hasattr(simulate, "_versions")
+
+
+def test_json_text_writes_figures_from_simulation_to_the_digits_that_carry_meaning():
+    import json
+
+    import numpy as np
+
+    from sim.atomic import SIMULATION, Digits, json_text
+
+    doc = {"e": 2.082436532884241, "tiny": 3.1641815500675906e-44, "n": 7, "ok": True,
+           "grid": np.array([-0.8999999999999999, 0.0, 1e-4]), "nan": float("nan"), "s": "x",
+           "runs": [{"final_x": 0.005243524168667682}, {"final_x": 1.5e-323}]}  # fmt: skip
+    assert json.loads(json_text(doc, SIMULATION)) == {
+        "e": 2.08244, "tiny": 3.16418e-44, "n": 7, "ok": True, "grid": [-0.9, 0.0, 0.0001],
+        "nan": None, "s": "x", "runs": [{"final_x": 0.0052}, {"final_x": 0.0}],
+    }  # fmt: skip
+    assert json.loads(json_text(doc))["e"] == 2.082436532884241  # no digits: every bit
+    assert json.loads(json_text(doc))["runs"][1]["final_x"] == 1.5e-323
+    # The two machines' final_x of one LuGre run (2e-4 apart) and error energies 1e-7 apart
+    # write the same; -0.0 and large values keep their meaning.
+    assert json_text({"final_x": 0.005243524168667682}, SIMULATION) == json_text(
+        {"final_x": 0.00524443187500586}, SIMULATION
+    )
+    assert SIMULATION(48.63256312039606) == SIMULATION(48.63256312039606 * (1 + 1e-7))
+    assert SIMULATION(-0.0) == 0.0 and Digits(6)(123456789.0) == 123457000.0

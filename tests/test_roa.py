@@ -85,6 +85,27 @@ def test_outputs_of_a_controller_that_stabilises_nothing_are_strict_json(tmp_pat
     assert "theta0 = 0 not stabilised" in (tmp_path / "roa" / "roa.md").read_text()
 
 
+def test_wall_times_are_written_apart_from_the_estimate(tmp_path):
+    """roa.json and roa.md hold what the runs compute (the same on every run); the wall times
+    go to timings.json (git-ignored under docs/), so a rerun of the main job changes nothing."""
+    from sim.roa import TIMINGS, ControllerROA, ROAResult, write_outputs
+
+    c = ControllerROA("lqr", "sipc_lqr", 0.5, 1.25, theta_max=0.1234567891,
+                      theta_max_sampled=0.12, theta_max_grid=0.1, status_counts={"ok": 2},
+                      stable=[[True, True], [False, False]], seconds=0.125, axis_runs=3)  # fmt: skip
+    result = ROAResult("none", None, None, 1.0, [-0.1, 0.1], [-1.0, 1.0], {"lqr": c}, "d",
+                       seconds=0.25, scan_step=0.005, theta_hi=1.5, bisection_tol=1e-6)  # fmt: skip
+    paths = write_outputs(result, tmp_path / "roa")
+    assert tmp_path / "roa" / TIMINGS in paths
+    doc = json.loads((tmp_path / "roa" / "roa.json").read_text())
+    assert "seconds" not in doc and "seconds" not in doc["controllers"]["lqr"]
+    assert doc["controllers"]["lqr"]["theta_max"] == 0.123457  # sim.atomic.SIMULATION
+    timings = json.loads((tmp_path / "roa" / TIMINGS).read_text())
+    assert timings["seconds"] == 0.25 and timings["controllers"] == {"lqr": 0.125}
+    markdown = (tmp_path / "roa" / "roa.md").read_text()
+    assert "time (s)" not in markdown and f"`{TIMINGS}`" in markdown
+
+
 def test_estimate_result_holds_every_controller(frictionless):
     assert list(frictionless.controllers) == ["lqr", "noc3"]
     assert frictionless.seconds > 0

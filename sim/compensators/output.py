@@ -22,7 +22,7 @@ from pathlib import Path
 
 import numpy as np
 
-from sim.atomic import json_text, replace_folder
+from sim.atomic import SIMULATION, json_text, replace_folder
 from sim.compensators import FIGURES
 from sim.compensators.anc import amplitudes_phases
 from sim.output import write_columns_csv
@@ -132,5 +132,6 @@ def write_run(out, run) -> None:
             np.savez_compressed(fh, **arrays)
         config = relative_paths(dict(run.result.config, compensator=run.options, method=run.method))
         (tmp / "config.json").write_text(json_text(config, indent=2, sort_keys=True) + "\n")
-        (tmp / "metrics.json").write_text(json_text(run.metrics(), indent=2, sort_keys=True) + "\n")
+        metrics = json_text(run.metrics(), SIMULATION, indent=2, sort_keys=True)
+        (tmp / "metrics.json").write_text(metrics + "\n")
         _figures(tmp, run)

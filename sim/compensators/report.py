@@ -20,7 +20,7 @@ import math
 import os
 from dataclasses import asdict, dataclass
 
-from sim.atomic import json_text, write_text
+from sim.atomic import SIMULATION, json_text, write_text
 from sim.defaults import COMPENSATION_Q, COMPENSATION_R, PAPER_X0
 
 __all__ = [
@@ -471,7 +471,7 @@ def write_report(path, **options) -> list[Row]:
         x0=options.get("x0", PAPER_X0),
         friction=options.get("friction", "lugre"),
     )
-    doc = json_text([asdict(r) for r in rows], indent=2) + "\n"
+    doc = json_text([asdict(r) for r in rows], SIMULATION, indent=2) + "\n"
     path = Path(path)
     write_text(path.with_suffix(".json"), doc)
     write_text(path, text)

@@ -2,9 +2,9 @@
 
 import json
 import os
+import resource
 import subprocess
 import sys
-import time
 from pathlib import Path
 
 import pytest
@@ -33,13 +33,20 @@ def test_importing_the_cli_pulls_in_no_numerical_library():
 
 
 def test_help_and_version_are_fast():
-    start = time.perf_counter()
+    """The CPU time of the two processes, not the wall time: that follows the machine's load
+    (1.4 s on 2 cores shared by a dozen jobs) and not what --help imports."""
+
+    def cpu_seconds():
+        usage = resource.getrusage(resource.RUSAGE_CHILDREN)
+        return usage.ru_utime + usage.ru_stime
+
+    start = cpu_seconds()
     helped = run("--help")
     versioned = run("--version")
-    elapsed = (time.perf_counter() - start) / 2
+    elapsed = (cpu_seconds() - start) / 2
     assert helped.returncode == 0 and "generate" in helped.stdout and "sipc" in helped.stdout
     assert versioned.returncode == 0 and versioned.stdout.strip() == "synth (hjb-synth) 0.1.0"
-    assert elapsed < 1.0, f"synth --help took {elapsed:.2f} s"
+    assert elapsed < 1.0, f"synth --help took {elapsed:.2f} s of CPU"
 
 
 def test_sim_has_help_version_and_says_there_is_no_command_yet():

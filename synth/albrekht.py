@@ -262,7 +262,7 @@ def synthesize(
     if polynomial and precision == "double":
         from synth.polynomial_albrekht import synthesize_polynomial
 
-        return synthesize_polynomial(plant, Q, R, degree, method, solver)
+        return synthesize_polynomial(plant, Q, R, degree, method, solver, precision, parameters)
     n, m = plant.n, plant.m
     Q, R = check_weights(Q, R, n, m)
     values = plant.resolve_parameters(parameters)

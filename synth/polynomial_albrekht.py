@@ -51,10 +51,24 @@ def _state_scales(P: np.ndarray) -> np.ndarray:
 
 
 def synthesize_polynomial(
-    plant: PolynomialPlant, Q, R, degree: int, method: str = "albrekht", solver: str = "auto"
+    plant: PolynomialPlant,
+    Q,
+    R,
+    degree: int,
+    method: str = "albrekht",
+    solver: str = "auto",
+    precision: str = "double",
+    parameters=None,
 ) -> Controller:
     """Feedback of degree ``degree`` for a :class:`~synth.polynomial_plant.PolynomialPlant`
-    (arguments as :func:`synth.synthesize`, which calls this for such plants)."""
+    (arguments as :func:`synth.synthesize`, which calls this for such plants). Only the
+    double path: ``precision="exact"`` is refused, and such a plant has no parameters."""
+    if precision != "double":
+        raise SynthesisError(
+            f"precision {precision!r}: plants given by polynomial coefficients have the "
+            "double path only (precision='double')"
+        )
+    plant.resolve_parameters(parameters)  # none exist: any override is an unknown parameter
     data = plant.taylor
     n, m = data.n, data.m
     Q, R = check_weights(Q, R, n, m)

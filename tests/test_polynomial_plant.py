@@ -171,3 +171,13 @@ def test_names_must_match_the_dimensions():
     with pytest.raises(PlantError, match="no sympy"):
         plant.taylor_terms(3)
     assert plant.contacts == () and plant.failure is None
+
+
+def test_exact_precision_and_parameters_are_refused_for_coefficient_plants():
+    from synth.errors import SynthesisError
+
+    plant = Plant.from_polynomial([[[1.0]]], [[[1.0]]])
+    with pytest.raises(SynthesisError, match="double path only"):
+        synthesize(plant, [[1.0]], [[1.0]], 3, precision="exact")
+    with pytest.raises(PlantError, match="unknown parameter"):
+        synthesize(plant, [[1.0]], [[1.0]], 3, parameters={"a": 1.0})

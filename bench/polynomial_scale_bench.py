@@ -81,7 +81,9 @@ def _random_plant_data(path: str) -> dict:
         arrays[f"input{a}"] = block
     results = {}
     for d in (3, 4):
-        ctrl, times = _timed(lambda d=d: synthesize(sym, np.eye(n), np.eye(m), d, solver="schur"))
+        ctrl, times = _timed(
+            lambda d=d: synthesize(sym, np.eye(n), np.eye(m), d, solver="schur"), TODAY_REPEATS
+        )
         results[d] = times
         for k, c in ctrl.value_terms.items():
             arrays[f"d{d}_value{k}"] = c
@@ -92,11 +94,12 @@ def _random_plant_data(path: str) -> dict:
 
 
 REPEATS = 3
+TODAY_REPEATS = 1
 
 
-def _timed(fn) -> tuple[object, list[float]]:
+def _timed(fn, repeats: int | None = None) -> tuple[object, list[float]]:
     times, out = [], None
-    for _ in range(REPEATS):
+    for _ in range(REPEATS if repeats is None else repeats):
         t0 = time.perf_counter()
         out = fn()
         times.append(time.perf_counter() - t0)
@@ -154,16 +157,18 @@ def _run_case(name: str, data: str) -> list[dict]:
 
 
 def main() -> None:
-    global REPEATS
+    global REPEATS, TODAY_REPEATS
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--cases", default="all", help="comma-separated, or 'all'")
     parser.add_argument("--repeats", type=int, default=3, help="runs per case below n = 100")
+    parser.add_argument("--today-repeats", type=int, default=1, help="runs of today's path")
     parser.add_argument("--case", help=argparse.SUPPRESS)  # one case, in this process
     parser.add_argument("--data", help=argparse.SUPPRESS)
     args = parser.parse_args()
     if args.case:
         big = args.case.startswith("burgers") and int(args.case[7 : args.case.index("_")]) >= 100
         REPEATS = 1 if big else args.repeats
+        TODAY_REPEATS = args.today_repeats
         print(json.dumps(_run_case(args.case, args.data)))
         return
     cases = CASES if args.cases == "all" else tuple(args.cases.split(","))
@@ -178,7 +183,7 @@ def main() -> None:
         for case in cases:
             proc = subprocess.run(
                 [sys.executable, __file__, "--case", case, "--repeats", str(args.repeats)]
-                + ["--data", data],
+                + ["--today-repeats", str(args.today_repeats), "--data", data],
                 capture_output=True,
                 text=True,
             )

@@ -115,7 +115,13 @@ def _residual_at(prep: _Residual, ctrl: Controller, x) -> mpmath.mpf:
 
 
 def hjb_residual(plant: Plant, ctrl: Controller, X) -> np.ndarray:
-    """``ρ(x)`` at each row of ``X (N, n)`` (computed in 40-digit arithmetic)."""
+    """``ρ(x)`` at each row of ``X (N, n)`` (computed in 40-digit arithmetic; for a plant
+    given by polynomial coefficients, from them in double precision:
+    :func:`synth.polynomial_albrekht.hjb_residual`)."""
+    if getattr(plant, "taylor", None) is not None:
+        from synth.polynomial_albrekht import hjb_residual as from_coefficients
+
+        return from_coefficients(plant, ctrl, X)
     X = np.atleast_2d(np.asarray(X, dtype=float))
     with mpmath.workdps(_DIGITS):
         prep = _prepare(plant, ctrl)

@@ -7,12 +7,13 @@ import pytest
 import scipy.sparse as sps
 import sympy as sp
 
-from synth import Plant, synthesize
+from synth import Plant, synthesize, verify
 from synth import polynomials as poly
 from synth.plant import PlantError
 from synth.plants.burgers import burgers
 from synth.polynomial_albrekht import hjb_residual
 from synth.polynomial_plant import PolynomialPlant, evaluate_rhs
+from synth.verify import residual_slope
 
 
 def _random_kronecker_system(n, m, seed, drift_degree=3, input_degree=2, scale=0.3):
@@ -128,15 +129,42 @@ def test_hjb_residual_vanishes_to_order_d_plus_2_at_n_64():
     plant = burgers(n)
     ctrl = synthesize(plant, np.eye(n) / (n + 1), 0.1 * np.eye(2), d)
     direction = np.random.default_rng(3).standard_normal(n)
-    s = 0.3 * np.array([1.0, 1.19, 1.41, 1.68, 2.0])
-    rho = hjb_residual(plant, ctrl, s[:, None] * (direction / np.linalg.norm(direction)))
-    slope = np.polyfit(np.log(s), np.log(np.abs(rho)), 1)[0]
-    assert slope == pytest.approx(d + 2, abs=0.05)
-    # LQR only (d = 1) is one order worse, so the test can tell them apart
-    lqr_rho = hjb_residual(
-        plant, ctrl.truncated(1), s[:, None] * direction / np.linalg.norm(direction)
+    scales = 0.3 * np.array([1.0, 1.19, 1.41, 1.68, 2.0])
+    assert residual_slope(plant, ctrl, direction, scales).slope == pytest.approx(d + 2, abs=0.05)
+    # the LQR alone (d = 1) is one order worse: the test tells the degrees apart
+    lqr = residual_slope(plant, ctrl.truncated(1), direction, scales).slope
+    assert lqr == pytest.approx(3, abs=0.05)
+    # the double-precision residual from the coefficients is the 40-digit one of verify
+    X = scales[:2, None] * direction / np.linalg.norm(direction)
+    small = burgers(4)
+    small_ctrl = synthesize(small, np.eye(4) / 5, 0.1 * np.eye(2), 3)
+    xs = sp.symbols("z1:5")
+    us = sp.symbols("u1:3")
+    rhs = _sympy_rhs_from_taylor(small, xs, us)
+    sym = Plant(xs, us, rhs, name="burgers_sympy")
+    Y = X[:, :4]
+    np.testing.assert_allclose(
+        hjb_residual(small, small_ctrl, Y), verify.hjb_residual(sym, small_ctrl, Y), rtol=1e-9
     )
-    assert np.polyfit(np.log(s), np.log(np.abs(lqr_rho)), 1)[0] == pytest.approx(3, abs=0.05)
+
+
+def _sympy_rhs_from_taylor(plant, xs, us):
+    """``f(x) + g(x) u`` in sympy from the stored monomial coefficients (exponent table)."""
+    data = plant.taylor
+    rows = [sp.Integer(0)] * data.n
+    for k, F in data.drift.items():
+        exps = poly.exponents(data.n, k)
+        coo = F.tocoo()
+        for i, r, v in zip(coo.row, coo.col, coo.data, strict=True):
+            rows[i] += sp.Float(v, 17) * sp.Mul(*[x**e for x, e in zip(xs, exps[r], strict=True)])
+    for k, cols in data.input_map.items():
+        exps = poly.exponents(data.n, k)
+        for l, G in enumerate(cols):
+            coo = G.tocoo()
+            for i, r, v in zip(coo.row, coo.col, coo.data, strict=True):
+                mono = sp.Mul(*[x**e for x, e in zip(xs, exps[r], strict=True)])
+                rows[i] += sp.Float(v, 17) * mono * us[l]
+    return sp.Matrix(rows)
 
 
 @pytest.mark.parametrize(

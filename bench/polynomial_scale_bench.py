@@ -134,8 +134,14 @@ def _run_case(name: str, data: str) -> list[dict]:
         d = int(name[-1])
         plant = burgers(n)
         Q, R = np.eye(n) / (n + 1), 0.1 * np.eye(plant.m)
-        _, times = _timed(lambda: synthesize(plant, Q, R, d))
-        return [_row(name, n, d, times, load0)]
+        ctrl, times = _timed(lambda: synthesize(plant, Q, R, d))
+        row = _row(name, n, d, times, load0)
+        from synth.verify import residual_slope
+
+        direction = np.random.default_rng(0).standard_normal(n)
+        scales = 0.3 * np.array([1.0, 1.19, 1.41, 1.68, 2.0])
+        row["order"] = residual_slope(plant, ctrl, direction, scales).slope
+        return [row]
     if name == "random32_today":
         info = _random_plant_data(data)
         return [
@@ -195,6 +201,8 @@ def main() -> None:
                 note = TARGETS.get(r["case"], "")
                 if "difference" in r:
                     note = f"max relative difference to today {r['difference']:.1e}"
+                if "order" in r:
+                    note += f"; HJB residual order {r['order']:.2f} (expected {r['d'] + 2})"
                 print(
                     f"| {r['case']} | {r['n']} | {r['d']} | {r['unknowns']:,} ({r['largest']:,}) "
                     f"| {r['first']:.2f} | {r['median']:.2f} | {r['runs']} | {r['peak_gb']:.2f} "

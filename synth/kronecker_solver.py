@@ -50,7 +50,7 @@ __all__ = [
 #: largest temporary array (elements) a kernel builds at once; work is chunked beyond it
 CHUNK_ELEMENTS = 1 << 25
 #: a block of new variables ends where its prefix of transformed rows grows by this factor
-GROWTH = 1.3
+GROWTH = 3.0
 
 
 class ModalSolveError(SynthesisError):

@@ -123,6 +123,85 @@ def _row(name: str, n: int, d: int, times: list[float], load0: float, **extra) -
     }
 
 
+def _c_case(name: str, load0: float) -> dict:
+    """``c_burgers<n>_d<d>``: the emitted C of a Burgers controller (table form above the
+    threshold): source size, ``cc -O2`` time, time per call in a C loop, error against
+    ``Controller.feedback``."""
+    import ctypes
+    import shutil
+    import tempfile
+
+    from synth import synthesize
+    from synth.emit.c import controller_c
+    from synth.emit.c_tables import TABLE_THRESHOLD, used_monomials
+    from synth.plants.burgers import burgers
+
+    n = int(name[len("c_burgers") : name.index("_d")])
+    d = int(name[-1])
+    plant = burgers(n)
+    ctrl = synthesize(plant, np.eye(n) / (n + 1), 0.1 * np.eye(plant.m), d)
+    t0 = time.perf_counter()
+    src, hdr = controller_c(ctrl, "law")
+    emit = time.perf_counter() - t0
+    driver = (
+        '#define _POSIX_C_SOURCE 199309L\n#include <time.h>\n#include "law.h"\n'
+        "double bench(const double *x, double *u, long calls) {\n"
+        "    struct timespec a, b; long i;\n"
+        "    clock_gettime(CLOCK_MONOTONIC, &a);\n"
+        "    for (i = 0; i < calls; ++i) law(x, u);\n"
+        "    clock_gettime(CLOCK_MONOTONIC, &b);\n"
+        "    return (double)(b.tv_sec - a.tv_sec) + 1e-9 * (double)(b.tv_nsec - a.tv_nsec);\n}\n"
+    )
+    with tempfile.TemporaryDirectory() as tmp:
+        for fname, text in (("law.c", src), ("law.h", hdr), ("driver.c", driver)):
+            with open(os.path.join(tmp, fname), "w") as f:
+                f.write(text)
+        flags = ["-std=c99", "-O2", "-Wall", "-Wextra", "-Werror", "-shared", "-fPIC"]
+        lib = os.path.join(tmp, "law.so")
+        t0 = time.perf_counter()
+        subprocess.run(
+            [
+                shutil.which("cc"),
+                *flags,
+                "-o",
+                lib,
+                os.path.join(tmp, "law.c"),
+                os.path.join(tmp, "driver.c"),
+            ],
+            check=True,
+        )
+        compile_s = time.perf_counter() - t0
+        so = ctypes.CDLL(lib)
+        so.bench.restype = ctypes.c_double
+        so.bench.argtypes = [ctypes.POINTER(ctypes.c_double)] * 2 + [ctypes.c_long]
+        x = np.random.default_rng(0).uniform(-0.5, 0.5, n)
+        xs = (ctypes.c_double * n)(*x)
+        u = (ctypes.c_double * plant.m)()
+        calls = 200
+        per_call = so.bench(xs, u, calls) / calls
+        expected = ctrl.feedback(x)
+        err = np.abs(np.array(u[:]) - expected).max() / np.abs(expected).max()
+        t0 = time.perf_counter()
+        for _ in range(20):
+            ctrl.feedback(x)
+        numpy_call = (time.perf_counter() - t0) / 20
+    return {
+        "case": name,
+        "n": n,
+        "d": d,
+        "used": used_monomials(ctrl.feedback_terms),
+        "threshold": TABLE_THRESHOLD,
+        "source_mb": len(src) / 1e6,
+        "lines": src.count("\n"),
+        "emit_s": emit,
+        "compile_s": compile_s,
+        "c_call_us": 1e6 * per_call,
+        "numpy_call_us": 1e6 * numpy_call,
+        "relative_error": err,
+        "load": (load0, os.getloadavg()[0]),
+    }
+
+
 def _run_case(name: str, data: str) -> list[dict]:
     from synth import Plant, synthesize
 
@@ -142,6 +221,8 @@ def _run_case(name: str, data: str) -> list[dict]:
         scales = 0.3 * np.array([1.0, 1.19, 1.41, 1.68, 2.0])
         row["order"] = residual_slope(plant, ctrl, direction, scales).slope
         return [row]
+    if name.startswith("c_"):
+        return [_c_case(name, load0)]
     if name == "random32_today":
         info = _random_plant_data(data)
         return [
@@ -198,6 +279,9 @@ def main() -> None:
                 continue
             for r in json.loads(proc.stdout.strip().splitlines()[-1]):
                 rows[r["case"]] = r
+                if r["case"].startswith("c_"):
+                    print(f"<!-- {r['case']}: {json.dumps(r)} -->", flush=True)
+                    continue
                 note = TARGETS.get(r["case"], "")
                 if "difference" in r:
                     note = f"max relative difference to today {r['difference']:.1e}"

@@ -97,12 +97,17 @@ REPEATS = 3
 TODAY_REPEATS = 1
 
 
+CPU_TIMES: list[float] = []  # process CPU time (all threads) of each timed run
+
+
 def _timed(fn, repeats: int | None = None) -> tuple[object, list[float]]:
     times, out = [], None
+    CPU_TIMES.clear()
     for _ in range(REPEATS if repeats is None else repeats):
-        t0 = time.perf_counter()
+        t0, c0 = time.perf_counter(), time.process_time()
         out = fn()
         times.append(time.perf_counter() - t0)
+        CPU_TIMES.append(time.process_time() - c0)
     return out, times
 
 
@@ -117,6 +122,7 @@ def _row(name: str, n: int, d: int, times: list[float], load0: float, **extra) -
         "first": times[0],
         "median": statistics.median(times),
         "runs": len(times),
+        "cpu": statistics.median(CPU_TIMES) if CPU_TIMES else float("nan"),
         "peak_gb": resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1e6,
         "load": (load0, os.getloadavg()[0]),
         **extra,
@@ -261,9 +267,9 @@ def main() -> None:
     cases = CASES if args.cases == "all" else tuple(args.cases.split(","))
     print(
         "| case | n | d | unknowns (largest degree) | first (s) | median (s) | runs "
-        "| peak memory (GB) | load at start / end | target |"
+        "| CPU time, median (s) | peak memory (GB) | load at start / end | target |"
     )
-    print("|---|---|---|---|---|---|---|---|---|---|")
+    print("|---|---|---|---|---|---|---|---|---|---|---|")
     rows = {}
     with tempfile.TemporaryDirectory() as tmp:
         data = os.path.join(tmp, "random32.npz")
@@ -289,7 +295,8 @@ def main() -> None:
                     note += f"; HJB residual order {r['order']:.2f} (expected {r['d'] + 2})"
                 print(
                     f"| {r['case']} | {r['n']} | {r['d']} | {r['unknowns']:,} ({r['largest']:,}) "
-                    f"| {r['first']:.2f} | {r['median']:.2f} | {r['runs']} | {r['peak_gb']:.2f} "
+                    f"| {r['first']:.2f} | {r['median']:.2f} | {r['runs']} | {r['cpu']:.1f} "
+                    f"| {r['peak_gb']:.2f} "
                     f"| {r['load'][0]:.1f} / {r['load'][1]:.1f} | {note} |",
                     flush=True,
                 )

@@ -89,6 +89,9 @@ def synthesize_polynomial(
 
     for k in range(3, degree + 2):
         r = np.zeros(poly.count(n, k))
+        # dense products P_r Q_r of equal degrees are stacked into one sum_products call
+        # (one outer product and one scatter for, e.g., the B u_2 and u_2' R u_2 terms)
+        dense: dict = {}
         for j in range(2, k):
             d = k - j + 1  # degree of the closed-loop drift term paired with ∇v_j
             if d in F:
@@ -98,15 +101,18 @@ def synthesize_polynomial(
                 if not (1 <= b <= k - 2):
                     continue
                 if a == 0:
-                    r += ks.sum_products(B.T @ grads[j], j - 1, U[b], b, n)
+                    dense.setdefault((j - 1, b), []).append((B.T @ grads[j], U[b]))
                     continue
                 for col in range(m):
                     h = input_part(j, a, col)[None, :]
-                    r += ks.sum_products(h, j - 1 + a, U[b][col : col + 1], b, n)
+                    dense.setdefault((j - 1 + a, b), []).append((h, U[b][col : col + 1]))
         for a in range(1, k - 1):
             b = k - a
             if b <= k - 2:
-                r += ks.sum_products(U[a], a, R @ U[b], b, n)
+                dense.setdefault((a, b), []).append((U[a], R @ U[b]))
+        for (a, b), pairs in dense.items():
+            Ps, Qs = zip(*pairs, strict=True)
+            r += ks.sum_products(np.vstack(Ps), a, np.vstack(Qs), b, n)
         if method == "paper-eq19":
             V[k] = -r
         else:

@@ -19,8 +19,9 @@ Two exact solvers, checked against each other in the tests:
     matrix-free, on unique monomials only (:mod:`synth.kronecker_solver`): the eigenbasis of
     ``A_cl`` in real arithmetic, changes of variables on partially symmetric storage, refined
     against the exact ``L``. Memory proportional to ``N_k``; what ``auto`` uses above
-    ``LU_LIMIT`` unknowns (falling back to ``schur`` when the eigenbasis is too
-    ill-conditioned and ``n^k`` is small enough).
+    ``LU_LIMIT`` unknowns, falling back, when the eigenbasis is too ill-conditioned, to the
+    matrix-free Schur-form sweep of :func:`synth.kronecker_solver.solve_schur_sweep` (also
+    on unique monomials, slower: up to ``k (n - 1)`` operator applications).
 """
 
 from __future__ import annotations
@@ -137,28 +138,23 @@ def _schur_solve(b: np.ndarray, A_cl: np.ndarray, k: int) -> np.ndarray:
 #: Solvers of :func:`solve_operator`.
 SOLVERS = ("auto", "lu", "schur", "modal")
 
-#: ``auto`` falls back from ``modal`` to ``schur`` only up to this many tensor entries n^k
-SCHUR_LIMIT = 2 * 10**7
-
 
 def solve_operator(b: np.ndarray, A_cl: np.ndarray, k: int, method: str = "auto") -> np.ndarray:
     """Solve ``L v = b`` for homogeneous ``v`` of degree ``k``.
 
     ``method``: ``"lu"``, ``"schur"``, ``"modal"`` or ``"auto"`` (``lu`` up to ``LU_LIMIT``
-    unknowns, else ``modal``, else ``schur`` if the modal solve is refused).
+    unknowns, else ``modal``, else the Schur-form sweep if the modal solve is refused).
     """
     n = A_cl.shape[0]
     N = poly.count(n, k)
     b = np.asarray(b, dtype=float)
     if method == "auto" and N > LU_LIMIT:
-        from synth.kronecker_solver import ModalSolveError, solve_modal
+        from synth.kronecker_solver import ModalSolveError, solve_modal, solve_schur_sweep
 
         try:
             return solve_modal(b, A_cl, k)
         except ModalSolveError:
-            if n**k > SCHUR_LIMIT:
-                raise
-        method = "schur"
+            return solve_schur_sweep(b, A_cl, k)
     if method == "auto":
         method = "lu"
     if method == "modal":

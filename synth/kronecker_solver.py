@@ -20,8 +20,14 @@ basis has ``≈ k n N_k`` non-zeros (10¹⁰ at ``n = 128, k = 4``) and is never
     ``z^α ↦ (α · λ) z^α``: two changes of variables (complex when ``A_cl`` has complex
     eigenvalues). The conditioning of ``V`` enters to the ``k``-th power, so the result is
     polished by iterative refinement against the exact :func:`apply`, judged by the backward
-    error, and refused (:class:`ModalSolveError`) when that stalls; the Schur-form solver of
-    :mod:`synth.hjb_operator` is the fallback for small ``n^k``.
+    error, and refused (:class:`ModalSolveError`) when that stalls.
+``solve_schur_sweep``
+    the fallback for ill-conditioned (near-defective) closed loops: complex Schur form
+    ``A_cl = Z T Z^H`` (unitary: perfectly conditioned changes of variables), where
+    ``L = D + N`` with ``D`` the diagonal ``y^α ↦ (α · λ) y^α`` and ``N`` (the strictly upper
+    part of ``T``) raising the weight ``Σ_l i_l`` of every monomial: the sweep
+    ``w <- D⁻¹ (c - N w)`` is forward substitution level by level, exact after at most
+    ``k (n - 1) + 1`` matrix-free applications of ``N`` (fewer when the levels stop changing).
 """
 
 from __future__ import annotations
@@ -43,6 +49,7 @@ __all__ = [
     "raise_table",
     "refine",
     "solve_modal",
+    "solve_schur_sweep",
     "substitute",
     "sum_products",
 ]
@@ -286,6 +293,50 @@ def refine(
             break
         v = v + solve(r)
     return best, best_v
+
+
+def _schur_sweep_pass(b: np.ndarray, T: np.ndarray, Z: np.ndarray, k: int) -> np.ndarray:
+    n = T.shape[0]
+    c = substitute(b, Z, k)  # b(Z y)
+    ms = poly.multisets(n, k)
+    diag = np.zeros(ms.shape[0], dtype=complex)
+    lam = np.diag(T)
+    for j in range(k):
+        diag += lam[ms[:, j]]
+    upper = np.triu(T, 1)
+    w = c / diag
+    for _ in range(k * (n - 1)):
+        new = (c - apply(w, upper, k)) / diag
+        change = np.abs(new - w).max()
+        w = new
+        if change <= np.finfo(float).eps * 1e-3 * np.abs(w).max():
+            break
+    return substitute(w, Z.conj().T, k).real
+
+
+def solve_schur_sweep(b: np.ndarray, A: np.ndarray, k: int, tol: float = 1e-11) -> np.ndarray:
+    """Solve ``L v = b`` by the Schur-form sweep (module docstring), refined against the exact
+    :func:`apply` like :func:`solve_modal`."""
+    import scipy.linalg as la
+
+    A = np.asarray(A, dtype=float)
+    b = np.asarray(b, dtype=float)
+    T, Z = la.schur(A, output="complex")
+    best, best_v = refine(
+        b,
+        lambda rhs: _schur_sweep_pass(rhs, T, Z, k),
+        lambda v: apply(v, A, k),
+        A,
+        k,
+        steps=8,
+        enough=4 * np.finfo(float).eps,
+    )
+    if best > tol:
+        raise SynthesisError(
+            f"degree-{k} operator solve did not converge (backward error {best:.1e}); "
+            "the closed loop may be close to defective"
+        )
+    return best_v
 
 
 def solve_modal(b: np.ndarray, A: np.ndarray, k: int, tol: float = 1e-11) -> np.ndarray:

@@ -68,3 +68,16 @@ def test_modal_solve_refuses_a_defective_closed_loop():
     b = np.random.default_rng(0).standard_normal(poly.count(3, 4))
     v = hjb_operator.solve_operator(b, A, 4, "schur")
     np.testing.assert_allclose(hjb_operator.apply_operator(v, A, 4), b, atol=1e-10)
+
+
+def test_schur_sweep_solves_a_near_defective_closed_loop_that_the_modal_solve_refuses():
+    n, k = 5, 4
+    A = -np.eye(n) + np.diag(np.ones(n - 1), 1) + 1e-9 * np.diag(np.arange(n))  # near Jordan
+    rng = np.random.default_rng(2)
+    A += 0.1 * np.triu(rng.standard_normal((n, n)), 2)
+    b = rng.standard_normal(poly.count(n, k))
+    with pytest.raises(ks.ModalSolveError):
+        ks.solve_modal(b, A, k)
+    v = ks.solve_schur_sweep(b, A, k)
+    np.testing.assert_allclose(v, hjb_operator.solve_operator(b, A, k, "lu"), rtol=1e-9)
+    np.testing.assert_allclose(hjb_operator.apply_operator(v, A, k), b, atol=1e-12)

@@ -154,7 +154,9 @@ def hjb_residual(plant: PolynomialPlant, ctrl: Controller, X) -> np.ndarray:
     from synth.polynomial_plant import evaluate_input_map, evaluate_rhs
 
     X = np.atleast_2d(np.asarray(X, dtype=float))
-    grad = ctrl.value_gradient(X)  # (N, n)
+    n = plant.n
+    # ∇V through the raise tables (Controller.value_gradient builds an N_k × n table)
+    grad = poly.evaluate({k - 1: ks.gradient(c, n, k) for k, c in ctrl.value_terms.items()}, X)
     g = evaluate_input_map(plant.taylor, X)  # (N, n, m)
     u = -0.5 * np.einsum("ij,nkj,nk->ni", np.linalg.inv(ctrl.R), g, grad)
     f = evaluate_rhs(plant.taylor, X, u)

@@ -201,11 +201,11 @@ def test_names_must_match_the_dimensions():
     assert plant.contacts == () and plant.failure is None
 
 
-def test_exact_precision_and_parameters_are_refused_for_coefficient_plants():
-    from synth.errors import SynthesisError
-
-    plant = Plant.from_polynomial([[[1.0]]], [[[1.0]]])
-    with pytest.raises(SynthesisError, match="double path only"):
-        synthesize(plant, [[1.0]], [[1.0]], 3, precision="exact")
+def test_coefficient_plants_refuse_parameter_overrides_and_agree_with_the_exact_path():
+    plant = Plant.from_polynomial([[[1.0]], [[0.0]], [[-1.0]]], [[[1.0]]])
     with pytest.raises(PlantError, match="unknown parameter"):
         synthesize(plant, [[1.0]], [[1.0]], 3, parameters={"a": 1.0})
+    double = synthesize(plant, [[1.0]], [[1.0]], 3)
+    exact = synthesize(plant, [[1.0]], [[1.0]], 3, precision="exact")
+    for k in double.feedback_terms:
+        np.testing.assert_allclose(double.feedback_terms[k], exact.feedback_terms[k], rtol=1e-14)

@@ -71,7 +71,14 @@ SIMULATION = Digits(6)
 #: moving follows the phase of its stick-slip or limit cycle, which drifts by up to 2e-4
 #: (relative) between those machines: 2 digits, as the report prints it (``M 0.0052``); of a
 #: run that settles it is below the absolute tolerance 1e-10 (sim.simulate.ATOL): 0.
-BY_KEY = {"final_x": Digits(2, floor=1e-10)}
+#: Amplitudes of the compensation table (m): below the absolute tolerance (a LuGre observer's
+#: 2e-18 m, a disturbance observer's 3e-13 m, which moved by 15 % between machines) they
+#: are 0.
+BY_KEY = {
+    "final_x": Digits(2, floor=1e-10),
+    "physical_amplitude": Digits(6, floor=1e-10),
+    "signal_amplitude": Digits(6, floor=1e-10),
+}
 
 
 def significant(value: float, digits: int) -> float:

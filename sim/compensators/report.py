@@ -458,11 +458,29 @@ def comparison_markdown(
     return "\n".join(lines) + "\n"
 
 
+def _as_written(row: Row) -> Row:
+    """``row`` with its amplitudes as the documents carry them (:data:`sim.atomic.BY_KEY`:
+    6 digits, 0 below the absolute tolerance), so that the table, the verdict and the JSON
+    beside them say the same on any machine."""
+    from dataclasses import replace
+
+    from sim.atomic import BY_KEY
+
+    def written(key, v):
+        return v if v is None or not math.isfinite(v) else BY_KEY[key](v)
+
+    return replace(
+        row,
+        physical_amplitude=written("physical_amplitude", row.physical_amplitude),
+        signal_amplitude=written("signal_amplitude", row.signal_amplitude),
+    )
+
+
 def write_report(path, **options) -> list[Row]:
     """Run :func:`comparison` and write :func:`comparison_markdown` (and a JSON beside it)."""
     from pathlib import Path
 
-    rows = comparison(**options)
+    rows = [_as_written(row) for row in comparison(**options)]
     text = comparison_markdown(
         rows,
         q=options.get("q", COMPENSATION_Q),

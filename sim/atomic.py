@@ -73,11 +73,14 @@ SIMULATION = Digits(6)
 #: run that settles it is below the absolute tolerance 1e-10 (sim.simulate.ATOL): 0.
 #: Amplitudes of the compensation table (m): below the absolute tolerance (a LuGre observer's
 #: 2e-18 m, a disturbance observer's 3e-13 m, which moved by 15 % between machines) they
-#: are 0.
+#: are 0. The signal-level ANC's residual (``signal_amplitude``, ``cancellation_residual``) is
+#: the difference of two signals 170 times its size: its 6th digit moved between a default
+#: and a Sandybridge/non-FMA-libm run (0.000944437 against 0.000944438), so 4 digits.
 BY_KEY = {
     "final_x": Digits(2, floor=1e-10),
     "physical_amplitude": Digits(6, floor=1e-10),
-    "signal_amplitude": Digits(6, floor=1e-10),
+    "signal_amplitude": Digits(4, floor=1e-10),
+    "cancellation_residual": Digits(4, floor=1e-10),
 }
 
 

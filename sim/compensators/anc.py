@@ -38,6 +38,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from sim.atomic import SIMULATION
 from sim.metrics import spectral_peaks
 from sim.plant import POSITION_INDEX
 
@@ -144,7 +145,11 @@ def pick_frequencies(t, y, count: int = 4, *, start: float | None = None) -> Fre
             f"(resolution {peaks.resolution:.3g} Hz) holds fewer than {MIN_PERIODS} periods "
             "of any peak"
         )
-    return FrequencyPick(peaks.frequencies, peaks.amplitudes, peaks.resolution, window)
+    # 6 significant digits (sim.atomic.SIMULATION): far finer than the window's resolution,
+    # and the picked frequencies, which the run then uses and records, no longer carry the
+    # last bits of the simulation (another libm path moved them by ~1e-15)
+    frequencies = tuple(SIMULATION(f) for f in peaks.frequencies)
+    return FrequencyPick(frequencies, peaks.amplitudes, peaks.resolution, window)
 
 
 class NormalizedGradientEstimator:

@@ -19,3 +19,7 @@ PAPER_X0_TEXT = ",".join(f"{v:g}" for v in PAPER_X0)
 #: Diagonal of Q and R of the compensation experiments.
 COMPENSATION_Q = (100.0, 1.0, 1.0, 1.0)
 COMPENSATION_R = 1.0
+
+#: most ANC frequencies (``sim compensate --count``): each adds two regressor columns and a
+#: filtered-x state; a limit cycle shows its fundamental and a few harmonics
+MAX_FREQUENCIES = 64

@@ -122,6 +122,10 @@ SIM_CASES = {
     "roa_grid_huge": (["roa", "--grid", "100000,100000"], "(MAX_GRID_POINTS)"),
     "roa_grid_one": (["roa", "--grid", "1,5"], "must be >= 2"),
     "roa_workers_huge": (["roa", "--workers", "100000"], "--workers: must be <= 256"),
+    "anc_count_huge": (
+        ["compensate", "--method", "anc-signal", "--count", "1000000000", "--t-final", "1"],
+        "--count: must be <= 64",
+    ),
     "dob_bandwidth_huge": (
         ["compensate", "--method", "dob", "--dob-bandwidth", "1e300", "--t-final", "1"],
         "DOB bandwidth must be in (0, 100000] rad/s (MAX_BANDWIDTH)",

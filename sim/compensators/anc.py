@@ -39,6 +39,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from sim.atomic import SIMULATION
+from sim.defaults import MAX_FREQUENCIES
 from sim.metrics import spectral_peaks
 from sim.plant import POSITION_INDEX
 
@@ -128,8 +129,11 @@ def pick_frequencies(t, y, count: int = 4, *, start: float | None = None) -> Fre
         picked one lies fewer than ``MIN_PERIODS`` bins from 0 Hz (fewer than that many of
         its periods in the window).
     """
-    if int(count) != count or count < 1:
-        raise ValueError(f"number of frequencies must be an integer >= 1, got {count!r}")
+    if int(count) != count or not 1 <= count <= MAX_FREQUENCIES:
+        raise ValueError(
+            f"number of frequencies must be an integer from 1 to {MAX_FREQUENCIES} "
+            f"(MAX_FREQUENCIES), got {count!r}"
+        )
     t, y = np.asarray(t, dtype=float), np.asarray(y, dtype=float)
     start = float(t[0]) if start is None else float(start)
     keep = t >= start

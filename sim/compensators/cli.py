@@ -16,7 +16,7 @@ from __future__ import annotations
 
 from sim._args import MAX_WORKERS, UsageError, integer, names, number, numbers
 from sim.compensators import METHODS
-from sim.defaults import COMPENSATION_Q, COMPENSATION_R, PAPER_X0_TEXT
+from sim.defaults import COMPENSATION_Q, COMPENSATION_R, MAX_FREQUENCIES, PAPER_X0_TEXT
 
 __all__ = ["DEFAULT_Q", "DEFAULT_R", "add_commands", "run_command"]
 
@@ -73,7 +73,7 @@ def _compensate(args, options) -> int:
     check_folder(out)  # before computing: a folder hjb-synth did not write is refused
     if args.method not in METHODS:
         raise UsageError(f"--method: unknown method {args.method!r} (known: {', '.join(METHODS)})")
-    count = integer(args.count, "--count", minimum=1)  # number of ANC frequencies
+    count = integer(args.count, "--count", minimum=1, maximum=MAX_FREQUENCIES)
     gamma = None if args.gamma is None else number(args.gamma, "--gamma", positive=True)
     opts = options(args)
     if args.q is None and args.r is None:

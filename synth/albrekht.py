@@ -118,9 +118,14 @@ def _chop(c: np.ndarray, k: int, scales: np.ndarray) -> np.ndarray:
     coefficient is noise when ``|c_a| s^a <= CHOP_RELATIVE max_b |c_b| s^b`` (each row, i.e.
     each input, on its own). Noise digits would make the generated laws (and their bytes)
     depend on the BLAS kernel that produced them; the test does not depend on the units of
-    the states or inputs (``x = S z`` rescales ``c_a`` and ``s^a`` inversely).
+    the states or inputs (``x = S z`` rescales ``c_a`` and ``s^a`` inversely). Shared by
+    the coefficient-plant path (:mod:`synth.polynomial_albrekht`).
     """
-    weight = np.prod(scales[None, :] ** poly.exponents(len(scales), k), axis=1)
+    # the weight s^a as the product over each monomial's sorted index row: no N_k x n
+    # exponent table (a plant given by polynomial coefficients has N_k in the millions)
+    weight = np.ones(poly.count(len(scales), k))
+    for column in poly.multisets(len(scales), k).T:
+        weight *= scales[column]
     size = np.abs(np.atleast_2d(c)) * weight
     keep = size > CHOP_RELATIVE * size.max(axis=1, initial=0.0)[:, None]
     return np.where(keep.reshape(c.shape), c, 0.0)

@@ -19,35 +19,14 @@ import numpy as np
 
 from synth import kronecker_solver as ks
 from synth import polynomials as poly
+from synth.albrekht import _chop, _state_scales
 from synth.controller import Controller
 from synth.errors import SynthesisError
 from synth.hjb_operator import solve_operator
 from synth.polynomial_plant import PolynomialPlant
 from synth.riccati import check_weights, lqr
 
-__all__ = ["synthesize_polynomial", "chop", "hjb_residual"]
-
-#: coefficients smaller than this fraction of the largest of their degree are rounding noise
-#: (the rule of :func:`synth.albrekht._chop`, with the weights from the sorted index rows
-#: instead of an ``N_k × n`` exponent table)
-CHOP_RELATIVE = 64 * np.finfo(float).eps
-
-
-def chop(c: np.ndarray, k: int, scales: np.ndarray) -> np.ndarray:
-    """Zero ``c_a`` where ``|c_a| s^a <= CHOP_RELATIVE max_b |c_b| s^b`` (each row alone)."""
-    n = len(scales)
-    log_s = np.log(scales)
-    log_w = np.zeros(poly.count(n, k))
-    for col in poly.multisets(n, k).T:
-        log_w += log_s[col]
-    size = np.abs(np.atleast_2d(c)) * np.exp(log_w)
-    keep = size > CHOP_RELATIVE * size.max(axis=1, initial=0.0)[:, None]
-    return np.where(keep.reshape(c.shape), c, 0.0)
-
-
-def _state_scales(P: np.ndarray) -> np.ndarray:
-    d = np.diag(P)
-    return np.where(d > 0.0, 1.0 / np.sqrt(np.where(d > 0.0, d, 1.0)), 1.0)
+__all__ = ["synthesize_polynomial", "hjb_residual"]
 
 
 def synthesize_polynomial(
@@ -129,8 +108,8 @@ def synthesize_polynomial(
     if not all(np.all(np.isfinite(c)) for c in list(V.values()) + list(U.values())):
         raise SynthesisError("synthesis produced non-finite coefficients")
     scales = _state_scales(P)
-    V = {k: chop(c, k, scales) for k, c in V.items()}
-    U = {k: chop(c, k, scales) for k, c in U.items()}
+    V = {k: _chop(c, k, scales) for k, c in V.items()}
+    U = {k: _chop(c, k, scales) for k, c in U.items()}
     return Controller(
         plant_name=plant.name,
         state_names=plant.state_names,

@@ -273,6 +273,14 @@ def _modal_pass(b: np.ndarray, factors, k: int) -> np.ndarray:
     return substitute(z, Vinv, k).real
 
 
+def rounding_level(n: int, k: int) -> float:
+    """``k √n ε``: the backward error that rounding alone leaves in :func:`apply` (``k`` terms,
+    each a length-``n`` dot product whose errors add up like a random walk). A solve whose
+    backward error is below it is accepted without a refinement pass, which would cost as
+    much as the solve (two changes of variables) and could not be told from rounding."""
+    return k * math.sqrt(n) * np.finfo(float).eps
+
+
 def refine(
     b, solve, operator, A: np.ndarray, k: int, steps: int, enough: float = 1e-16
 ) -> tuple[float, np.ndarray]:
@@ -329,7 +337,7 @@ def solve_schur_sweep(b: np.ndarray, A: np.ndarray, k: int, tol: float = 1e-11) 
         A,
         k,
         steps=8,
-        enough=4 * np.finfo(float).eps,
+        enough=rounding_level(A.shape[0], k),
     )
     if best > tol:
         raise SynthesisError(
@@ -350,8 +358,8 @@ def solve_modal(b: np.ndarray, A: np.ndarray, k: int, tol: float = 1e-11) -> np.
         raise ModalSolveError(
             f"eigenvector condition number {factors[-1]:.1e} is too large for degree {k}"
         )
-    # a pass is accepted at a backward error of a few ulp (each pass costs two changes of
-    # variables: with a well-conditioned eigenbasis the first one is already there)
+    # a pass is accepted at the rounding level of the operator (each pass costs two changes
+    # of variables: with a well-conditioned eigenbasis the first one is already there)
     best, best_v = refine(
         b,
         lambda rhs: _modal_pass(rhs, factors, k),
@@ -359,7 +367,7 @@ def solve_modal(b: np.ndarray, A: np.ndarray, k: int, tol: float = 1e-11) -> np.
         A,
         k,
         steps=10,
-        enough=4 * np.finfo(float).eps,
+        enough=rounding_level(n, k),
     )
     if best > tol:
         raise ModalSolveError(

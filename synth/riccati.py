@@ -133,6 +133,67 @@ def _newton_refine(A, B, Q, R, P, steps: int = 3) -> np.ndarray:
     return best
 
 
+#: From this order on the CARE is first solved through the ordered real Schur form of the
+#: Hamiltonian matrix (2n x 2n) instead of scipy's QZ on the extended (2n + m) pencil: at
+#: n = 512 (Burgers) 2.3 s against 33 s at load 1, both then polished by Newton
+#: (bench/riccati_bench.py).
+#: Below it scipy's pencil method, the more robust one for ill-conditioned R, is the only one.
+HAMILTONIAN_MIN_ORDER = 64
+#: A Hamiltonian-Schur solution is kept when, after Newton, the CARE residual is at most this
+#: fraction of its largest term; otherwise the pencil method is used.
+HAMILTONIAN_RESIDUAL = 1e-12
+
+
+def _hamiltonian_schur(A, B, Q, R) -> np.ndarray:
+    """Stable invariant subspace of ``H = [[A, -B R⁻¹ B'], [-Q, -A']]`` from its ordered real
+    Schur form ``H Z = Z T`` (Laub, 1979): ``P = Z₂₁ Z₁₁⁻¹``."""
+    n = A.shape[0]
+    G = B @ np.linalg.solve(R, B.T)
+    H = np.block([[A, -G], [-Q, -A.T]])
+    _, Z, stable = la.schur(H, output="real", sort="lhp")
+    if stable != n:
+        raise np.linalg.LinAlgError("the Hamiltonian matrix has eigenvalues on the imaginary axis")
+    Z11, Z21 = Z[:n, :n], Z[n:, :n]
+    if np.linalg.cond(Z11) > 1e-4 / np.finfo(float).eps:
+        raise np.linalg.LinAlgError("the stable subspace is not a graph over the states")
+    P = np.linalg.solve(Z11.T, Z21.T).T
+    return 0.5 * (P + P.T)
+
+
+def _relative_residual(A, B, Q, R, P) -> float:
+    """``‖res(P)‖_max`` over the largest of ``‖A'P‖``, ``‖P B R⁻¹ B' P‖``, ``‖Q‖`` (max norms)."""
+    AtP = A.T @ P
+    PGP = P @ B @ np.linalg.solve(R, B.T @ P)
+    scale = max(np.abs(AtP).max(), np.abs(PGP).max(), np.abs(Q).max(), np.finfo(float).tiny)
+    return float(np.abs(AtP + AtP.T - PGP + Q).max() / scale)
+
+
+def _hamiltonian_design(A, B, Q, R) -> np.ndarray | None:
+    """The Newton-polished Hamiltonian-Schur solution, or None if it is not accurate."""
+    try:
+        with warnings.catch_warnings(), np.errstate(all="ignore"):
+            warnings.simplefilter("ignore", RuntimeWarning)
+            P = _newton_refine(A, B, Q, R, _hamiltonian_schur(A, B, Q, R))
+    except (np.linalg.LinAlgError, ValueError):
+        return None
+    if not (np.all(np.isfinite(P)) and _relative_residual(A, B, Q, R, P) <= HAMILTONIAN_RESIDUAL):
+        return None
+    return P
+
+
+def _pencil_design(A, B, Q, R) -> np.ndarray:
+    """scipy's CARE solver (QZ on the extended pencil), Newton-polished."""
+    try:  # weights near overflow (Q = 1e300) make scipy warn before failing: the error says it
+        with warnings.catch_warnings(), np.errstate(all="ignore"):
+            warnings.simplefilter("ignore", RuntimeWarning)
+            P = la.solve_continuous_are(A, B, Q, R)
+    except (np.linalg.LinAlgError, ValueError) as exc:
+        raise _no_design(A, B, Q, str(exc)) from None
+    if not np.all(np.isfinite(P)):
+        raise _no_design(A, B, Q, "the Riccati solver returned non-finite values")
+    return _newton_refine(A, B, Q, R, 0.5 * (P + P.T))
+
+
 def _no_design(A, B, Q, detail: str) -> StabilizabilityError:
     """The error of a design without a stabilising Riccati solution, with its likely cause."""
     if not is_stabilizable(A, B):
@@ -148,6 +209,9 @@ def _no_design(A, B, Q, detail: str) -> StabilizabilityError:
 def lqr(A, B, Q, R) -> LQR:
     """Stabilising solution of the CARE; clear errors when none exists.
 
+    Solver: the Hamiltonian Schur method from :data:`HAMILTONIAN_MIN_ORDER` states on (kept
+    when accurate after Newton), else scipy's pencil method; Newton-polished either way.
+
     The closed loop ``A + BK`` must be stable with a margin: every eigenvalue has
     ``Re λ < -STABILITY_MARGIN max(1, max |λ|)`` (a mode Q does not see would otherwise pass
     at Re λ ~ -1e-16). A design without one is diagnosed by PBH tests on the balanced pairs:
@@ -157,15 +221,9 @@ def lqr(A, B, Q, R) -> LQR:
     B = np.asarray(B, dtype=float)
     n, m = B.shape
     Q, R = check_weights(Q, R, n, m)
-    try:  # weights near overflow (Q = 1e300) make scipy warn before failing: the error says it
-        with warnings.catch_warnings(), np.errstate(all="ignore"):
-            warnings.simplefilter("ignore", RuntimeWarning)
-            P = la.solve_continuous_are(A, B, Q, R)
-    except (np.linalg.LinAlgError, ValueError) as exc:
-        raise _no_design(A, B, Q, str(exc)) from None
-    if not np.all(np.isfinite(P)):
-        raise _no_design(A, B, Q, "the Riccati solver returned non-finite values")
-    P = _newton_refine(A, B, Q, R, 0.5 * (P + P.T))
+    P = _hamiltonian_design(A, B, Q, R) if n >= HAMILTONIAN_MIN_ORDER else None
+    if P is None:
+        P = _pencil_design(A, B, Q, R)
     K = -np.linalg.solve(R, B.T @ P)
     closed = A + B @ K
     poles = np.linalg.eigvals(closed)

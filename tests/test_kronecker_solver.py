@@ -81,3 +81,22 @@ def test_schur_sweep_solves_a_near_defective_closed_loop_that_the_modal_solve_re
     v = ks.solve_schur_sweep(b, A, k)
     np.testing.assert_allclose(v, hjb_operator.solve_operator(b, A, k, "lu"), rtol=1e-9)
     np.testing.assert_allclose(hjb_operator.apply_operator(v, A, k), b, atol=1e-12)
+
+
+def test_modal_solve_takes_one_pass_when_its_backward_error_is_at_the_rounding_level(monkeypatch):
+    """A perfectly conditioned eigenbasis (a diffusion-like closed loop): the first pass is already at rounding level, so the
+    refinement (as costly as the solve) is skipped, and the result is still the LU one."""
+    n, k = 12, 3
+    rng = np.random.default_rng(3)
+    S = rng.standard_normal((n, n))
+    A = -(S @ S.T / n + np.eye(n))  # symmetric: orthogonal eigenvectors, cond(V) = 1
+    passes = []
+    real = ks._modal_pass
+    monkeypatch.setattr(ks, "_modal_pass", lambda *a: passes.append(1) or real(*a))
+    b = rng.standard_normal(poly.count(n, k))
+    v = ks.solve_modal(b, A, k)
+    assert passes == [1]
+    norm_L = k * np.abs(A).sum(axis=1).max()
+    backward = np.abs(b - ks.apply(v, A, k)).max() / (norm_L * np.abs(v).max() + np.abs(b).max())
+    assert backward <= ks.rounding_level(n, k)
+    np.testing.assert_allclose(v, hjb_operator.solve_operator(b, A, k, "lu"), rtol=0, atol=1e-12)

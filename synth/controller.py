@@ -102,10 +102,11 @@ class Controller:
         """Plain-data form: {"value": {exps: c}, "feedback": [{exps: c} per input]}."""
 
         def terms(c, k):
+            c = np.asarray(c)
+            nonzero = np.flatnonzero(c)
             return {
                 tuple(int(e) for e in row): float(v)
-                for row, v in zip(poly.exponents(self.n, k), c, strict=True)
-                if v != 0.0
+                for row, v in zip(poly.exponent_rows(self.n, k, nonzero), c[nonzero], strict=True)
             }
 
         value = {}

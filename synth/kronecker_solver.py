@@ -39,6 +39,7 @@ import numpy as np
 
 from synth import polynomials as poly
 from synth.errors import SynthesisError
+from synth.polynomials import gradient, multinomials, raise_table
 
 __all__ = [
     "ModalSolveError",
@@ -62,76 +63,6 @@ GROWTH = 3.0
 
 class ModalSolveError(SynthesisError):
     """The eigenbasis of ``A_cl`` is too ill-conditioned for the modal solve at this degree."""
-
-
-def _index_dtype(size: int):
-    return np.int32 if size < 2**31 else np.int64
-
-
-@lru_cache(maxsize=8)
-def raise_table(n: int, d: int) -> np.ndarray:
-    """``T[i, μ]`` = rank (degree ``d + 1``) of ``x_i · x^μ`` for every degree-``d`` ``μ``.
-
-    Inserting ``i`` at position ``p`` (the number of entries of ``μ`` below ``i``) of the
-    sorted multiset keeps the combinatorial-number terms before ``p`` and shifts those after
-    it by one place (module docstring of :mod:`synth.polynomials`): no sorting.
-    """
-    ms = poly.multisets(n, d).astype(np.int64)
-    N = ms.shape[0]
-    binom = poly._binomials(n + d + 1, d + 1)
-    j = np.arange(d)
-    keep = binom[ms + j, j + 1] if d else np.zeros((N, 0), dtype=np.int64)
-    shift = binom[ms + j + 1, j + 2] if d else np.zeros((N, 0), dtype=np.int64)
-    prefix = np.zeros((N, d + 1), dtype=np.int64)
-    np.cumsum(keep, axis=1, out=prefix[:, 1:])
-    suffix = np.zeros((N, d + 1), dtype=np.int64)
-    suffix[:, :d] = np.cumsum(shift[:, ::-1], axis=1)[:, ::-1]
-    out = np.empty((n, N), dtype=_index_dtype(poly.count(n, d + 1)))
-    base = np.arange(N) * (d + 1)
-    prefix, suffix = prefix.ravel(), suffix.ravel()
-    p = np.zeros(N, dtype=np.int64)  # entries of μ below i, updated as i grows
-    counts = _exponent_of(n, d) if d else None
-    for i in range(n):
-        if i and d:
-            p += counts[i - 1]
-        at = base + p
-        out[i] = np.take(prefix, at) + np.take(suffix, at) + binom[i + p, p + 1]
-    out.setflags(write=False)
-    return out
-
-
-@lru_cache(maxsize=8)
-def _exponent_of(n: int, d: int) -> np.ndarray:
-    """``E[i, μ]`` = exponent of ``x_i`` in the degree-``d`` monomial ``μ`` (int8)."""
-    ms = poly.multisets(n, d)
-    out = np.zeros((n, ms.shape[0]), dtype=np.int8)
-    cols = np.arange(ms.shape[0])
-    for j in range(d):
-        out[ms[:, j], cols] += 1  # one entry per column for each j: no repeated index
-    out.setflags(write=False)
-    return out
-
-
-@lru_cache(maxsize=8)
-def multinomials(n: int, k: int) -> np.ndarray:
-    """``k! / Π α_i!`` per degree-``k`` monomial: the number of orderings of its indices."""
-    ms = poly.multisets(n, k)
-    run = np.ones(ms.shape[0], dtype=np.int64)
-    prod = np.ones(ms.shape[0], dtype=np.float64)
-    for j in range(1, k):
-        run = np.where(ms[:, j] == ms[:, j - 1], run + 1, 1)
-        prod *= run
-    out = math.factorial(k) / prod
-    out.setflags(write=False)
-    return out
-
-
-def gradient(c: np.ndarray, n: int, k: int) -> np.ndarray:
-    """Gradient of degree-``k`` ``c (N_k,)`` → ``(n, N_{k-1})``: a gather through the raise
-    table, ``∂_i x^α`` read off ``x_i x^μ`` (no sparse matrix of ``k N_k`` entries)."""
-    if k == 0:
-        return np.zeros((n, 1), dtype=np.result_type(c, float))
-    return c[raise_table(n, k - 1)] * (_exponent_of(n, k - 1) + 1)
 
 
 def _raise_sum(H: np.ndarray, n: int, d: int) -> np.ndarray:

@@ -71,7 +71,7 @@ class TaylorData:
             if k + int(extra.sum()) > degree:
                 return
             coo = sp.coo_matrix(block)
-            exps = poly.exponents(n, k)[coo.col]
+            exps = poly.exponent_rows(n, k, coo.col)
             joint = np.hstack([exps, np.broadcast_to(extra, (exps.shape[0], m))])
             ranks = poly.rank_exponents(joint) if joint.shape[0] else joint[:, 0]
             np.add.at(out[k + int(extra.sum())], (coo.row, ranks), coo.data)

@@ -36,6 +36,10 @@ __all__ = [
     "exponents",
     "rank_multisets",
     "rank_exponents",
+    "exponent_rows",
+    "exponent_counts",
+    "raise_table",
+    "multinomials",
     "gradient",
     "multiply",
     "dot",
@@ -134,9 +138,72 @@ def rank_exponents(exps: np.ndarray) -> np.ndarray:
 # Differentiation
 
 
+def _index_dtype(size: int):
+    return np.int32 if size < 2**31 else np.int64
+
+
+@lru_cache(maxsize=8)
+def raise_table(n: int, d: int) -> np.ndarray:
+    """``T[i, μ]`` = rank (degree ``d + 1``) of ``x_i · x^μ`` for every degree-``d`` ``μ``.
+
+    Inserting ``i`` at position ``p`` (the number of entries of ``μ`` below ``i``) of the
+    sorted multiset keeps the combinatorial-number terms before ``p`` and shifts those after
+    it by one place (module docstring of :mod:`synth.polynomials`): no sorting.
+    """
+    ms = multisets(n, d).astype(np.int64)
+    N = ms.shape[0]
+    binom = _binomials(n + d + 1, d + 1)
+    j = np.arange(d)
+    keep = binom[ms + j, j + 1] if d else np.zeros((N, 0), dtype=np.int64)
+    shift = binom[ms + j + 1, j + 2] if d else np.zeros((N, 0), dtype=np.int64)
+    prefix = np.zeros((N, d + 1), dtype=np.int64)
+    np.cumsum(keep, axis=1, out=prefix[:, 1:])
+    suffix = np.zeros((N, d + 1), dtype=np.int64)
+    suffix[:, :d] = np.cumsum(shift[:, ::-1], axis=1)[:, ::-1]
+    out = np.empty((n, N), dtype=_index_dtype(count(n, d + 1)))
+    base = np.arange(N) * (d + 1)
+    prefix, suffix = prefix.ravel(), suffix.ravel()
+    p = np.zeros(N, dtype=np.int64)  # entries of μ below i, updated as i grows
+    counts = exponent_counts(n, d) if d else None
+    for i in range(n):
+        if i and d:
+            p += counts[i - 1]
+        at = base + p
+        out[i] = np.take(prefix, at) + np.take(suffix, at) + binom[i + p, p + 1]
+    out.setflags(write=False)
+    return out
+
+
+@lru_cache(maxsize=8)
+def exponent_counts(n: int, d: int) -> np.ndarray:
+    """``E[i, μ]`` = exponent of ``x_i`` in the degree-``d`` monomial ``μ`` (int8)."""
+    ms = multisets(n, d)
+    out = np.zeros((n, ms.shape[0]), dtype=np.int8)
+    cols = np.arange(ms.shape[0])
+    for j in range(d):
+        out[ms[:, j], cols] += 1  # one entry per column for each j: no repeated index
+    out.setflags(write=False)
+    return out
+
+
+@lru_cache(maxsize=8)
+def multinomials(n: int, k: int) -> np.ndarray:
+    """``k! / Π α_i!`` per degree-``k`` monomial: the number of orderings of its indices."""
+    ms = multisets(n, k)
+    run = np.ones(ms.shape[0], dtype=np.int64)
+    prod = np.ones(ms.shape[0], dtype=np.float64)
+    for j in range(1, k):
+        run = np.where(ms[:, j] == ms[:, j - 1], run + 1, 1)
+        prod *= run
+    out = math.factorial(k) / prod
+    out.setflags(write=False)
+    return out
+
+
 @cache
 def _gradient_matrix(n: int, k: int) -> sp.csr_matrix:
-    """Sparse ``D`` with ``(D @ c).reshape(n, N_{k-1})`` the gradient of degree-``k`` ``c``."""
+    """Sparse ``D`` with ``(D @ c).reshape(n, N_{k-1})`` the gradient of degree-``k`` ``c``: the
+    operator matrices of the small-``n`` solvers (:mod:`synth.hjb_operator`) are built from it."""
     exps = exponents(n, k)
     rows, cols, vals = [], [], []
     for v in range(n):
@@ -157,24 +224,29 @@ def _gradient_matrix(n: int, k: int) -> sp.csr_matrix:
 
 
 def gradient(c: np.ndarray, n: int, k: int) -> np.ndarray:
-    """Gradient of homogeneous ``c`` (``(..., N_k)``) → ``(..., n, N_{k-1})``.
-
-    Float arrays go through a sparse matrix; object arrays (exact or ball numbers, see
-    :mod:`synth.exact`) through the same entries, each output taking exactly one term.
+    """Gradient of homogeneous ``c`` (``(..., N_k)``) → ``(..., n, N_{k-1})``: a gather through
+    the raise table, ``∂_i x^μ⁺ = (E[i, μ] + 1) x^μ`` read off ``x^μ⁺ = x_i x^μ`` (no sparse
+    matrix of ``k N_k`` entries, no ``N_k × n`` exponent table). Float arrays and object
+    arrays (exact or ball numbers, see :mod:`synth.exact`) alike: each output takes one term.
     """
     c = np.asarray(c)
     if k == 0:
         return np.zeros(c.shape[:-1] + (n, 1), dtype=c.dtype)
-    lead = c.shape[:-1]
-    flat = c.reshape(-1, c.shape[-1])
-    D = _gradient_matrix(n, k)
+    factor = exponent_counts(n, k - 1) + 1
     if c.dtype == object:
-        coo = D.tocoo()
-        g = np.zeros((flat.shape[0], D.shape[0]), dtype=object)
-        g[:, coo.row] = flat[:, coo.col] * coo.data.astype(np.int64).astype(object)
-    else:
-        g = (D @ flat.T).T
-    return g.reshape(lead + (n, count(n, k - 1)))
+        factor = factor.astype(np.int64).astype(object)
+    return c[..., raise_table(n, k - 1)] * factor
+
+
+def exponent_rows(n: int, k: int, ranks) -> np.ndarray:
+    """Exponent rows ``(len(ranks), n)`` of the degree-``k`` monomials of the given ranks: the
+    rows of :func:`exponents` without its ``N_k × n`` table."""
+    ranks = np.asarray(ranks, dtype=np.int64)
+    out = np.zeros((ranks.size, n), dtype=np.int64)
+    if k and ranks.size:
+        ms = multisets(n, k)[ranks]
+        np.add.at(out, (np.repeat(np.arange(ranks.size), k), ms.ravel()), 1)
+    return out
 
 
 # ---------------------------------------------------------------------------------------------
@@ -302,12 +374,6 @@ def evaluate_gradient(poly: dict[int, np.ndarray], X: np.ndarray, n: int) -> np.
 # Kronecker form
 
 
-def _multinomials(n: int, k: int) -> np.ndarray:
-    exps = exponents(n, k)
-    fact = np.array([math.factorial(i) for i in range(k + 1)], dtype=float)
-    return math.factorial(k) / np.prod(fact[exps], axis=1)
-
-
 @lru_cache(maxsize=4)
 def kronecker_ranks(n: int, k: int) -> np.ndarray:
     """Monomial rank of every entry of an ``n^k`` Kronecker vector (C order), as int32.
@@ -333,7 +399,7 @@ def to_kronecker(c: np.ndarray, n: int, k: int) -> np.ndarray:
     """
     c = np.asarray(c, dtype=float)
     ranks = kronecker_ranks(n, k)
-    return c[ranks] / _multinomials(n, k)[ranks]
+    return c[ranks] / multinomials(n, k)[ranks]
 
 
 def from_kronecker(t: np.ndarray, n: int, k: int) -> np.ndarray:
@@ -358,9 +424,8 @@ def format_polynomial(
     parts = []
     for k in sorted(poly):
         c = np.asarray(poly[k])
-        for row, coef in zip(exponents(n, k), c, strict=True):
-            if coef == 0 or abs(coef) <= tol:
-                continue
+        shown = [r for r, coef in enumerate(c) if coef != 0 and abs(coef) > tol]
+        for row, coef in zip(exponent_rows(n, k, shown), c[shown], strict=True):
             mono = "*".join(
                 names[v] if e == 1 else f"{names[v]}^{e}" for v, e in enumerate(row) if e
             )

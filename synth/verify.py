@@ -44,9 +44,9 @@ def _poly_value_and_gradient(ctrl: Controller, x):
     value = mpmath.mpf(0)
     grad = [mpmath.mpf(0)] * n
     for k, c in ctrl.value_terms.items():
-        for row, coef in zip(poly.exponents(n, k), c, strict=True):
-            if coef == 0.0:
-                continue
+        c = np.asarray(c)
+        nonzero = np.flatnonzero(c)
+        for row, coef in zip(poly.exponent_rows(n, k, nonzero), c[nonzero], strict=True):
             coef = mpmath.mpf(float(coef))
             mono = mpmath.mpf(1)
             for i, e in enumerate(row):

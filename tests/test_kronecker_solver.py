@@ -37,7 +37,8 @@ def test_matrix_free_operator_and_products_match_the_reference():
     np.testing.assert_allclose(
         ks.apply(v, A, k), hjb_operator.apply_operator(v, A, k), rtol=0, atol=1e-12
     )
-    np.testing.assert_array_equal(ks.gradient(v, n, k), poly.gradient(v, n, k))
+    D = poly._gradient_matrix(n, k)  # built from the exponent table, independently
+    np.testing.assert_array_equal(poly.gradient(v, n, k), (D @ v).reshape(n, -1))
     P = rng.standard_normal((n, poly.count(n, 2)))
     Q = sps.random(n, poly.count(n, 3), density=0.2, random_state=1, format="csr")
     np.testing.assert_allclose(

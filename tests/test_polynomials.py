@@ -79,3 +79,42 @@ def test_format_polynomial_reads_like_the_law():
         {1: np.array([1.0, -2.0]), 3: np.array([0, 0, 0.5, 0])}, ["a", "b"]
     )
     assert text == "1*a - 2*b + 0.5*a*b^2"
+
+
+@pytest.mark.parametrize("n,k", [(1, 3), (4, 3), (6, 4)])
+def test_exponent_rows_of_given_ranks_are_those_rows_of_the_full_table(n, k):
+    ranks = np.random.default_rng(k).choice(poly.count(n, k), size=5)
+    np.testing.assert_array_equal(poly.exponent_rows(n, k, ranks), poly.exponents(n, k)[ranks])
+    assert poly.exponent_rows(n, k, []).shape == (0, n)
+
+
+def test_gradient_of_exact_coefficients_is_exact():
+    from fractions import Fraction
+
+    n, k = 3, 3
+    c = np.array([Fraction(i + 1, 7) for i in range(poly.count(n, k))], dtype=object)
+    g = poly.gradient(c, n, k)
+    dense = poly.gradient(np.array([float(v) for v in c]), n, k)
+    assert g.dtype == object and all(isinstance(v, Fraction) for v in g.ravel())
+    np.testing.assert_allclose(np.array(g, dtype=float), dense, rtol=1e-15)
+
+
+def test_large_basis_paths_never_build_the_dense_exponent_table(monkeypatch):
+    """coefficients(), the gradient, the C plan and printing work from the nonzero ranks:
+    the N_k x n exponent table (12 GB at n = 128, k = 4) is never formed."""
+    from synth import Plant, synthesize
+    from synth.emit.base import monomial_plan
+
+    n = 5
+    A = -np.eye(n) + np.diag(np.ones(n - 1), 1)
+    F2 = np.zeros((n, n * n))
+    F2[0, 1 * n + 2] = 0.5
+    ctrl = synthesize(
+        Plant.from_polynomial(drift=[A, F2], input_map=[np.eye(n)[:, :2]]), np.eye(n), np.eye(2), 3
+    )
+    monkeypatch.setattr(poly, "exponents", lambda *a: pytest.fail("dense exponent table"))
+    coefficients = ctrl.coefficients()
+    assert coefficients["value"] and all(len(e) == n for e in coefficients["value"])
+    assert poly.gradient(ctrl.value_terms[4], n, 4).shape == (n, poly.count(n, 3))
+    assert monomial_plan(n, {3: [0, 7]})[-1].degree == 3
+    assert poly.format_polynomial({2: ctrl.value_terms[2]}, list("abcde")) != "0"

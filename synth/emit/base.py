@@ -125,13 +125,13 @@ def monomial_plan(n: int, needed: dict[int, list[int]]) -> list[Monomial]:
     plan = []
     for k in sorted(wanted):
         ms, parent = poly._multisets_with_parent(n, k)
-        exps = poly.exponents(n, k)
-        for r in sorted(wanted[k]):
+        ranks = sorted(wanted[k])
+        for r, exps in zip(ranks, poly.exponent_rows(n, k, ranks), strict=True):
             plan.append(
                 Monomial(
                     degree=k,
                     rank=r,
-                    exponents=tuple(int(e) for e in exps[r]),
+                    exponents=tuple(int(e) for e in exps),
                     parent=None if k == 1 else (k - 1, int(parent[r])),
                     variable=int(ms[r, -1]),
                 )

@@ -51,6 +51,7 @@ __all__ = [
     "load_c_library",
     "load_controller",
     "load_dynamics",
+    "read_manifest",
     "sha256_file",
     "verify_files",
 ]
@@ -185,11 +186,15 @@ def verify_files(folder, names) -> dict[str, str]:
 
 @dataclass(frozen=True)
 class ControllerRequest:
-    """What controller is wanted: degree, weights (diagonal of Q, scalar R) and method."""
+    """What controller is wanted: degree, weights (diagonal of Q, diagonal of R) and method.
+
+    ``plant`` is the plant spec the manifest keys the design plant by (``"sipc"``,
+    ``"furuta"``); ``q`` has one entry per state and ``r`` one per input.
+    """
 
     degree: int
     q: tuple[float, ...] = DEFAULT_Q
-    r: float = DEFAULT_R
+    r: float | tuple[float, ...] = DEFAULT_R
     method: str = "albrekht"
     name: str = ""
     plant: str = PLANT
@@ -215,6 +220,11 @@ class ControllerRequest:
         )
         return hashlib.sha256(text.encode()).hexdigest()[:16]
 
+    @property
+    def r_diagonal(self) -> tuple[float, ...]:
+        """The diagonal of R (a scalar ``r`` is a 1 x 1 R)."""
+        return tuple(self.r) if isinstance(self.r, tuple) else (self.r,)
+
 
 @functools.cache
 def synth_source_digest() -> str:
@@ -228,51 +238,80 @@ def synth_source_digest() -> str:
     return digest.hexdigest()
 
 
+_SHORT_NAMES = "lqr, nocD (e.g. noc3, noc5), eq19"
+
+
+def _short_name(short: str):
+    """``(degree, method)`` of a short controller name, or None."""
+    if short == "lqr":
+        return 1, "albrekht"
+    if short == "eq19":
+        return 3, "paper-eq19"
+    if re.fullmatch(r"noc([1-9][0-9]?)", short):
+        return int(short[3:]), "albrekht"
+    return None
+
+
 def controller_request(
-    controller: str, q=None, r=None, degree: int | None = None, plant: str = PLANT
+    controller: str,
+    q=None,
+    r=None,
+    degree: int | None = None,
+    plant: str = PLANT,
+    n: int = 4,
+    m: int = 1,
+    plant_name: str | None = None,
 ) -> ControllerRequest:
     """Parse a controller name (``lqr``, ``noc3``, ``eq19``, ``sipc_noc5``...) and weights.
 
-    ``plant`` is the design plant (:data:`DESIGN_PLANTS`); a full name such as
-    ``sipc_viscous_noc3`` sets it too.
+    ``plant`` is the design plant's spec; for the SIPC (:data:`DESIGN_PLANTS`) a full name such
+    as ``sipc_viscous_noc3`` sets it too. ``n``, ``m``: the plant's numbers of states and inputs
+    (the sizes of ``q`` and ``r``); ``plant_name`` its own name (the prefix of full names,
+    default ``plant``).
 
     Raises
     ------
     ValueError
-        Unknown name or design plant, or weights of the wrong size or sign.
+        Unknown name, or weights of the wrong size or sign.
     """
-    if plant not in DESIGN_PLANTS:
-        raise ValueError(f"unknown design plant {plant!r}; expected {', '.join(DESIGN_PLANTS)}")
     key = str(controller).strip().lower()
     short = key
-    for prefix in sorted(DESIGN_PLANTS, key=len, reverse=True):
-        if key.startswith(prefix + "_"):  # sipc_viscous_noc3 names its design plant
-            plant = prefix if prefix != PLANT else plant
+    prefixes = set(DESIGN_PLANTS) if plant in DESIGN_PLANTS else {plant_name or plant}
+    for prefix in sorted(prefixes, key=len, reverse=True):
+        if key.startswith(prefix.lower() + "_"):  # sipc_viscous_noc3 names its design plant
+            if plant in DESIGN_PLANTS and prefix != PLANT:
+                plant = prefix
             short = key[len(prefix) + 1 :]
             break
-    method = "albrekht"
-    if short == "lqr":
-        found = 1
-    elif short == "eq19":
-        found, method = 3, "paper-eq19"
-    elif re.fullmatch(r"noc([1-9][0-9]?)", short):
-        found = int(short[3:])
-    else:
+    found = _short_name(short)
+    if found is None:
+        full = f"{plant_name or plant}_noc3"
         raise ValueError(
-            f"unknown controller {controller!r}; expected lqr, nocD (e.g. noc3, noc5), eq19, "
-            "or a full name such as sipc_noc3"
+            f"unknown controller {controller!r}; expected {_SHORT_NAMES}, or a full name such as "
+            f"{full}"
         )
+    found, method = found
     if degree is not None and int(degree) != found:
         raise ValueError(f"controller {controller!r} has degree {found}, not {degree}")
-    q = DEFAULT_Q if q is None else tuple(float(v) for v in q)
-    r = DEFAULT_R if r is None else float(r)
-    if len(q) != 4:
-        raise ValueError(f"q: expected the 4 diagonal entries of Q, got {len(q)}")
+    q = (1.0,) * n if q is None else tuple(float(v) for v in q)
+    if r is None:
+        r = DEFAULT_R if m == 1 else (1.0,) * m
+    elif isinstance(r, list | tuple):
+        r = tuple(float(v) for v in r)
+        r = r[0] if len(r) == 1 else r
+    else:
+        r = float(r)
+    if len(q) != n:
+        raise ValueError(f"q: expected the {n} diagonal entries of Q, got {len(q)}")
+    r_diagonal = r if isinstance(r, tuple) else (r,)
+    if len(r_diagonal) != m:
+        raise ValueError(f"r: expected the {m} diagonal entries of R, got {len(r_diagonal)}")
     if not all(v >= 0.0 and v < float("inf") for v in q):
         raise ValueError(f"q: entries must be finite and >= 0, got {q}")
-    if not (r > 0.0 and r < float("inf")):
+    if not all(v > 0.0 and v < float("inf") for v in r_diagonal):
         raise ValueError(f"r: must be finite and > 0, got {r}")
-    return ControllerRequest(found, q, r, method, f"{plant}_{short}", plant)
+    stem = plant if plant in DESIGN_PLANTS else (plant_name or plant)
+    return ControllerRequest(found, q, r, method, f"{stem}_{short}", plant)
 
 
 class _GeneratedFiles:
@@ -281,7 +320,7 @@ class _GeneratedFiles:
     @property
     def casadi_path(self) -> Path:
         """``NAME.casadi``: the CasADi Function (controller ``(x) -> u``, dynamics
-        ``(x, u, p) -> xdot``)."""
+        ``(x, u, p, F) -> (xdot, g)``)."""
         return self.folder / f"{self.name}.casadi"
 
     @property
@@ -298,9 +337,11 @@ class ControllerArtifact(_GeneratedFiles):
     ----------
     name : C function and file stem (``sipc_noc3``). folder : where the files are.
     degree, method : of the feedback law. Q, R : weight matrices (lists of rows).
-    design_parameters : plant parameters the law was designed for (``M1, M2, l, g``).
-    K : linear gain, ``u = K x + ...``. sha256 : ``{file name: digest}`` of the files used.
+    design_parameters : plant parameters the law was designed for, by name.
+    K : linear gain, ``u = K x + ...`` (rows: inputs; ``K`` is its first row).
+    sha256 : ``{file name: digest}`` of the files used.
     versions : versions recorded in the folder's manifest. synthesized : True if made on demand.
+    plant : the design plant's spec (the manifest's key). state_names, input_names : of the law.
     """
 
     name: str
@@ -314,44 +355,99 @@ class ControllerArtifact(_GeneratedFiles):
     sha256: dict
     versions: dict
     synthesized: bool = False
+    plant: str = PLANT
+    state_names: tuple = ()
+    input_names: tuple = ()
+    gains: tuple = ()
 
 
 @dataclass(frozen=True)
 class DynamicsArtifact(_GeneratedFiles):
-    """The plant dynamics ``xdot = f(x, u, p)`` and its parameter order and defaults."""
+    """The plant as the simulator integrates it: ``NAME_contacts`` (``xdot = f(x, u, p, F)``
+    with the contact forces ``F``, and the failure margin ``g(x)``), with the plant's facts.
+
+    Attributes
+    ----------
+    name : file stem and C name (``sipc_dynamics_contacts``). folder : where the files are.
+    facts : :class:`sim.facts.PlantFacts` of the plant. sha256 : digests of the files used.
+    versions : versions recorded in the folder's manifest.
+    """
 
     name: str
     folder: Path
-    parameter_names: tuple[str, ...]
-    parameter_defaults: tuple[float, ...]
+    facts: object
     sha256: dict
     versions: dict
 
+    @property
+    def parameter_names(self) -> tuple[str, ...]:
+        """Parameter names in the order of ``p[]``."""
+        return self.facts.parameter_names
 
-_PARAMETER_LINE = re.compile(r"p\[(\d+)\]\s*=\s*(\w+)\s*\(default\s*([-+0-9.eE]+)\)")
+    @property
+    def parameter_defaults(self) -> tuple[float, ...]:
+        """Parameter defaults in the order of ``p[]``."""
+        return tuple(p.default for p in self.facts.parameters)
+
+    @property
+    def failure_symbol(self) -> str:
+        """C name of the failure margin ``double NAME_failure(const double *x)``."""
+        return f"{self.name}_failure"
 
 
-def load_dynamics(generated=None) -> DynamicsArtifact:
-    """The SIPC dynamics of the generated folder; parameters read from the C file's header."""
+def read_manifest(folder) -> dict:
+    """The ``manifest.json`` of the generated ``folder``.
+
+    Raises
+    ------
+    ArtifactError
+        No manifest (the message says how to make one), or an unreadable one.
+    """
+    return _manifest(Path(folder))
+
+
+def _dynamics_spec(folder: Path, manifest: dict, plant: str) -> str:
+    """Name of the dynamics spec of ``plant`` in the manifest (ArtifactError if none)."""
+    for spec in manifest.get("specs", []):
+        if isinstance(spec, dict) and spec.get("kind") == "dynamics" and spec.get("plant") == plant:
+            return str(spec["name"])
+    raise ArtifactError(
+        f"{folder}: no dynamics of plant {plant!r} in its manifest (a folder written by "
+        "'synth design' or 'synth generate' holds them; regenerate it)"
+    )
+
+
+def load_dynamics(generated=None, plant: str = PLANT) -> DynamicsArtifact:
+    """The dynamics with contact forces of ``plant`` (its spec, as the manifest keys it) in the
+    generated folder, with its facts (:mod:`sim.facts`).
+
+    Raises
+    ------
+    ArtifactError
+        No manifest, no such plant or dynamics in it, or files missing or not matching.
+    """
+    from sim.facts import folder_plants
+    from synth.files import contact_dynamics_name  # no sympy imported
+
     folder = generated_dir(generated)
     manifest = _manifest(folder)
-    stem = DYNAMICS_NAME
-    files = [f"{stem}.casadi", f"{stem}.c", f"{stem}.h"]
-    digests = _checked_files(folder, manifest, files)
-    found = sorted(
-        (int(i), name, float(value))
-        for i, name, value in _PARAMETER_LINE.findall((folder / f"{stem}.c").read_text())
-    )
-    if not found or [i for i, _, _ in found] != list(range(len(found))):
-        raise ArtifactError(f"{folder / (stem + '.c')}: no 'p[i] = NAME (default V)' header")
+    plants = folder_plants(folder, manifest)
+    if plant not in plants:
+        known = ", ".join(sorted(plants)) or "none"
+        raise ArtifactError(f"{folder}: no plant {plant!r} in its manifest (plants: {known})")
+    stem = contact_dynamics_name(_dynamics_spec(folder, manifest, plant))
+    digests = _checked_files(folder, manifest, [f"{stem}.casadi", f"{stem}.c", f"{stem}.h"])
     return DynamicsArtifact(
         name=stem,
         folder=folder,
-        parameter_names=tuple(n for _, n, _ in found),
-        parameter_defaults=tuple(v for _, _, v in found),
+        facts=plants[plant],
         sha256=digests,
         versions=dict(manifest.get("versions", {})),
     )
+
+
+def _diagonal(values, n: int) -> list:
+    return [[values[i] if i == j else 0.0 for j in range(n)] for i in range(n)]
 
 
 def _spec_matches(spec: dict, request: ControllerRequest) -> bool:
@@ -359,12 +455,11 @@ def _spec_matches(spec: dict, request: ControllerRequest) -> bool:
         return False
     if spec.get("parameters"):
         return False
-    q = [[request.q[i] if i == j else 0.0 for j in range(4)] for i in range(4)]
     return (
         spec.get("degree") == request.degree
         and spec.get("method", "albrekht") == request.method
-        and spec.get("Q") == q
-        and spec.get("R") == [[request.r]]
+        and spec.get("Q") == _diagonal(request.q, len(request.q))
+        and spec.get("R") == _diagonal(request.r_diagonal, len(request.r_diagonal))
     )
 
 
@@ -373,6 +468,14 @@ def _read_controller(folder: Path, name: str, synthesized: bool) -> ControllerAr
     files = [f"{name}.casadi", f"{name}.c", f"{name}.h", f"{name}.coefficients.json"]
     digests = _checked_files(folder, manifest, files)
     doc = json.loads((folder / f"{name}.coefficients.json").read_text())
+    plant = next(
+        (
+            str(s.get("plant"))
+            for s in manifest.get("specs", [])
+            if isinstance(s, dict) and s.get("name") == name
+        ),
+        str(doc.get("plant", PLANT)),
+    )
     return ControllerArtifact(
         name=name,
         folder=folder,
@@ -385,6 +488,43 @@ def _read_controller(folder: Path, name: str, synthesized: bool) -> ControllerAr
         sha256=digests,
         versions=dict(manifest.get("versions", {})),
         synthesized=synthesized,
+        plant=plant,
+        state_names=tuple(doc.get("state_names", ())),
+        input_names=tuple(doc.get("input_names", ())),
+        gains=tuple(tuple(row) for row in doc["K"]),
+    )
+
+
+def controller_plants(folder, manifest: dict | None = None) -> list[str]:
+    """Plant specs of the controllers in the generated ``folder``, in manifest order."""
+    manifest = _manifest(Path(folder)) if manifest is None else manifest
+    out = []
+    for spec in manifest.get("specs", []):
+        if isinstance(spec, dict) and spec.get("kind") == "controller":
+            if spec.get("plant") not in out:
+                out.append(str(spec.get("plant")))
+    return out
+
+
+def default_plant(folder, manifest: dict | None = None) -> str:
+    """The plant a controller name refers to in ``folder``: the SIPC if it has controllers
+    there (the default set), else the one plant whose controllers the folder holds.
+
+    Raises
+    ------
+    ArtifactError
+        No controllers in the folder, or controllers of several plants and no SIPC among them.
+    """
+    plants = controller_plants(folder, manifest)
+    if PLANT in plants or not plants and folder == generated_dir(None):
+        return PLANT
+    if len(plants) == 1:
+        return plants[0]
+    if not plants:
+        raise ArtifactError(f"{folder} holds no controllers")
+    raise ArtifactError(
+        f"{folder} holds controllers of several plants ({', '.join(plants)}): "
+        "name one in full (e.g. PLANT_noc3)"
     )
 
 
@@ -395,30 +535,49 @@ def load_controller(
     *,
     generated=None,
     synthesize: bool = True,
-    plant: str = PLANT,
+    plant: str | None = None,
 ) -> ControllerArtifact:
     """The controller ``controller`` with weights ``q`` (diagonal of Q) and ``r``.
 
-    ``plant`` is the design plant, ``"sipc"`` (frictionless) or ``"sipc_viscous"``.
-
-    Taken from the generated folder when a controller of that degree, method and weights is
-    there; otherwise synthesised by ``python -m synth sipc`` into the cache (if ``synthesize``).
+    ``plant`` is the design plant's spec (default :func:`default_plant` of the folder; for the
+    SIPC ``"sipc"`` (frictionless) or ``"sipc_viscous"``). A controller the folder holds under
+    that exact name (``furuta_noc3``) is taken as it is; a short name (``noc3``) with weights
+    is looked up among the folder's controllers of the plant. Weights the folder does not hold
+    are synthesised by ``python -m synth sipc`` into the cache for the SIPC designs
+    (if ``synthesize``); for any other plant that is an error naming what the folder holds
+    (never a controller of another plant, never another folder).
 
     Raises
     ------
     ValueError
         Bad name or weights.
     ArtifactError
-        Generated files missing or inconsistent, or the synthesis process failed.
+        Generated files missing or inconsistent, the controller not in the folder, or the
+        synthesis process failed.
     """
-    request = controller_request(controller, q, r, plant=plant)
+    from sim.facts import folder_plants
+
     folder = generated_dir(generated)
     manifest = _manifest(folder)
-    for spec in manifest.get("specs", []):
+    specs = [s for s in manifest.get("specs", []) if isinstance(s, dict)]
+    key = str(controller).strip()
+    exact = [s for s in specs if s.get("kind") == "controller" and s.get("name") == key]
+    if exact and q is None and r is None and (plant is None or exact[0].get("plant") == plant):
+        return _read_controller(folder, key, synthesized=False)
+    plant = default_plant(folder, manifest) if plant is None else plant
+    facts = folder_plants(folder, manifest).get(plant if plant != "sipc_viscous" else PLANT)
+    n, m = (4, 1) if facts is None else (facts.n, facts.m)
+    name = None if facts is None else facts.name
+    request = controller_request(controller, q, r, plant=plant, n=n, m=m, plant_name=name)
+    for spec in specs:
         if _spec_matches(spec, request):
             return _read_controller(folder, spec["name"], synthesized=False)
-    if not synthesize:
-        raise ArtifactError(f"no controller matching {request} in {folder}")
+    held = [str(s.get("name")) for s in specs if s.get("kind") == "controller"]
+    if not synthesize or request.plant not in DESIGN_PLANTS:
+        raise ArtifactError(
+            f"no controller {controller!r} (plant {request.plant}, degree {request.degree}, "
+            f"these weights) in {folder}; it holds: {', '.join(held) or 'none'}"
+        )
     return _synthesize(request)
 
 

@@ -2,8 +2,16 @@
 
     sim run --controller noc3 --friction lugre --x0 0,0.3488,0,0 --t-final 30 --out DIR
             [--q 1,1,1,1 --r 1] [--sample-time 0.001 [--delay]]
-            [--cart-mass-scale 1.2 --pendulum-mass-scale 1.1] [--disturbance pulse:4:6:1]
+            [--parameter-scale M1=1.2 --parameter-scale M2=1.1] [--disturbance pulse:4:6:1]
             [--saturation 20] [--friction-param Fc=0.5 ...] [--smoothing-width 1e-3]
+    sim run --generated DIR --controller furuta_noc3 --friction arm=lugre,pendulum=classic
+            --friction-param arm.Fc=0.003 --friction-param pendulum.Fv=1e-5 --x0 0,0.1,0,0 ...
+
+Any plant ``synth`` wrote: ``--x0`` takes its n states, ``--friction CONTACT=MODEL`` and
+``--friction-param CONTACT.NAME=VALUE`` name its contacts (for a plant with one contact
+``CONTACT=`` and ``CONTACT.`` may be left out), ``--param`` / ``--parameter-scale NAME=VALUE``
+its parameters. ``--cart-mass-scale`` and ``--pendulum-mass-scale`` are the SIPC's
+``--parameter-scale M1=`` and ``M2=``.
 
 writes into ``DIR``: ``trajectory.csv``, ``trajectory.npz``, ``metrics.json``,
 ``trajectory.png`` and ``config.json`` (the resolved configuration with versions and artefact
@@ -26,19 +34,63 @@ __all__ = ["UsageError", "main"]
 
 
 def _friction_params(items: list[str]) -> dict:
-    params = {}
+    """``{name: value}`` (no contact named) or ``{contact: {name: value}}`` of
+    ``--friction-param [CONTACT.]NAME=VALUE`` items (both forms together: an error)."""
+    flat, nested = {}, {}
+    for item in items:
+        name, sep, value = item.partition("=")
+        name = name.strip()
+        if not sep or not name:
+            raise UsageError(f"--friction-param: expected [CONTACT.]NAME=VALUE, got {item!r}")
+        contact, dot, param = name.rpartition(".")
+        if dot and not (contact and param):
+            raise UsageError(f"--friction-param: expected CONTACT.NAME=VALUE, got {item!r}")
+        parsed = number(value, f"--friction-param {name}")
+        if dot:
+            nested.setdefault(contact, {})[param] = parsed
+        else:
+            flat[name] = parsed
+    if flat and nested:
+        raise UsageError(
+            "--friction-param: name every contact (CONTACT.NAME=VALUE) or none (NAME=VALUE)"
+        )
+    return nested or flat
+
+
+def _friction(text: str):
+    """``--friction MODEL`` (a plant with one contact) or ``CONTACT=MODEL[,CONTACT=MODEL...]``."""
+    items = [item.strip() for item in str(text).split(",")]
+    if len(items) == 1 and "=" not in items[0]:
+        if not items[0]:
+            raise UsageError("--friction: expected MODEL or CONTACT=MODEL, got ''")
+        return items[0]
+    out = {}
+    for item in items:
+        contact, sep, model = item.partition("=")
+        if not sep or not contact.strip() or not model.strip():
+            raise UsageError(f"--friction: expected CONTACT=MODEL, got {item!r}")
+        if contact.strip() in out:
+            raise UsageError(f"--friction: contact {contact.strip()!r} given twice")
+        out[contact.strip()] = model.strip()
+    return out
+
+
+def _assignments(items: list[str], option: str, positive: bool = False) -> dict:
+    """``{name: number}`` of ``NAME=VALUE`` items of ``option``."""
+    out = {}
     for item in items:
         name, sep, value = item.partition("=")
         if not sep or not name.strip():
-            raise UsageError(f"--friction-param: expected NAME=VALUE, got {item!r}")
-        params[name.strip()] = number(value, f"--friction-param {name.strip()}")
-    return params
+            raise UsageError(f"{option}: expected NAME=VALUE, got {item!r}")
+        out[name.strip()] = number(value, f"{option} {name.strip()}", positive=positive)
+    return out
 
 
 def _parser() -> argparse.ArgumentParser:
     parser = _Parser(
         prog="sim",
-        description="Closed-loop simulation of generated controllers on the SIPC with friction.",
+        description="Closed-loop simulation of generated controllers on their plants with "
+        "friction.",
     )
     parser.add_argument("--version", action="version", version=f"sim (hjb-synth) {__version__}")
     commands = parser.add_subparsers(dest="command", parser_class=_Parser)
@@ -47,24 +99,44 @@ def _parser() -> argparse.ArgumentParser:
     run.add_argument(
         "--friction",
         default="lugre",
-        help="none, classic, exponential, lugre, dahl, karnopp (lugre)",
+        help="none, classic, exponential, lugre, dahl, karnopp (lugre), or per contact "
+        "CONTACT=MODEL[,CONTACT=MODEL...] (contacts not named: none)",
     )
-    run.add_argument("--x0", default=PAPER_X0_TEXT, help=f"X,theta,Xdot,thetadot ({PAPER_X0_TEXT})")
+    run.add_argument(
+        "--x0",
+        help=f"initial state, the plant's n states (its initial_state; SIPC {PAPER_X0_TEXT})",
+    )
     run.add_argument("--t-final", default="30", help="end time in s (30)")
-    run.add_argument("--q", help="diagonal of Q, 4 numbers (generated set: 1,1,1,1)")
-    run.add_argument("--r", help="R (generated set: 1)")
+    run.add_argument("--q", help="diagonal of Q, n numbers (generated set: 1,1,1,1)")
+    run.add_argument("--r", help="diagonal of R, m numbers (generated set: 1)")
     run.add_argument("--sample-time", help="zero-order hold period in s (continuous if absent)")
     run.add_argument("--delay", action="store_true", help="one-sample computation delay")
-    run.add_argument("--cart-mass-scale", default="1", help="true M1 / design M1 (1)")
-    run.add_argument("--pendulum-mass-scale", default="1", help="true M2 / design M2 (1)")
-    run.add_argument("--disturbance", help="pulse:START:END:AMPLITUDE (N), '+' joins several")
-    run.add_argument("--saturation", help="actuator limit in N")
+    run.add_argument(
+        "--param",
+        action="append",
+        default=[],
+        metavar="NAME=VALUE",
+        help="true plant parameter by name (default: the design's); repeatable",
+    )
+    run.add_argument(
+        "--parameter-scale",
+        action="append",
+        default=[],
+        metavar="NAME=VALUE",
+        help="true / design value of a plant parameter (M1=1.2); repeatable",
+    )
+    run.add_argument("--cart-mass-scale", help="SIPC: --parameter-scale M1=VALUE")
+    run.add_argument("--pendulum-mass-scale", help="SIPC: --parameter-scale M2=VALUE")
+    run.add_argument("--disturbance", help="pulse:START:END:AMPLITUDE, '+' joins several")
+    run.add_argument("--disturbance-input", help="input the disturbance adds to (the first)")
+    run.add_argument("--saturation", help="actuator limit, one for all inputs or one each")
     run.add_argument(
         "--friction-param",
         action="append",
         default=[],
         metavar="NAME=VALUE",
-        help="override a Table 2 parameter (Fc, Fs, vs, Fv, sigma0, sigma1); repeatable",
+        help="[CONTACT.]NAME=VALUE: override a friction parameter (Fc, Fs, vs, Fv, sigma0, "
+        "sigma1, dv) at a contact (CONTACT. may be left out for a plant with one); repeatable",
     )
     run.add_argument("--smoothing-width", help="replace sign(v) by tanh(v/width) (m/s)")
     run.add_argument(
@@ -96,26 +168,38 @@ def _parser() -> argparse.ArgumentParser:
 
 
 def _options(args) -> dict:
+    scales = _assignments(args.parameter_scale, "--parameter-scale", positive=True)
+    for option, key in (("cart_mass_scale", "M1"), ("pendulum_mass_scale", "M2")):
+        text = getattr(args, option)
+        if text is not None:
+            flag = "--" + option.replace("_", "-")
+            if key in scales:
+                raise UsageError(f"{flag} and --parameter-scale {key}= both given")
+            scales[key] = number(text, flag, positive=True)
     opts = {
-        "x0": numbers(args.x0, "--x0", 4),
         "t_final": number(args.t_final, "--t-final", positive=True),
         "delay": args.delay,
-        "cart_mass_scale": number(args.cart_mass_scale, "--cart-mass-scale", positive=True),
-        "pendulum_mass_scale": number(
-            args.pendulum_mass_scale, "--pendulum-mass-scale", positive=True
-        ),
+        "parameters": _assignments(args.param, "--param"),
+        "parameter_scales": scales,
         "disturbance": args.disturbance,
+        "disturbance_input": args.disturbance_input,
         "friction_params": _friction_params(args.friction_param),
         "design": args.design,
         "output_step": number(args.output_step, "--output-step", positive=True),
         "engine": args.engine,
         "generated": args.generated,
     }
+    if args.x0 is not None:
+        opts["x0"] = numbers(args.x0, "--x0")
     if args.q is not None:
-        opts["q"] = numbers(args.q, "--q", 4)
+        opts["q"] = numbers(args.q, "--q")
     if args.r is not None:
-        opts["r"] = number(args.r, "--r", positive=True)
-    for key in ("sample_time", "saturation", "smoothing_width", "rtol", "atol"):
+        r = numbers(args.r, "--r", positive=True)
+        opts["r"] = r[0] if len(r) == 1 else r
+    if args.saturation is not None:
+        limits = numbers(args.saturation, "--saturation", positive=True)
+        opts["saturation"] = limits[0] if len(limits) == 1 else limits
+    for key in ("sample_time", "smoothing_width", "rtol", "atol"):
         text = getattr(args, key)
         if text is not None:
             opts[key] = number(text, "--" + key.replace("_", "-"), positive=True)
@@ -130,7 +214,7 @@ def _cmd_run(args) -> int:
 
     out = Path(args.out)
     check_folder(out)  # before computing: a folder hjb-synth did not write is refused
-    result = run(prepare(args.controller, args.friction, **_options(args)))
+    result = run(prepare(args.controller, _friction(args.friction), **_options(args)))
     from sim.output import write_outputs
 
     write_outputs(out, result)

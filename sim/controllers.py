@@ -1,6 +1,7 @@
 """State-feedback controllers loaded from generated artefacts: continuous or sampled-data.
 
-A :class:`FeedbackLaw` evaluates ``u = u(x)`` (the generated ``sipc_lqr``, ``sipc_noc3``...).
+A :class:`FeedbackLaw` evaluates ``u = u(x)`` (the generated ``sipc_lqr``, ``furuta_noc3``...),
+``n`` states in, ``m`` inputs out (a number for a single-input plant).
 A controller turns it into the command seen by the plant:
 
 - :class:`ContinuousController`: ``u(t) = u(x(t))``;
@@ -34,18 +35,26 @@ __all__ = [
 _DOUBLE_P = ctypes.POINTER(ctypes.c_double)
 
 
+def _sizes(artifact: ControllerArtifact) -> tuple[int, int]:
+    """``(n, m)`` of the law: from its coefficients file (states and inputs), else its gain."""
+    n = len(artifact.state_names) or len(artifact.K)
+    m = len(artifact.input_names) or max(len(artifact.gains), 1)
+    return n, m
+
+
 def _c_law(artifact: ControllerArtifact):
     """``u(x)`` through the generated C (compiled once, cached)."""
     lib = load_c_library([artifact.c_path], artifact.name)
     fn = getattr(lib, artifact.name)
     fn.argtypes = [_DOUBLE_P, _DOUBLE_P]
     fn.restype = None
-    xbuf, ubuf = (ctypes.c_double * 4)(), (ctypes.c_double * 1)()
+    n, m = _sizes(artifact)
+    xbuf, ubuf = (ctypes.c_double * n)(), (ctypes.c_double * m)()
 
     def evaluate(x):
         xbuf[:] = x
         fn(xbuf, ubuf)
-        return ubuf[0]
+        return ubuf[0] if m == 1 else np.array(ubuf)
 
     return evaluate
 
@@ -55,9 +64,11 @@ def _casadi_law(artifact: ControllerArtifact):
     import casadi
 
     f = casadi.Function.load(str(artifact.casadi_path))
+    m = _sizes(artifact)[1]
 
     def evaluate(x):
-        return float(f.call([np.asarray(x, dtype=float)])[0])
+        out = np.asarray(f.call([np.asarray(x, dtype=float)])[0], dtype=float).ravel()
+        return float(out[0]) if m == 1 else out
 
     return evaluate
 
@@ -72,6 +83,7 @@ class FeedbackLaw:
 
     def __init__(self, artifact: ControllerArtifact, engine: str = "auto"):
         self.artifact = artifact
+        self.n, self.m = _sizes(artifact)
         self.engine, self._evaluate = build_backend(
             engine, lambda: _c_law(artifact), lambda: _casadi_law(artifact)
         )
@@ -81,12 +93,14 @@ class FeedbackLaw:
         """The artefact's name, e.g. ``sipc_noc3``."""
         return self.artifact.name
 
-    def __call__(self, x) -> float:
-        return float(self._evaluate(x[:4]))
+    def __call__(self, x):
+        """``u(x)``: a float for a single-input law, else an (m,) array."""
+        u = self._evaluate(x[: self.n])
+        return float(u) if self.m == 1 else np.asarray(u, dtype=float)
 
     def values(self, x: np.ndarray) -> np.ndarray:
-        """``u`` at each row of ``x`` (N, 4)."""
-        return np.array([self._evaluate(row) for row in np.asarray(x, dtype=float)])
+        """``u`` at each row of ``x`` (N, n): (N,) for a single-input law, else (N, m)."""
+        return np.array([self._evaluate(row[: self.n]) for row in np.asarray(x, dtype=float)])
 
 
 class Command:
@@ -125,8 +139,9 @@ class _HeldCommand(Command):
         self.times = t0 + period * np.arange(n + 1)
         self.breakpoints = tuple(float(t) for t in self.times[1:] if t < tf)
         self.law, self.delay, self.period = law, delay, period
-        self.samples = np.full(self.times.size, np.nan)
-        self.held = np.full(self.times.size, np.nan)
+        shape = (self.times.size,) if law.m == 1 else (self.times.size, law.m)
+        self.samples = np.full(shape, np.nan)
+        self.held = np.full(shape, np.nan)
         self._next = 0
 
     def _index(self, t):
@@ -143,7 +158,7 @@ class _HeldCommand(Command):
             self.samples[k] = self.law(x)
             self.held[k] = (self.samples[k - 1] if k else 0.0) if self.delay else self.samples[k]
             self._next = k + 1
-        return float(self.held[k])
+        return float(self.held[k]) if self.law.m == 1 else self.held[k].copy()
 
     def at(self, t, x):
         # the end time (and a fall within the last period) belong to the last period entered

@@ -10,6 +10,9 @@
   else reference. The choice, and the reason for a fallback, are in
   ``result.config["solver"]``.
 
+Today's kernel is the cart-pendulum's (one input, one contact; ``synth`` writes it for the
+SIPC form only): every other plant, and a plant with several contacts, runs on the reference
+engine, and ``"auto"`` says so in ``result.config["solver"]["engine_fallback"]``.
 The kernel runs continuous-time feedback, the friction models none / classic / exponential /
 LuGre (not smoothed), at most one disturbance pulse and an actuator limit; it does not run
 sampled-data (zero-order hold) control, Dahl or Karnopp friction, or several pulses. A kernel
@@ -51,19 +54,26 @@ def reference_backend(engine: str) -> str:
 
 
 def compiled_unsupported(
-    artifact, model, disturbance, sample_time, method, compensator=None
+    artifact, models, disturbance, sample_time, method, compensator=None, plant=None
 ) -> str | None:
     """Why the compiled kernel cannot run this configuration, or None if it can.
 
     Parameters
     ----------
-    artifact : :class:`sim.artifacts.ControllerArtifact`. model : friction model instance.
-    disturbance : :class:`sim.plant.Disturbance`. sample_time : ZOH period or None.
-    method : the reference solver's method name, or None. compensator : anything but None
-        (a friction compensator, issue 5) runs on the reference path.
+    artifact : :class:`sim.artifacts.ControllerArtifact`. models : the friction model of each
+        contact (today's kernel runs one contact). disturbance : :class:`sim.plant.Disturbance`.
+    sample_time : ZOH period or None. method : the reference solver's method name, or None.
+    compensator : anything but None (a friction compensator, issue 5) runs on the reference
+    path. plant : the :class:`sim.plant.Plant` (its disturbed input and limits).
     """
     from sim.compiled import CompiledError, _friction_arrays, kernel_source, load_kernel
 
+    models = list(models) if isinstance(models, list | tuple) else [models]
+    if len(models) != 1:
+        return f"{len(models)} contacts (the kernel runs one)"
+    model = models[0]
+    if plant is not None and plant.facts.m != 1:
+        return f"{plant.facts.m} inputs (the kernel runs one)"
     if sample_time is not None:
         return "sampled-data (zero-order hold) control"
     if compensator is not None:
@@ -111,13 +121,20 @@ def resolve(engine: str, reason: str | None) -> str:
 
 def _modes(model, v: np.ndarray) -> np.ndarray:
     """Stick-slip modes of :mod:`sim.stick_slip` on the grid (the kernel holds v = 0 exactly
-    while stuck): sign of v for the static models, ``CONTINUOUS`` otherwise."""
+    while stuck): sign of v for the switching models, ``CONTINUOUS`` otherwise."""
     from sim import stick_slip
-    from sim.friction import Classic, Exponential
 
-    if isinstance(model, Classic | Exponential):
+    if model.sticks:
         return np.sign(v).astype(int)
     return np.full(v.shape, stick_slip.CONTINUOUS, dtype=int)
+
+
+def _one_limit(saturation):
+    """The kernel's one actuator limit (a number) from the API's number or one-entry list."""
+    if saturation is None or isinstance(saturation, int | float):
+        return saturation
+    (limit,) = saturation
+    return float(limit)
 
 
 def compiled_fields(setup) -> dict:
@@ -130,6 +147,7 @@ def compiled_fields(setup) -> dict:
     from sim.compiled import run_compiled
 
     plant = setup.plant
+    contact = setup.facts.contacts[0]
     name = setup.config["controller"]["name"]
     folder = setup.config["controller"]["folder"]
     h = setup.max_step if math.isfinite(setup.max_step) else 0.0
@@ -138,9 +156,9 @@ def compiled_fields(setup) -> dict:
         setup.friction,
         setup.x0,
         setup.t_final,
-        plant_params=plant.parameters,
+        plant_params=dict(plant.parameters),
         disturbance=plant.disturbance,
-        saturation=plant.saturation,
+        saturation=_one_limit(plant.saturation),
         method="auto",
         rtol=setup.rtol,
         atol=setup.atol,
@@ -157,9 +175,10 @@ def compiled_fields(setup) -> dict:
     status = "failed" if run.status in _FAILED else run.status
     if not (np.all(np.isfinite(run.x)) and np.all(np.isfinite(run.x_end))):
         status = "diverged"  # a non-finite state is never reported under another status
+    failure = setup.facts.failure or "the failure predicate"
     messages = {
         "ok": f"reached t_final = {setup.t_final:g} s",
-        "fell": f"|theta| reached pi/2 at t = {run.t_end:.6g} s",
+        "fell": f"{failure} at t = {run.t_end:.6g} s",
         "diverged": f"a state left the bound {setup.bound:g} or is not finite at "
         f"t = {run.t_end:.6g} s",
         "chattering": f"stick-slip chattering at t = {run.t_end:.6g} s",
@@ -167,11 +186,11 @@ def compiled_fields(setup) -> dict:
     return dict(
         t=t,
         x=run.x[on_grid],
-        u=run.u[on_grid],
+        u=run.u[on_grid].reshape(-1, 1),
         disturbance=plant.disturbance.values(t),
-        friction=run.F[on_grid],
-        mode=_modes(setup.friction, run.x[on_grid, 2]),
-        z=None if run.z is None else run.z[on_grid],
+        friction=run.F[on_grid].reshape(-1, 1),
+        mode=_modes(setup.friction, run.x[on_grid, contact.velocity_index]).reshape(-1, 1),
+        z=None if run.z is None else run.z[on_grid].reshape(-1, 1),
         status=status,
         message=messages.get(status, f"compiled kernel stopped: {run.status}"),
         fall_time=run.time_of_fall,

@@ -46,9 +46,9 @@ def _signal(result, panel: str) -> np.ndarray:
     if panel in _STATE_COLUMNS:
         return result.x[:, _STATE_COLUMNS[panel]]
     if panel == "u":
-        return result.u
+        return result.u[:, 0]
     if panel == "friction":
-        return result.friction
+        return result.friction[:, 0]
     if result.t.size < 2:
         return np.zeros(result.t.size)
     which = {"cart_error_energy": "cart", "pendulum_error_energy": "pendulum"}

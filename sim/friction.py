@@ -38,6 +38,7 @@ __all__ = [
     "LuGreFigures",
     "NoFriction",
     "from_name",
+    "parameter_names",
     "resolve",
     "lugre_figures",
     "stribeck_curve",
@@ -92,10 +93,33 @@ def _check_static_ge_coulomb(model) -> None:
 
 
 class _Static:
-    """Shared behaviour of the static models (no internal state)."""
+    """Shared behaviour of the static models (no internal state).
+
+    What the integrator asks of every model (:mod:`sim.stick_slip`): ``sticks`` (true
+    stick-slip modes: a set-valued force at rest), ``holds_in_band(v)`` (the force balances
+    whatever else acts while ``|v|`` is in a band: Karnopp), ``n_states`` and
+    :meth:`continuous_force`.
+    """
 
     is_dynamic: ClassVar[bool] = False
     n_states: ClassVar[int] = 0
+    #: Whether the unsmoothed model has a set-valued force at rest (Classic, Exponential).
+    can_stick: ClassVar[bool] = False
+
+    @property
+    def sticks(self) -> bool:
+        """True if the integrator must switch modes (stick, slip forward or backward); a
+        contact with no breakaway force (pure viscous: Classic with ``Fc = 0``) is smooth."""
+        return self.can_stick and not self.is_smoothed and self.breakaway_force > 0.0
+
+    def holds_in_band(self, v) -> bool:
+        """Whether the force at velocity ``v`` is the holding force (clipped): never here."""
+        return False
+
+    def continuous_force(self, v, z=None, holding=None):
+        """The force of a model that does not switch modes: :meth:`slip_force` (``z`` and the
+        ``holding`` force are not used)."""
+        return self.slip_force(v)
 
     @property
     def is_smoothed(self) -> bool:
@@ -145,6 +169,7 @@ class Classic(_Static):
     Fc: float = _FC
     Fv: float = _FV
     smoothing_width: float | None = None
+    can_stick: ClassVar[bool] = True
 
     def __post_init__(self):
         _check_finite(self)
@@ -179,6 +204,7 @@ class Exponential(_Static):
     vs: float = _VS
     Fv: float = _FV
     smoothing_width: float | None = None
+    can_stick: ClassVar[bool] = True
 
     def __post_init__(self):
         _check_finite(self)
@@ -242,6 +268,14 @@ class Karnopp(_Static):
         inside = np.clip(sticking_force, -self.Fs, self.Fs)
         return np.where(np.abs(v) < self.dv, inside, self.slip_force(v))
 
+    def holds_in_band(self, v) -> bool:
+        """``|v| < dv``: inside the band the force is the clipped holding force."""
+        return abs(float(v)) < self.dv
+
+    def continuous_force(self, v, z=None, holding=None):
+        """:meth:`band_force` given the ``holding`` force (0 if not given)."""
+        return self.band_force(v, 0.0 if holding is None else holding)
+
     def smoothed(self, width: float):
         """Not defined: the band already removes the discontinuity at ``v = 0``."""
         raise ValueError("Karnopp: smoothing is not defined; the stick band plays its role")
@@ -253,6 +287,15 @@ class _Dynamic:
     is_dynamic: ClassVar[bool] = True
     n_states: ClassVar[int] = 1
     is_smoothed: ClassVar[bool] = False
+    sticks: ClassVar[bool] = False
+
+    def holds_in_band(self, v) -> bool:
+        """Never: the bristle state carries the force at rest."""
+        return False
+
+    def continuous_force(self, v, z, holding=None):
+        """:meth:`force` at the bristle state ``z``."""
+        return self.force(v, z)
 
     def smoothed(self, width: float):
         """Not defined: dynamic models are already continuous at ``v = 0``."""
@@ -360,6 +403,22 @@ _MODELS = {
 
 #: Names accepted by :func:`from_name`.
 MODEL_NAMES = tuple(_MODELS)
+
+
+def parameter_names(name: str) -> tuple[str, ...]:
+    """The parameter names of the model ``name`` (``("Fc", "Fv", ...)``).
+
+    Raises
+    ------
+    ValueError
+        Unknown name.
+    """
+    key = str(name).strip().lower()
+    if key not in _MODELS:
+        raise ValueError(
+            f"unknown friction model {name!r}; expected one of: {', '.join(MODEL_NAMES)}"
+        )
+    return tuple(f.name for f in dataclasses.fields(_MODELS[key]))
 
 
 def from_name(name: str, **overrides):

@@ -586,33 +586,89 @@ def summary(
     time_of_fall: float | None = None,
     transient: float | None = None,
     settling_tolerance: float = SETTLING_TOLERANCE,
+    state_names=None,
+    input_names=None,
+    coordinates=None,
 ) -> dict:
     """All metrics of one run as a JSON-serialisable dict (plain types, ``None`` for undefined).
 
-    ``settling_time`` is that of X and theta together (:func:`settling_time` with the absolute
-    band ``settling_tolerance``), ``cart_settling_time`` / ``pendulum_settling_time`` each
-    alone. ``limit_cycle`` is :meth:`LimitCycle.to_dict` of :func:`limit_cycle` on X, with
-    ``present = False`` for a run that fell.
+    Parameters
+    ----------
+    t : (N,) times. x : (N, n) states. u : (N,) or (N, m) inputs.
+    fell, time_of_fall : whether (and when) the plant's failure predicate fired.
+    transient : see :func:`limit_cycle`. settling_tolerance : absolute settling band.
+    state_names, input_names : names of the columns (default ``x0, x1, ...``, ``u0, ...``).
+    coordinates : indices of the states that make up the error signal (the configuration
+        ``q`` of ``q' = qdot`` rows, e.g. the SIPC's X and theta); default the first two states
+        (all if fewer).
+
+    Returns
+    -------
+    dict with, per state ``S`` and input ``U`` (by name):
+
+    - ``error_energy``: ``int sum_q q^2 dt`` over the coordinates (section 3C for the SIPC:
+      ``int (X^2 + theta^2) dt``); ``error_energy_total``: over every state;
+      ``error_energy_S``: ``int S^2 dt``;
+    - ``control_energy``: ``int |u|^2 dt`` over every input; ``control_energy_U`` each;
+      ``max_abs_u``: the largest ``|u_j|``;
+    - ``settling_time``: the coordinates together; ``settling_time_S`` each state alone;
+    - ``limit_cycle``: :meth:`LimitCycle.to_dict` of :func:`limit_cycle` on the first
+      coordinate, ``limit_cycle_S`` on each coordinate (``present = False`` for a run that
+      fell);
+    - ``fell``, ``time_of_fall``, ``t_final``, ``settling_tolerance``;
+    - legacy aliases of today's paper scenarios: ``cart_error_energy`` and
+      ``pendulum_error_energy``, ``cart_settling_time`` and ``pendulum_settling_time``, the
+      first and second coordinate's entries (to be dropped once the scenarios name states).
     """
     t = _times(t)
-    x = _states(t, x)
-    u = _signal(t, u, "u")
-    cycle = limit_cycle(t, x[:, 0], transient).to_dict()
-    if fell:
-        cycle["present"] = False
-        cycle["notes"] = "run fell; " + cycle["notes"]
-    return {
-        "error_energy": _json_float(error_energy(t, x)),
-        "cart_error_energy": _json_float(cart_error_energy(t, x)),
-        "pendulum_error_energy": _json_float(pendulum_error_energy(t, x)),
-        "settling_time": _json_float(settling_time(t, x[:, :2], settling_tolerance)),
-        "cart_settling_time": _json_float(settling_time(t, x[:, 0], settling_tolerance)),
-        "pendulum_settling_time": _json_float(settling_time(t, x[:, 1], settling_tolerance)),
+    x = np.asarray(x, dtype=float)
+    if x.ndim != 2 or x.shape[0] != t.size or x.shape[1] < 1:
+        raise ValueError(f"x must have shape ({t.size}, n), one row per time, got {x.shape}")
+    u = np.asarray(u, dtype=float)
+    u = u.reshape(t.size, -1) if u.size else np.zeros((t.size, 0))
+    if u.shape[0] != t.size:
+        raise ValueError(f"u must have {t.size} rows, got {u.shape}")
+    n, m = x.shape[1], u.shape[1]
+    states = tuple(state_names) if state_names is not None else tuple(f"x{i}" for i in range(n))
+    inputs = tuple(input_names) if input_names is not None else tuple(f"u{j}" for j in range(m))
+    if len(states) != n or len(inputs) != m:
+        raise ValueError(
+            f"{len(states)} state and {len(inputs)} input names for x {x.shape}, u {u.shape}"
+        )
+    coords = list(range(min(n, 2))) if coordinates is None else [int(i) for i in coordinates]
+    if not coords:
+        coords = list(range(n))
+    energies = {s: float(_cumtrapz(t, x[:, i] * x[:, i])[-1]) for i, s in enumerate(states)}
+    controls = {v: float(np.trapezoid(u[:, j] * u[:, j], t)) for j, v in enumerate(inputs)}
+    squares = x[:, coords] * x[:, coords]
+    out = {
+        "error_energy": _json_float(float(_cumtrapz(t, np.sum(squares, axis=1))[-1])),
+        "error_energy_total": _json_float(sum(energies.values())),
+        **{f"error_energy_{s}": _json_float(v) for s, v in energies.items()},
+        "settling_time": _json_float(settling_time(t, x[:, coords], settling_tolerance)),
+        **{
+            f"settling_time_{s}": _json_float(settling_time(t, x[:, i], settling_tolerance))
+            for i, s in enumerate(states)
+        },
         "settling_tolerance": float(settling_tolerance),
-        "control_energy": _json_float(control_energy(t, u)),
-        "max_abs_u": _json_float(max_abs_u(u)),
+        "control_energy": _json_float(float(np.trapezoid(np.sum(u * u, axis=1), t))),
+        **{f"control_energy_{v}": _json_float(e) for v, e in controls.items()},
+        "max_abs_u": _json_float(max_abs_u(u) if m else 0.0),
         "fell": bool(fell),
         "time_of_fall": _json_float(time_of_fall),
         "t_final": float(t[-1]),
-        "limit_cycle": cycle,
     }
+    for rank, i in enumerate(coords):
+        cycle = limit_cycle(t, x[:, i], transient).to_dict()
+        if fell:
+            cycle["present"] = False
+            cycle["notes"] = "run fell; " + cycle["notes"]
+        out[f"limit_cycle_{states[i]}"] = cycle
+        if rank == 0:
+            out["limit_cycle"] = cycle
+    for alias, rank in (("cart", 0), ("pendulum", 1)):
+        if rank < len(coords):
+            name = states[coords[rank]]
+            out[f"{alias}_error_energy"] = out[f"error_energy_{name}"]
+            out[f"{alias}_settling_time"] = out[f"settling_time_{name}"]
+    return out

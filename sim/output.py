@@ -1,5 +1,13 @@
 """Files of one simulation run: trajectory (CSV, NPZ), metrics, configuration and a plot.
 
+Trajectory columns, named after the plant (:mod:`sim.facts`): ``t``; each state by its name
+(``X``, ``theta``, ...); each input by its name (``u``; the actuator output ``sat(u(x))``);
+``disturbance`` (the signal on the disturbed input); per contact ``friction_<contact>`` (its
+force) and ``mode_<contact>`` (:mod:`sim.stick_slip` modes); per internal friction state
+``z_<contact>`` (LuGre/Dahl bristles). A plant with one contact has ``friction``, ``mode`` and
+``z`` without the suffix (the SIPC's files as before). The NPZ also holds the matrices ``x``
+(N, n), ``u_matrix`` (N, m), ``friction_matrix`` (N, k) and the raw integrator rows.
+
 :func:`write_outputs` builds everything in a temporary folder beside the destination and
 renames it into place, so the destination is either the previous content or the complete new
 one, never half-written. Every file carries or sits beside ``config.json`` (versions, artefact
@@ -13,7 +21,6 @@ from pathlib import Path
 import numpy as np
 
 from sim.atomic import json_text, replace_folder
-from sim.plant import STATE_NAMES
 from sim.provenance import relative_paths
 
 __all__ = ["FILES", "write_columns_csv", "write_outputs"]
@@ -21,64 +28,111 @@ __all__ = ["FILES", "write_columns_csv", "write_outputs"]
 FILES = ("trajectory.csv", "trajectory.npz", "metrics.json", "config.json", "trajectory.png")
 
 
+def column_names(result) -> dict[str, str]:
+    """``{"friction": ..., "mode": ..., "z": ...}`` column-name prefixes per contact: the bare
+    name for a plant with one contact, ``NAME_<contact>`` otherwise."""
+    single = len(result.contact_names) == 1
+    return {
+        kind: {c: kind if single else f"{kind}_{c}" for c in result.contact_names}
+        for kind in ("friction", "mode", "z")
+    }
+
+
 def _columns(result) -> dict[str, np.ndarray]:
     columns = {"t": result.t}
-    columns.update({name: result.x[:, i] for i, name in enumerate(STATE_NAMES)})
-    columns.update(u=result.u, disturbance=result.disturbance, friction=result.friction)
-    columns["mode"] = result.mode
+    columns.update({name: result.x[:, i] for i, name in enumerate(result.state_names)})
+    columns.update({name: result.u[:, j] for j, name in enumerate(result.input_names)})
+    columns["disturbance"] = result.disturbance
+    names = column_names(result)
+    for i, c in enumerate(result.contact_names):
+        columns[names["friction"][c]] = result.friction[:, i]
+    for i, c in enumerate(result.contact_names):
+        columns[names["mode"][c]] = result.mode[:, i]
     if result.z is not None:
-        columns["z"] = result.z
+        internal = [c for c in result.contact_names if _has_state(result.config, c)]
+        for j, c in enumerate(internal):
+            columns[names["z"][c]] = result.z[:, j]
     return columns
+
+
+def _has_state(config: dict, contact: str) -> bool:
+    """Whether the contact's model carries an internal state (LuGre, Dahl)."""
+    return config["friction"]["contacts"][contact]["class"] in _DYNAMIC
+
+
+#: Friction model classes with an internal state (:attr:`sim.friction.LuGre.n_states`).
+_DYNAMIC = ("LuGre", "Dahl")
 
 
 def write_columns_csv(path: Path, columns: dict, integer_columns=("mode",)) -> None:
     """``columns`` (name -> 1-D array, equal lengths) as CSV with a header row: floats at
-    ``%.17g`` (they read back bit for bit), ``integer_columns`` at ``%d``."""
+    ``%.17g`` (they read back bit for bit), ``integer_columns`` (and ``mode_*``) at ``%d``."""
     data = np.column_stack([np.asarray(c, dtype=float) for c in columns.values()])
-    fmt = ["%d" if name in integer_columns else "%.17g" for name in columns]
+    integer = set(integer_columns)
+    fmt = ["%d" if name in integer or name.startswith("mode_") else "%.17g" for name in columns]
     np.savetxt(path, data, delimiter=",", header=",".join(columns), comments="", fmt=fmt)
 
 
 def _write_npz(path: Path, result, config: dict) -> None:
     arrays = _columns(result)
     arrays["x"] = result.x
+    arrays["u_matrix"] = result.u
+    arrays["friction_matrix"] = result.friction
     arrays["event_times"] = result.event_times
     if result.solution is not None:
         arrays["raw_t"] = result.solution.t
         arrays["raw_x"] = result.solution.x
         arrays["raw_mode"] = result.solution.mode
         arrays["raw_friction"] = result.solution.friction
+        if result.solution.z is not None:
+            arrays["raw_z"] = result.solution.z
     arrays["config_json"] = np.array(json_text(config, sort_keys=True))
     with open(path, "wb") as fh:
         np.savez_compressed(fh, **arrays)
 
 
+def _label(name: str, unit) -> str:
+    return f"{name} ({unit})" if unit else name
+
+
 def _plot(path: Path, result) -> None:
+    """The coordinates (or the first two states), the inputs and the contact forces."""
     import matplotlib
 
     matplotlib.use("Agg")
     from matplotlib.figure import Figure
 
-    fig = Figure(figsize=(8, 8), layout="constrained")
-    axes = fig.subplots(4, 1, sharex=True)
     c = result.config
+    plant = c.get("plant", {})
+    coordinates = plant.get("coordinates") or list(result.state_names[:2])
+    units = plant.get("units", {})
+    rows = len(coordinates) + 1 + (1 if result.contact_names else 0)
+    fig = Figure(figsize=(8, 2 * rows), layout="constrained")
+    axes = np.atleast_1d(fig.subplots(rows, 1, sharex=True))
+    friction = ", ".join(f"{k}: {v['model']}" for k, v in c["friction"]["contacts"].items())
     title = (
-        f"{c['controller']['name']}, friction {c['friction']['model']}, "
-        f"x0 = {c['x0']}: {result.status}"
+        f"{c['controller']['name']}, friction {friction or 'none'}, x0 = {c['x0']}: {result.status}"
     )
     axes[0].set_title(title, fontsize=9)
-    axes[0].plot(result.t, result.x[:, 0])
-    axes[0].set_ylabel("X (m)")
-    axes[1].plot(result.t, result.x[:, 1])
-    axes[1].set_ylabel("theta (rad)")
-    axes[2].plot(result.t, result.u, label="u")
+    for ax, name in zip(axes, coordinates, strict=False):
+        ax.plot(result.t, result.state(name))
+        ax.set_ylabel(_label(name, units.get(name)))
+    ax = axes[len(coordinates)]
+    for j, name in enumerate(result.input_names):
+        ax.plot(result.t, result.u[:, j], label=name)
     if np.any(result.disturbance):
-        axes[2].plot(result.t, result.disturbance, label="disturbance")
-        axes[2].legend(fontsize=8)
-    axes[2].set_ylabel("force (N)")
-    axes[3].plot(result.t, result.friction)
-    axes[3].set_ylabel("friction F (N)")
-    axes[3].set_xlabel("t (s)")
+        ax.plot(result.t, result.disturbance, label="disturbance")
+    if len(result.input_names) > 1 or np.any(result.disturbance):
+        ax.legend(fontsize=8)
+    ax.set_ylabel("inputs")
+    if result.contact_names:
+        ax = axes[-1]
+        for i, name in enumerate(result.contact_names):
+            ax.plot(result.t, result.friction[:, i], label=name)
+        if len(result.contact_names) > 1:
+            ax.legend(fontsize=8)
+        ax.set_ylabel("friction F")
+    axes[-1].set_xlabel("t (s)")
     for ax in axes:
         ax.grid(True, alpha=0.3)
     fig.savefig(path, dpi=100)

@@ -1,36 +1,44 @@
-"""Closed-loop simulation of a generated controller on the SIPC with friction.
+"""Closed-loop simulation of a generated controller on its plant, with friction at its contacts.
 
     from sim.simulate import simulate
-    result = simulate("noc3", "lugre", x0=(0, 0.3488, 0, 0), t_final=30.0)
-    result.status, result.t, result.x, result.u, result.metrics, result.config
+    result = simulate("noc3", "lugre", x0=(0, 0.3488, 0, 0), t_final=30.0)     # the SIPC
+    result = simulate("furuta_noc3", {"arm": "lugre", "pendulum": "classic"},
+                      friction_params={"arm": {"Fc": 0.003}}, generated="furuta_out")
+    result.status, result.t, result.x, result.u, result.friction, result.metrics, result.config
+    result.state_names, result.input_names, result.contact_names
 
 (``import sim.simulate`` gives a module that can itself be called like the function.)
 
-Loop: plant :class:`sim.plant.Plant` (generated dynamics, true parameters, disturbance,
-saturation), controller :mod:`sim.controllers` (continuous or zero-order hold), friction
-:mod:`sim.friction`, integrated by :func:`sim.stick_slip.simulate` (true stick-slip for the
-static models, LSODA for LuGre). The run stops with status ``"fell"`` when ``|theta|`` reaches
-``pi/2`` and ``"diverged"`` when a state is non-finite or reaches ``bound``: no exception, no NaN.
+Any plant ``synth`` wrote (``synth generate``, ``synth design``): the plant's facts come from
+the folder's manifest (:mod:`sim.facts`), its dynamics with the contact forces and its failure
+margin from the generated ``NAME_contacts`` (:mod:`sim.artifacts`). Loop (contract A of
+issue 13): plant :class:`sim.plant.Plant` (true parameters by name, disturbance on a named
+input, saturation), controller :mod:`sim.controllers` (continuous or zero-order hold), one
+friction model per contact (:mod:`sim.friction`, parameters by name, defaults from the
+contact's manifest parameters), integrated by :func:`sim.stick_slip.simulate_contacts` (true
+stick-slip per contact for the static models, LSODA for LuGre). The run stops with status
+``"fell"`` when the plant's failure predicate fires (``|theta| = pi/2`` for the SIPC) and
+``"diverged"`` when a state is non-finite or reaches ``bound``: no exception, no NaN.
 
 Output grid: the integrator's steps (with left and right limits at events and breakpoints) are
 resampled to a uniform grid of ``output_step`` by piecewise cubic Hermite interpolation, the
-slopes being the plant's own ``xdot`` at each step (for ``X`` and ``theta`` these are states):
-fourth-order accurate, so resampling adds far less error than the solver tolerance. ``u`` is
-the actuator force ``sat(u(x))`` and ``friction`` is re-evaluated from the resampled state and
-mode; the raw steps are kept in ``result.solution``.
+slopes being the plant's own ``xdot`` at each step: fourth-order accurate, so resampling adds
+far less error than the solver tolerance. ``u`` is the actuator output ``sat(u(x))`` and
+``friction`` is re-evaluated from the resampled state and mode; the raw steps are kept in
+``result.solution``.
 
 Compensator hook (issue 5): ``compensator=`` an object with ``n_states``, ``initial_state()``,
 ``measurement(t, x, w)`` (the state the controller sees), ``force(t, x, w)`` (added to the
 controller's command at the actuator input) and ``derivative(t, x, w, u)`` (``w``: its own
 states, ``u``: the controller's command). Its states are appended to the plant state and
-integrated with it (the LuGre ``z`` after them); it never sees ``z``. Such runs take the
-reference path; ``result.compensator`` holds its states, force and the measured state on the
-grid (:mod:`sim.compensators`).
+integrated with it (the bristle states ``z`` after them); it never sees ``z``. Such runs take
+the reference path; ``result.compensator`` holds its states, force and the measured state on
+the grid (:mod:`sim.compensators`).
 
-Design model (NOTES.md): ``design="frictionless"`` (the default) means the controller was
-designed on eq. (1) without friction, as in section 2C; ``design="viscous"`` means it was
-designed on ``synth.plants.sipc_viscous`` (cart force ``u - Fv Xdot``, Fv = 3 N s/m). The
-simulated plant is the frictionless ``sipc_dynamics`` either way: the real friction, viscous
+Design model (NOTES.md), an SIPC option: ``design="frictionless"`` (the default) means the
+controller was designed on eq. (1) without friction, as in section 2C; ``design="viscous"``
+means it was designed on ``synth.plants.sipc_viscous`` (cart force ``u - Fv Xdot``, Fv = 3
+N s/m). The simulated plant is the frictionless SIPC either way: the real friction, viscous
 term included, comes from the friction model.
 """
 
@@ -48,18 +56,8 @@ from sim import stick_slip
 from sim.artifacts import ArtifactError, load_controller, load_dynamics
 from sim.compiled import check_output_rows, check_tolerances
 from sim.controllers import ContinuousController, FeedbackLaw, SampledController
-from sim.defaults import PAPER_X0
-from sim.friction import Karnopp, NoFriction
 from sim.friction import resolve as resolve_friction
-from sim.plant import (
-    POSITION_INDEX,
-    STATE_NAMES,
-    THETA_INDEX,
-    VELOCITY_INDEX,
-    Disturbance,
-    Plant,
-    PlantParameters,
-)
+from sim.plant import Disturbance, Plant, true_parameters
 from sim.provenance import versions
 
 __all__ = ["DESIGNS", "Setup", "SimulationResult", "prepare", "run", "simulate"]
@@ -67,6 +65,8 @@ __all__ = ["DESIGNS", "Setup", "SimulationResult", "prepare", "run", "simulate"]
 #: Design models the harness knows, and the synthesis plant of each.
 DESIGNS = ("frictionless", "viscous")
 DESIGN_PLANTS = {"frictionless": "sipc", "viscous": "sipc_viscous"}
+#: The plant a viscous design is simulated on (its friction is in the friction model).
+VISCOUS_SIMULATED = "sipc"
 
 #: Default solver tolerances (relative, absolute): see ``tests/test_simulate.py`` for the
 #: accuracy check against a tight-tolerance reference.
@@ -83,19 +83,25 @@ class SimulationResult:
     Attributes
     ----------
     t : (N,) uniform output grid (s), from 0 to the last time reached.
-    x : (N, 4) state ``[X, theta, Xdot, thetadot]`` on the grid.
-    u : (N,) actuator force ``sat(u(x))`` (N). disturbance : (N,) added force ``d(t)`` (N).
-    friction : (N,) friction force ``F`` (the cart feels ``u + d - F``).
-    mode : (N,) stick-slip mode (:mod:`sim.stick_slip`: -1, 0, 1, or 2 for continuous).
-    z : (N,) LuGre/Dahl bristle state, or None.
-    status : ``"ok"``, ``"fell"``, ``"diverged"``, ``"chattering"`` or ``"failed"``.
-    message : one line. fall_time : time ``|theta|`` reached ``pi/2``, or None.
+    x : (N, n) states on the grid, in the order of ``state_names``.
+    u : (N, m) actuator output ``sat(u(x))`` per input (``input_names``).
+    disturbance : (N,) the additive signal ``d(t)`` on the disturbed input
+        (``config["plant"]["disturbance_input"]``).
+    friction : (N, k) contact forces ``F`` (``contact_names``), each opposing its velocity.
+    mode : (N, k) stick-slip mode per contact (:mod:`sim.stick_slip`: -1, 0, 1, or 2 for
+        a model that does not switch).
+    z : (N, n_z) internal states of the dynamic friction models (LuGre/Dahl bristles), in
+        contact order, or None.
+    status : ``"ok"``, ``"fell"`` (the failure predicate fired), ``"diverged"``,
+        ``"chattering"`` or ``"failed"``.
+    message : one line. fall_time : time the failure predicate fired, or None.
     t_end : last time reached. event_times : mode switches (s).
     config : the resolved configuration, with versions and artefact digests.
     metrics : :func:`sim.metrics.summary` of the output grid, plus ``status``.
     solution : the integrator's raw :class:`sim.stick_slip.StickSlipResult`.
     compensator : with a compensator, ``{"states", "force", "measured", "command"}`` on the
-        grid (``(N, n_w)``, ``(N,)``, ``(N, 4)``, ``(N,)``), else None.
+        grid, else None.
+    state_names, input_names, contact_names : the plant's names (:mod:`sim.facts`).
     """
 
     t: np.ndarray
@@ -114,11 +120,32 @@ class SimulationResult:
     metrics: dict = field(default_factory=dict)
     solution: stick_slip.StickSlipResult | None = None
     compensator: dict | None = None
+    state_names: tuple = ()
+    input_names: tuple = ()
+    contact_names: tuple = ()
 
     @property
     def fell(self) -> bool:
-        """True if the pendulum fell."""
+        """True if the plant's failure predicate fired."""
         return self.status == "fell"
+
+    def state(self, name: str) -> np.ndarray:
+        """The column of state ``name`` (N,)."""
+        return self.x[:, _index(self.state_names, name, "state")]
+
+    def input(self, name: str) -> np.ndarray:
+        """The column of input ``name`` (N,)."""
+        return self.u[:, _index(self.input_names, name, "input")]
+
+    def contact_force(self, name: str) -> np.ndarray:
+        """The friction force at contact ``name`` (N,)."""
+        return self.friction[:, _index(self.contact_names, name, "contact")]
+
+
+def _index(names, name, what) -> int:
+    if name not in names:
+        raise ValueError(f"no {what} {name!r} (known: {', '.join(names) or 'none'})")
+    return list(names).index(name)
 
 
 @dataclass(frozen=True)
@@ -127,7 +154,8 @@ class Setup:
 
     plant: Plant
     controller: ContinuousController | SampledController
-    friction: object
+    #: one friction model per contact, in the order of ``plant.facts.contacts``
+    frictions: tuple
     x0: tuple[float, ...]
     z0: float
     t_final: float
@@ -142,6 +170,25 @@ class Setup:
     engine: str = "reference"
     #: friction compensator (module docstring), or None.
     compensator: object = None
+
+    @property
+    def facts(self):
+        """The plant's :class:`sim.facts.PlantFacts`."""
+        return self.plant.facts
+
+    @property
+    def friction(self):
+        """The friction model of a plant with one contact (the SIPC's cart)."""
+        if len(self.frictions) != 1:
+            raise ValueError(f"plant {self.facts.name} has {len(self.frictions)} contacts")
+        return self.frictions[0]
+
+    def contacts(self) -> list[stick_slip.Contact]:
+        """The contacts as :func:`sim.stick_slip.simulate_contacts` takes them."""
+        return [
+            stick_slip.Contact(c.velocity_index, model, c.name)
+            for c, model in zip(self.facts.contacts, self.frictions, strict=True)
+        ]
 
 
 def _finite(name, value) -> float:
@@ -161,20 +208,128 @@ def _positive(name, value) -> float:
     return value
 
 
+def _per_contact(facts, friction, friction_params) -> list[tuple[str, object, dict]]:
+    """``[(contact, name or model, overrides)]`` in contact order from ``friction`` (a model or
+    name for a plant with one contact, or ``{contact: model or name}``; contacts not named
+    have no friction) and ``friction_params`` (``{param: value}`` for one contact, or
+    ``{contact: {param: value}}``).
+
+    Raises
+    ------
+    ValueError
+        An unknown contact, one model for a plant with several contacts, parameters for a
+        contact that is not there.
+    """
+    names = facts.contact_names
+    listed = ", ".join(names) or "none"
+    if isinstance(friction, dict):
+        unknown = sorted(set(friction) - set(names))
+        if unknown:
+            raise ValueError(
+                f"friction: plant {facts.name} has no contact {unknown[0]!r} (contacts: {listed})"
+            )
+        chosen = {c: friction.get(c, "none") for c in names}
+    elif len(names) == 1:
+        chosen = {names[0]: friction}
+    elif not names:
+        if not (isinstance(friction, str) and friction.strip().lower() == "none"):
+            raise ValueError(f"plant {facts.name} has no contacts: friction must be 'none'")
+        chosen = {}
+    else:
+        raise ValueError(
+            f"plant {facts.name} has {len(names)} contacts ({listed}): give friction as "
+            "{contact: model}"
+        )
+    params = dict(friction_params or {})
+    nested = params and all(isinstance(v, dict) for v in params.values())
+    if nested:
+        unknown = sorted(set(params) - set(names))
+        if unknown:
+            raise ValueError(
+                f"friction_params: plant {facts.name} has no contact {unknown[0]!r} "
+                f"(contacts: {listed})"
+            )
+        by_contact = {c: dict(params.get(c, {})) for c in names}
+    elif params:
+        if len(names) != 1:
+            raise ValueError(
+                f"friction_params: plant {facts.name} has {len(names)} contacts ({listed}): "
+                "give {contact: {name: value}}"
+            )
+        by_contact = {names[0]: params}
+    else:
+        by_contact = {c: {} for c in names}
+    return [(c, chosen[c], by_contact[c]) for c in names]
+
+
+def _friction_model(contact, friction, overrides, smoothing_width):
+    """The model at ``contact`` (:class:`sim.facts.ContactFacts`): by name with the contact's
+    manifest parameters as defaults (those the model has) and ``overrides``, or as given."""
+    from sim.friction import parameter_names
+
+    if isinstance(friction, str):
+        known = parameter_names(friction)
+        defaults = {k: v for k, v in contact.parameters.items() if k in known}
+        model = resolve_friction(friction, {**defaults, **overrides})
+    else:
+        model = resolve_friction(friction, overrides)
+    if smoothing_width is not None:
+        model = model.smoothed(smoothing_width)
+    return model
+
+
+def _x0(facts, x0) -> tuple[float, ...]:
+    if x0 is None:
+        if facts.initial_state is None:
+            raise ValueError(
+                f"plant {facts.name} declares no initial_state: give x0 "
+                f"({', '.join(facts.state_names)})"
+            )
+        return tuple(facts.initial_state)
+    try:
+        values = tuple(float(v) for v in x0)
+    except (TypeError, ValueError):
+        raise ValueError(f"x0 must be {facts.n} numbers, got {x0!r}") from None
+    if len(values) != facts.n:
+        raise ValueError(
+            f"x0 must have {facts.n} entries ({', '.join(facts.state_names)}), got {len(values)}"
+        )
+    if not all(math.isfinite(v) for v in values):
+        raise ValueError(f"x0 must be finite, got {values}")
+    return values
+
+
+def _coordinates(plant: Plant) -> list[int]:
+    """Indices of the configuration coordinates: states ``q_i`` whose rate is another state
+    (``q_i' = x_j``, the kinematic rows ``q' = qdot`` of a mechanical plant), found at two
+    probe states; all states if there are none. The error signal of the metrics."""
+    n, m, k = plant.facts.n, plant.facts.m, plant.facts.k
+    rng = np.random.default_rng(0)
+    probes = [rng.uniform(0.1, 0.2, n) * rng.choice([-1.0, 1.0], n) for _ in range(2)]
+    rates = [plant.rhs(0.0, p, np.zeros(m), np.zeros(k)) for p in probes]
+    coords = [
+        i
+        for i in range(n)
+        if any(all(r[i] == p[j] for r, p in zip(rates, probes, strict=True)) for j in range(n))
+    ]
+    return coords or list(range(n))
+
+
 def prepare(
     controller: str = "noc3",
     friction="lugre",
-    x0=PAPER_X0,
+    x0=None,
     t_final: float = 30.0,
     *,
     q=None,
     r=None,
     sample_time: float | None = None,
     delay: bool = False,
-    cart_mass_scale: float = 1.0,
-    pendulum_mass_scale: float = 1.0,
+    parameters: dict | None = None,
+    parameter_scales: dict | None = None,
     disturbance: str | Disturbance | None = None,
-    saturation: float | None = None,
+    disturbance_input: str | None = None,
+    saturation=None,
     friction_params: dict | None = None,
     smoothing_width: float | None = None,
     design: str = "frictionless",
@@ -194,18 +349,10 @@ def prepare(
     Raises
     ------
     ValueError
-        Bad input (unknown controller or friction model, malformed x0, t_final <= 0, ...).
+        Bad input (unknown controller, contact or friction model, malformed x0, ...).
     sim.artifacts.ArtifactError
         Missing or inconsistent generated files, or a failed synthesis.
     """
-    try:
-        x0 = tuple(float(v) for v in x0)
-    except (TypeError, ValueError):
-        raise ValueError(f"x0 must be 4 numbers, got {x0!r}") from None
-    if len(x0) != 4:
-        raise ValueError(f"x0 must have 4 entries ({', '.join(STATE_NAMES)}), got {len(x0)}")
-    if not all(math.isfinite(v) for v in x0):
-        raise ValueError(f"x0 must be finite, got {x0}")
     t_final = _positive("t_final", t_final)
     output_step = _positive("output_step", output_step)
     check_output_rows(t_final, output_step, "output_step")
@@ -219,41 +366,43 @@ def prepare(
     z0 = _finite("z0", z0)
     if design not in DESIGNS:
         raise ValueError(f"unknown design {design!r} (known: {', '.join(DESIGNS)})")
-    model = resolve_friction(friction, friction_params)
-    friction_name = friction.strip().lower() if isinstance(friction, str) else type(model).__name__
     if smoothing_width is not None:
-        model = model.smoothed(_positive("smoothing_width", smoothing_width))
+        smoothing_width = _positive("smoothing_width", smoothing_width)
     if not isinstance(disturbance, Disturbance):
         disturbance = Disturbance.parse(disturbance)
-    if saturation is not None:
-        saturation = _positive("saturation", saturation)
     if sample_time is not None:
         sample_time = _positive("sample_time", sample_time)
     elif delay:
         raise ValueError("delay needs a sample_time (it is a one-sample delay)")
 
-    artifact = load_controller(controller, q, r, generated=generated, plant=DESIGN_PLANTS[design])
-    dynamics = load_dynamics(generated)
-    # the viscous design's extra Fv is a friction term, not a parameter of the simulated plant
-    design_parameters = PlantParameters.from_mapping(artifact.design_parameters)
-    defaults = PlantParameters(*dynamics.parameter_defaults)
-    if design_parameters != defaults:
+    design_plant = DESIGN_PLANTS[design] if design != "frictionless" else None
+    artifact = load_controller(controller, q, r, generated=generated, plant=design_plant)
+    simulated = VISCOUS_SIMULATED if design == "viscous" else artifact.plant
+    dynamics = load_dynamics(generated, simulated)
+    facts = dynamics.facts
+    if artifact.state_names and tuple(artifact.state_names) != facts.state_names:
         raise ArtifactError(
-            f"{artifact.name} was designed for {design_parameters.as_dict()}, "
-            f"the dynamics default to {defaults.as_dict()}"
+            f"{artifact.name} takes the states {list(artifact.state_names)}, the plant "
+            f"{facts.name} has {list(facts.state_names)}"
         )
-    true_parameters = design_parameters.scaled(cart_mass_scale, pendulum_mass_scale)
+    x0 = _x0(facts, x0)
+    models = [
+        _friction_model(facts.contact(c), f, o, smoothing_width)
+        for c, f, o in _per_contact(facts, friction, friction_params)
+    ]
+    true = true_parameters(facts, artifact.design_parameters, parameters, parameter_scales)
     plant = Plant(
         dynamics,
-        true_parameters,
+        true,
         disturbance=disturbance,
+        disturbance_input=disturbance_input,
         saturation=saturation,
         engine=engines.reference_backend(engine),
     )
     unsupported = None  # why the compiled engine cannot run this, if it was asked for
     if engine in ("auto", "compiled"):
         unsupported = engines.compiled_unsupported(
-            artifact, model, disturbance, sample_time, method, compensator
+            artifact, models, disturbance, sample_time, method, compensator, plant
         )
     resolved = engines.resolve(engine, unsupported)
     law = FeedbackLaw(artifact, engine=plant.engine)
@@ -262,13 +411,19 @@ def prepare(
         if sample_time is None
         else SampledController(law, sample_time, delay)
     )
-    friction_fields = {
-        k: v for k, v in getattr(model, "__dict__", {}).items() if not k.startswith("_")
-    }
+    friction_config = {}
+    for contact, model, (_, given, _) in zip(
+        facts.contacts, models, _per_contact(facts, friction, friction_params), strict=True
+    ):
+        fields = {k: v for k, v in getattr(model, "__dict__", {}).items() if not k.startswith("_")}
+        name = given.strip().lower() if isinstance(given, str) else type(model).__name__
+        friction_config[contact.name] = {"model": name, "class": type(model).__name__, **fields}
+    single = friction_config[facts.contact_names[0]] if facts.k == 1 else None
     config = {
         "controller": {
             "requested": str(controller),
             "name": artifact.name,
+            "plant": artifact.plant,
             "degree": artifact.degree,
             "method": artifact.method,
             "Q": [list(row) for row in artifact.Q],
@@ -280,14 +435,23 @@ def prepare(
             "delay": bool(delay),
         },
         "design": design,
-        "friction": {"model": friction_name, "class": type(model).__name__, **friction_fields},
+        # one contact: its model at the top (as before), every contact under "contacts"
+        "friction": {**(single or {}), "contacts": friction_config},
         "plant": {
+            "name": facts.name,
+            "spec": facts.spec,
+            "states": list(facts.state_names),
+            "inputs": list(facts.input_names),
+            "contacts": list(facts.contact_names),
+            "failure": facts.failure,
+            "units": {q.name: q.unit for q in (*facts.states, *facts.inputs) if q.unit},
             "design_parameters": dict(artifact.design_parameters),
-            "parameters": true_parameters.as_dict(),
-            "cart_mass_scale": float(cart_mass_scale),
-            "pendulum_mass_scale": float(pendulum_mass_scale),
+            "parameters": dict(plant.parameters),
+            "parameter_scales": {k: float(v) for k, v in dict(parameter_scales or {}).items()},
             "disturbance": str(disturbance) or None,
+            "disturbance_input": plant.disturbance_input,
             "saturation": saturation,
+            "coordinates": [facts.state_names[i] for i in _coordinates(plant)],
         },
         "x0": list(x0),
         "z0": z0,
@@ -317,7 +481,7 @@ def prepare(
     return Setup(
         plant=plant,
         controller=loop,
-        friction=model,
+        frictions=tuple(models),
         x0=x0,
         z0=z0,
         t_final=t_final,
@@ -343,33 +507,6 @@ def _sided_times(t: np.ndarray) -> np.ndarray:
     )
 
 
-def _sticking_force(plant: Plant, x: np.ndarray, force: np.ndarray) -> np.ndarray:
-    """``F_req = (u + d) + a/b`` at each row: the friction that holds the cart at rest."""
-    out = np.empty(len(x))
-    for i, row in enumerate(x):
-        a = plant.rhs(0.0, row, 0.0)[VELOCITY_INDEX]
-        b = plant.rhs(0.0, row, 1.0)[VELOCITY_INDEX] - a
-        out[i] = force[i] + a / b
-    return out
-
-
-def _friction_on_grid(model, plant, x, z, mode, force):
-    v = x[:, VELOCITY_INDEX]
-    if isinstance(model, NoFriction):
-        return np.zeros_like(v)
-    if model.is_dynamic:
-        return np.asarray(model.force(v, z), dtype=float)
-    if isinstance(model, Karnopp):
-        return np.asarray(model.band_force(v, _sticking_force(plant, x, force)), dtype=float)
-    if model.is_smoothed:
-        return np.asarray(model.slip_force(v), dtype=float)
-    out = mode * model.sliding_magnitude(v) + model.Fv * v
-    stuck = mode == stick_slip.STUCK
-    if np.any(stuck):
-        out[stuck] = _sticking_force(plant, x[stuck], force[stuck])
-    return out
-
-
 def _hermite(t, y, dy, intervals, grid):
     """Cubic Hermite interpolation of rows ``y`` (slopes ``dy``) on ``intervals`` at ``grid``."""
     starts = t[intervals]
@@ -388,8 +525,8 @@ def _hermite(t, y, dy, intervals, grid):
 def _states_on_output_grid(setup: Setup, sol, dx):
     """``(grid, x, z, mode)`` on the output grid: every ``setup.output_step`` from ``sol.t[0]``
     to the last time reached; ``sol.x`` interpolated (cubic Hermite) with the slopes ``dx``,
-    the bristle state ``sol.z`` (or None) with the friction model's ``dz/dt``, the mode held."""
-    model = setup.friction
+    the internal friction states ``sol.z`` (or None) with their models' ``dz/dt``, the modes
+    held."""
     t, x = sol.t, sol.x
     t_end = float(t[-1])
     n = int(math.floor((t_end - t[0]) / setup.output_step + 1e-9))
@@ -403,28 +540,73 @@ def _states_on_output_grid(setup: Setup, sol, dx):
         xg, rows = _hermite(t, x, dx, intervals, grid)
         zg = None
         if sol.z is not None:
-            dz = model.state_derivative(x[:, VELOCITY_INDEX], sol.z)
-            zg = _hermite(t, sol.z[:, None], np.asarray(dz)[:, None], intervals, grid)[0][:, 0]
+            dz = np.column_stack(
+                [
+                    np.asarray(model.state_derivative(x[:, c.velocity_index], sol.z[:, j]))
+                    for j, (c, model) in enumerate(_dynamic_contacts(setup))
+                ]
+            )
+            zg = _hermite(t, sol.z, dz, intervals, grid)[0]
     return grid, xg, zg, sol.mode[rows]
 
 
+def _dynamic_contacts(setup: Setup):
+    """``[(contact facts, model)]`` of the contacts with internal states, in order."""
+    return [
+        (c, model)
+        for c, model in zip(setup.facts.contacts, setup.frictions, strict=True)
+        if model.n_states
+    ]
+
+
+def _forces_on_rows(setup: Setup, t, x, z, mode, inputs) -> np.ndarray:
+    """Contact forces (N, k) at rows of ``x`` in ``mode`` with the plant inputs ``inputs``
+    (N, m): the integrator's own rule (:class:`sim.stick_slip.ContactForces`)."""
+    plant = setup.plant
+    forces = stick_slip.ContactForces(setup.contacts(), x.shape[1])
+    out = np.empty((t.size, setup.facts.k))
+    for i in range(t.size):
+        ui = inputs[i]
+        out[i] = forces.at(
+            lambda _t, xr, F, ui=ui: plant.rhs(_t, xr, ui, F),
+            float(t[i]),
+            x[i],
+            None if z is None else z[i],
+            mode[i],
+        )
+    return out
+
+
+def _actuated(plant: Plant, commands) -> np.ndarray:
+    """``sat(command)`` per row, (N, m)."""
+    commands = np.asarray(commands, dtype=float).reshape(len(commands), -1)
+    return np.array([plant.actuator(row) for row in commands]).reshape(commands.shape)
+
+
+def _disturbances(plant: Plant, times) -> np.ndarray:
+    """``d(t)`` on the disturbed input at each time, as (N, m)."""
+    d = np.zeros((len(times), plant.facts.m))
+    if plant.facts.m:
+        d[:, plant._d_index] = plant.disturbance.values(times)
+    return d
+
+
 def _resample(setup: Setup, sol: stick_slip.StickSlipResult, command):
-    plant, model = setup.plant, setup.friction
+    plant = setup.plant
     t, x = sol.t, sol.x
     sided = _sided_times(t)
-    u_rows = np.array([plant.actuator(float(v)) for v in command.at(sided, x)])
-    force_rows = u_rows + plant.disturbance.values(sided)
-    applied = force_rows - sol.friction
-    dx = np.array([plant.rhs(0.0, x[i], applied[i]) for i in range(t.size)])
+    inputs = _actuated(plant, command.at(sided, x)) + _disturbances(plant, sided)
+    dx = np.array([plant.rhs(0.0, x[i], inputs[i], sol.friction[i]) for i in range(t.size)])
     grid, xg, zg, mode = _states_on_output_grid(setup, sol, dx)
-    ug = np.array([plant.actuator(float(v)) for v in command.at(grid, xg)])
+    ug = _actuated(plant, command.at(grid, xg))
     dg = plant.disturbance.values(grid)
-    fg = _friction_on_grid(model, plant, xg, zg, mode, ug + dg)
+    fg = _forces_on_rows(setup, grid, xg, zg, mode, ug + _disturbances(plant, grid))
     return grid, xg, ug, dg, fg, mode, zg
 
 
-def _metrics(result_fields: dict) -> dict:
-    """Figures of :func:`sim.metrics.summary` (error and control energy, settling, limit cycle)."""
+def _metrics(result_fields: dict, setup: Setup) -> dict:
+    """Figures of :func:`sim.metrics.summary` (error and control energy, settling, limit
+    cycle) by the plant's names."""
     from sim import metrics
 
     t, fell = result_fields["t"], result_fields["status"] == "fell"
@@ -435,31 +617,42 @@ def _metrics(result_fields: dict) -> dict:
     }
     if t.size < 2:  # nothing to integrate over (e.g. fell at t0)
         return base
+    facts = setup.facts
+    coordinates = [facts.state_index(s) for s in setup.config["plant"]["coordinates"]]
     summary = metrics.summary(
         t,
         result_fields["x"],
         result_fields["u"],
         fell=fell,
         time_of_fall=result_fields["fall_time"],
+        state_names=facts.state_names,
+        input_names=facts.input_names,
+        coordinates=coordinates,
     )
     return {**summary, "status": result_fields["status"]}
 
 
-def _integrate(setup, rhs, x0, u, command):
-    """One reference-engine integration (:func:`sim.stick_slip.simulate`) with the setup's
-    solver options, the pulse and sampling instants as breakpoints and the fall condition."""
+def _stop(setup: Setup):
+    """The failure event ``g(x)`` (generated code) on the plant's states, or None."""
+    if setup.facts.failure is None:
+        return None
+    n, plant = setup.facts.n, setup.plant
+    return lambda t, x: plant.failure_margin(x[:n])
+
+
+def _integrate(setup, rhs, x0, command):
+    """One reference-engine integration (:func:`sim.stick_slip.simulate_contacts`) with the
+    setup's solver options, the pulse and sampling instants as breakpoints and the plant's
+    failure margin as the stop condition."""
     plant = setup.plant
     breakpoints = sorted(set(plant.disturbance.breakpoints) | set(command.breakpoints))
-    return stick_slip.simulate(
+    return stick_slip.simulate_contacts(
         rhs,
         x0,
         (0.0, setup.t_final),
-        setup.friction,
-        u=u,
-        position_index=POSITION_INDEX,
-        velocity_index=VELOCITY_INDEX,
+        setup.contacts(),
         breakpoints=breakpoints,
-        stop=lambda t, x: abs(x[THETA_INDEX]) - math.pi / 2,
+        stop=_stop(setup),
         z0=setup.z0,
         rtol=setup.rtol,
         atol=setup.atol,
@@ -476,6 +669,15 @@ def _config(setup: Setup, solver: dict, **extra) -> dict:
     config["solver"] = dict(config["solver"], **solver)
     config.update(extra)
     return config
+
+
+def _names(setup: Setup) -> dict:
+    facts = setup.facts
+    return dict(
+        state_names=facts.state_names,
+        input_names=facts.input_names,
+        contact_names=facts.contact_names,
+    )
 
 
 def _reference_result(setup: Setup, sol, on_grid, config: dict, compensator=None):
@@ -498,7 +700,12 @@ def _reference_result(setup: Setup, sol, on_grid, config: dict, compensator=None
         event_times=sol.event_times,
     )
     return SimulationResult(
-        **fields, config=config, metrics=_metrics(fields), solution=sol, compensator=compensator
+        **fields,
+        config=config,
+        metrics=_metrics(fields, setup),
+        solution=sol,
+        compensator=compensator,
+        **_names(setup),
     )
 
 
@@ -524,40 +731,37 @@ def run(setup: Setup) -> SimulationResult:
             "resampling": DENSE_OUTPUT[method],
         }
         config = _config(setup, solver)
-        return SimulationResult(**fields, config=config, metrics=_metrics(fields), solution=None)
+        return SimulationResult(
+            **fields, config=config, metrics=_metrics(fields, setup), solution=None,
+            **_names(setup),
+        )  # fmt: skip
     plant = setup.plant
     command = setup.controller.start(0.0, setup.t_final)
 
-    def u(t, x):
-        return plant.input_force(t, command(t, x))
+    def rhs(t, x, F):
+        return plant.rhs(t, x, plant.input_force(t, command(t, x)), F)
 
-    sol = _integrate(setup, plant.rhs, setup.x0, u, command)
+    sol = _integrate(setup, rhs, setup.x0, command)
     config = _config(setup, {"method": sol.method})
     return _reference_result(setup, sol, _resample(setup, sol, command), config)
 
 
 def _compensated_loop(setup: Setup, command, comp):
-    """Right-hand side and input of the plant state augmented by the compensator's states."""
+    """Right-hand side of the plant state augmented by the compensator's states."""
     plant, n = setup.plant, len(setup.x0)
 
-    def seen(t, xa):
+    def rhs(t, xa, F):
         x, w = xa[:n], xa[n:]
-        return x, w, command(t, comp.measurement(t, x, w))
+        uc = command(t, comp.measurement(t, x, w))
+        applied = plant.input_force(t, uc + comp.force(t, x, w))
+        return np.concatenate([plant.rhs(t, x, applied, F), comp.derivative(t, x, w, uc)])
 
-    def u(t, xa):
-        x, w, uc = seen(t, xa)
-        return plant.input_force(t, uc + comp.force(t, x, w))
-
-    def rhs(t, xa, applied):
-        x, w, uc = seen(t, xa)
-        return np.concatenate([plant.rhs(t, x, applied), comp.derivative(t, x, w, uc)])
-
-    return rhs, u
+    return rhs
 
 
 def _resample_compensated(setup: Setup, sol, command, comp):
     """:func:`_resample` for the augmented state: slopes from the plant and the compensator."""
-    plant, model, n = setup.plant, setup.friction, len(setup.x0)
+    plant, n = setup.plant, len(setup.x0)
     t, xa = sol.t, sol.x
     sided = _sided_times(t)
 
@@ -566,16 +770,16 @@ def _resample_compensated(setup: Setup, sol, command, comp):
         meas = np.array([comp.measurement(times[i], rows[i, :n], rows[i, n:]) for i in k])
         uc = np.asarray(command.at(times, meas), dtype=float)
         fc = np.array([comp.force(times[i], rows[i, :n], rows[i, n:]) for i in k])
-        ua = np.array([plant.actuator(float(v)) for v in uc + fc])
+        ua = _actuated(plant, uc + fc)
         return meas, uc, fc, ua
 
     _, uc_rows, _, ua_rows = loop_values(sided, xa)
-    applied = ua_rows + plant.disturbance.values(sided) - sol.friction
+    inputs = ua_rows + _disturbances(plant, sided)
     dxa = np.array(
         [
             np.concatenate(
                 [
-                    plant.rhs(0.0, xa[i, :n], applied[i]),
+                    plant.rhs(0.0, xa[i, :n], inputs[i], sol.friction[i]),
                     comp.derivative(t[i], xa[i, :n], xa[i, n:], uc_rows[i]),
                 ]
             )
@@ -585,7 +789,7 @@ def _resample_compensated(setup: Setup, sol, command, comp):
     grid, xg, zg, mode = _states_on_output_grid(setup, sol, dxa)
     meas, uc, fc, ug = loop_values(grid, xg)
     dg = plant.disturbance.values(grid)
-    fg = _friction_on_grid(model, plant, xg[:, :n], zg, mode, ug + dg)
+    fg = _forces_on_rows(setup, grid, xg, zg, mode, ug + _disturbances(plant, grid))
     extra = {"states": xg[:, n:], "force": fc, "measured": meas, "command": uc}
     return grid, xg[:, :n], ug, dg, fg, mode, zg, extra
 
@@ -594,12 +798,12 @@ def _run_compensated(setup: Setup) -> SimulationResult:
     """:func:`run` with ``setup.compensator`` in the loop (reference path only)."""
     comp = setup.compensator
     command = setup.controller.start(0.0, setup.t_final)
-    rhs, u = _compensated_loop(setup, command, comp)
+    rhs = _compensated_loop(setup, command, comp)
     w0 = np.asarray(comp.initial_state(), dtype=float).reshape(-1)
     if w0.size != comp.n_states:
         raise ValueError(f"compensator: {w0.size} initial states, n_states = {comp.n_states}")
     x0 = np.concatenate([np.asarray(setup.x0, dtype=float), w0])
-    sol = _integrate(setup, rhs, x0, u, command)
+    sol = _integrate(setup, rhs, x0, command)
     *on_grid, extra = _resample_compensated(setup, sol, command, comp)
     describe = getattr(comp, "describe", None)
     config = _config(
@@ -613,35 +817,47 @@ def _run_compensated(setup: Setup) -> SimulationResult:
 def simulate(
     controller: str = "noc3",
     friction="lugre",
-    x0=PAPER_X0,
+    x0=None,
     t_final: float = 30.0,
     **options,
 ) -> SimulationResult:
-    """Simulate the closed loop: a generated controller on the SIPC with friction.
+    """Simulate the closed loop: a generated controller on its plant with friction.
 
     Parameters
     ----------
-    controller : ``lqr``, ``noc3``, ``noc5``, ``eq19`` or a full name (``sipc_noc3``).
-    friction : model name (``none``, ``classic``, ``exponential``, ``lugre``, ``dahl``,
-        ``karnopp``) or a :mod:`sim.friction` model.
-    x0 : initial state ``[X, theta, Xdot, thetadot]``. t_final : end time (s), > 0.
-    q, r : weights (diagonal of Q, scalar R); default the generated set's ``Q = I4, R = 1``.
-        Other weights are synthesised on demand into the cache (a separate ``synth`` process).
+    controller : a name the folder holds (``furuta_noc3``), or ``lqr``, ``nocD``, ``eq19``
+        (degree and method) with the weights ``q``, ``r``, for the folder's plant.
+    friction : for a plant with one contact a model name (``none``, ``classic``,
+        ``exponential``, ``lugre``, ``dahl``, ``karnopp``) or a :mod:`sim.friction` model;
+        for any plant ``{contact: name or model}`` (contacts not named: no friction).
+    x0 : initial state, n entries in the order of the plant's states (default the plant's
+        ``initial_state``; the SIPC's is the paper's ``[0, 0.3488, 0, 0]``).
+    t_final : end time (s), > 0.
+    q, r : weights (diagonals of Q and R); default the folder's identity weights. For the
+        SIPC other weights are synthesised on demand into the cache (a separate ``synth``
+        process); for other plants the folder must hold them.
     sample_time : zero-order hold period (s); None for continuous-time feedback.
     delay : one-sample computation delay (needs ``sample_time``).
-    cart_mass_scale, pendulum_mass_scale : true masses relative to the design (e.g. 1.2, 1.1).
-    disturbance : ``"pulse:START:END:AMPLITUDE"`` (``+`` joins several) or a Disturbance.
-    saturation : actuator limit (N) or None. friction_params : overrides of Table 2.
-    smoothing_width : replace ``sign(v)`` by ``tanh(v / width)`` (no true sticking).
-    design : design model, ``"frictionless"`` (section 2C) or ``"viscous"`` (``Fv Xdot`` in the
-        design; controllers synthesised on demand on ``sipc_viscous``).
-    z0 : initial bristle state. rtol, atol, method, max_step : solver settings (method None:
-        DOP853 for the switching and frictionless paths, LSODA for LuGre, Dahl and smoothed
-        models; ``max_step`` bounds the resampling error, see ``MAX_STEP``).
+    parameters : true plant parameters by name (default the controller's design values).
+    parameter_scales : true parameter / design parameter by name (``{"M1": 1.2, "M2": 1.1}``).
+    disturbance : ``"pulse:START:END:AMPLITUDE"`` (``+`` joins several) or a Disturbance,
+        added to the input ``disturbance_input`` (a name; default the first input).
+    saturation : actuator limit, one for every input or one per input, or None.
+    friction_params : overrides of the friction parameters by name: ``{name: value}`` for a
+        plant with one contact, ``{contact: {name: value}}`` for any; the defaults are the
+        contact's manifest parameters (those the model has), then the model's own (Table 2).
+    smoothing_width : replace ``sign(v)`` by ``tanh(v / width)`` at every static contact (no
+        true sticking).
+    design : the SIPC's design model, ``"frictionless"`` (section 2C) or ``"viscous"``
+        (``Fv Xdot`` in the design; controllers synthesised on demand on ``sipc_viscous``).
+    z0 : initial bristle state of every dynamic contact. rtol, atol, method, max_step : solver
+        settings (method None: DOP853 for the switching and frictionless paths, LSODA when a
+        contact is LuGre, Dahl or smoothed; ``max_step`` bounds the resampling error).
     output_step : uniform output grid step (s). bound : divergence threshold on ``max |x_i|``.
-    engine : ``"auto"`` (compiled kernel when it can run the configuration, else reference),
-        ``"compiled"``, ``"reference"``, or ``"c"`` / ``"casadi"`` (reference, evaluating the
-        generated functions via ctypes or CasADi); see :mod:`sim.engine`.
+    engine : ``"auto"`` (compiled kernel when it can run the configuration, else reference;
+        the choice and the reason are in ``result.config["solver"]``), ``"compiled"``,
+        ``"reference"``, or ``"c"`` / ``"casadi"`` (reference, evaluating the generated
+        functions via ctypes or CasADi); see :mod:`sim.engine`.
     generated : folder of generated artefacts (default ``$HJB_GENERATED`` or ``generated/``).
     compensator : a friction compensator (module docstring; :func:`sim.compensators.build`).
 

@@ -1,4 +1,4 @@
-"""Simulation of a plant whose slider rubs on the ground: true stick-slip, not chattering.
+"""Simulation of a plant with friction at k contacts: true stick-slip per contact, not chattering.
 
 Method
 ------
@@ -17,6 +17,19 @@ principle", CACSD 1999):
   acceleration is ``a(x) + b(x) (u - F)`` (affine in the applied force; ``a``, ``b`` from two
   evaluations of ``rhs``). Events: ``F_req`` crosses ``+limit`` (to ``FORWARD``) or
   ``-limit`` (to ``BACKWARD``), ``limit = friction.breakaway_force``.
+
+Several contacts (contract A of issue 13): each contact ``i`` has its velocity state ``v_i`` and
+its force ``F_i``, entering the dynamics ``xdot = rhs(t, x, F)`` wherever the plant has it. The
+contact accelerations are affine in the forces, ``vdot = a(x) + B(x) F`` (exact: the forces
+enter linearly), so with a set ``S`` of contacts held at rest the holding forces solve
+``B_SS F_S = -(a_S + B_S,rest F_rest)``; ``B``'s columns come from ``|S| + 1`` evaluations of
+``rhs``. Each static contact has its own mode and its own events (its velocity reaching 0, its
+holding force crossing ``±limit_i``). When contacts come to rest together, or one's holding
+force changes because another stuck or broke away, the modes are decided by an active-set
+rule: hold every candidate, then release the one whose holding force exceeds its limit by the
+largest ratio, in the direction of that force, and re-solve, until every held contact holds
+(for one contact this is the rule below). A Karnopp contact in its band is held the same way,
+its force clipped to ``±Fs`` (the clipped ones are fixed and the rest re-solved).
 
 Unlike Modelica there are no separate "start forward/backward" modes: a slip mode entered from
 rest uses ``h(0)``, which equals ``limit`` for both models, so the acceleration grows from zero
@@ -47,6 +60,9 @@ construction (``dF/dv = Fc / width``).
 Statuses: ``"ok"`` (reached the end), ``"fell"`` (``stop(t, x)`` crossed zero upwards),
 ``"diverged"`` (non-finite state, or ``max |x_i|`` reached ``bound``), ``"chattering"``,
 ``"failed"`` (solver failure, or more than ``max_events`` mode switches).
+
+:func:`simulate_contacts` is the k-contact integrator; :func:`simulate` the single-slider form
+(``rhs(t, x, u - F)``) of the earlier interface, kept for its callers.
 """
 
 from __future__ import annotations
@@ -56,36 +72,49 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from sim.friction import Karnopp, NoFriction
-
 __all__ = [
     "BACKWARD",
     "CONTINUOUS",
     "FORWARD",
     "STUCK",
+    "Contact",
+    "ContactForces",
     "StickSlipResult",
     "simulate",
+    "simulate_contacts",
 ]
 
 BACKWARD = -1
 STUCK = 0
 FORWARD = 1
-#: Mode reported by the continuous (non-switching) integration path.
+#: Mode reported for a contact whose model does not switch (dynamic, smoothed, Karnopp, none).
 CONTINUOUS = 2
 
 
 @dataclass(frozen=True)
+class Contact:
+    """A friction site for :func:`simulate_contacts`: the index of its velocity in ``x``, its
+    friction model (:mod:`sim.friction`) and a name (for messages)."""
+
+    velocity_index: int
+    model: object
+    name: str = "contact"
+
+
+@dataclass(frozen=True)
 class StickSlipResult:
-    """Outcome of :func:`simulate`.
+    """Outcome of :func:`simulate_contacts` (or :func:`simulate`).
 
     Attributes
     ----------
     t : (N,) times. Instants of mode switches and breakpoints appear twice: the left and the
         right limit (the state is continuous, mode and friction force may jump).
-    x : (N, n) plant states, one row per time.
-    z : (N,) bristle state of a dynamic model, else None.
-    mode : (N,) int, ``FORWARD``, ``STUCK``, ``BACKWARD`` or ``CONTINUOUS``.
-    friction : (N,) friction force ``F`` (the slider feels ``u - F``).
+    x : (N, n) states, one row per time.
+    z : (N, n_z) internal states of the dynamic friction models (in contact order), else None
+        (:func:`simulate`: (N,)).
+    mode : (N, k) int per contact, ``FORWARD``, ``STUCK``, ``BACKWARD`` or ``CONTINUOUS``
+        (:func:`simulate`: (N,)).
+    friction : (N, k) contact forces ``F`` (:func:`simulate`: (N,); the slider feels ``u - F``).
     status : ``"ok"``, ``"fell"``, ``"diverged"``, ``"chattering"`` or ``"failed"``.
     message : one line explaining the status.
     event_times : (K,) times of mode switches.
@@ -108,145 +137,229 @@ class StickSlipResult:
         return int(self.event_times.size)
 
 
-class _Plant:
-    """The plant with its slider, input and the affine split of the slider acceleration."""
-
-    def __init__(self, rhs, u, position_index, velocity_index):
-        self.rhs = rhs
-        self._u = u if callable(u) else (lambda t, x, _u=float(u): _u)
-        self.pi = position_index
-        self.vi = velocity_index
-        self.window = (-np.inf, np.inf)
-
-    def segment(self, start, end):
-        """Evaluate the input strictly inside ``(start, end)`` from now on.
-
-        The integrator evaluates the right-hand side at the segment's ends; an input with a jump
-        at a breakpoint must give its value from inside the segment there, whichever side of
-        the jump the user's ``u`` assigns the breakpoint itself to.
-        """
-        self.window = (np.nextafter(start, np.inf), np.nextafter(end, -np.inf))
-
-    def input(self, t, x):
-        lo, hi = self.window
-        return float(self._u(min(max(t, lo), hi), x))
-
-    def xdot(self, t, x, applied):
-        return np.asarray(self.rhs(t, x, applied), dtype=float)
-
-    def affine(self, t, x):
-        """``(a, b)``: slider acceleration ``a + b * applied``."""
-        a = self.xdot(t, x, 0.0)[self.vi]
-        b = self.xdot(t, x, 1.0)[self.vi] - a
-        if not b > 0.0:
-            raise ValueError(
-                f"slider acceleration must increase with the applied force (b = {b!r} at t = {t})"
-            )
-        return a, b
-
-    def sticking_force(self, t, x):
-        """Friction that holds the slider at rest: ``F_req = u + a/b``."""
-        a, b = self.affine(t, x)
-        return self.input(t, x) + a / b
-
-
-def _decide(f_req: float, limit: float) -> int:
-    """Mode of a slider at rest: STUCK iff ``|F_req| < limit`` (strict)."""
-    if abs(f_req) < limit:
-        return STUCK
-    return FORWARD if f_req >= 0.0 else BACKWARD
-
-
 def _event(fun, direction):
     fun.terminal = True
     fun.direction = direction
     return fun
 
 
-class _Hybrid:
-    """Mode-wise right-hand sides, events and friction of a static model.
+class _Loop:
+    """The plant ``xdot = rhs(t, x, F)`` with its contacts: forces, holding forces, modes.
 
-    The integrated state is ``[x, J]`` with ``J' = F`` (the friction impulse). ``J`` is not
-    reported: it is there so that the step-size control resolves the variation of ``F``.
-    While stuck, the plant state may not move at all (a block under a varying force), and
-    without ``J`` the error estimate would vanish, the steps grow without bound, and an
-    excursion of ``F_req`` past the limit could fall between two steps unseen.
+    The integrated vector is ``y = [x, z, J]``: the ``n`` states, the dynamic models' states
+    ``z`` and, per switching contact, ``J' = F`` (the friction impulse). ``J`` is not reported:
+    it is there so that the step-size control resolves the variation of ``F``. While stuck,
+    the plant state may not move at all (a block under a varying force), and without ``J`` the
+    error estimate would vanish, the steps grow without bound, and an excursion of ``F_req``
+    past the limit could fall between two steps unseen.
     """
 
-    def __init__(self, plant: _Plant, friction):
-        self.plant = plant
-        self.friction = friction
-        self.limit = float(friction.breakaway_force)
+    def __init__(self, rhs, contacts, n):
+        self.rhs, self.contacts, self.n = rhs, tuple(contacts), n
+        self.k = len(self.contacts)
+        self.v = np.array([c.velocity_index for c in self.contacts], dtype=int)
+        self.switching = [i for i, c in enumerate(self.contacts) if c.model.sticks]
+        self.limit = np.array([float(c.model.breakaway_force) for c in self.contacts])
+        self.z_slices, start = [], n
+        for c in self.contacts:
+            self.z_slices.append(slice(start, start + c.model.n_states))
+            start += c.model.n_states
+        self.n_z = start - n
+        self.window = (-np.inf, np.inf)
+        self._memo = None
 
-    def slip_force(self, mode, x):
-        v = x[self.plant.vi]
-        return mode * float(self.friction.sliding_magnitude(v)) + self.friction.Fv * v
+    # --------------------------------------------------------------- evaluation
+    def segment(self, start, end):
+        """Evaluate the right-hand side strictly inside ``(start, end)`` from now on.
 
-    def force(self, mode, t, x):
-        if mode == STUCK:
-            return self.plant.sticking_force(t, x)
-        return self.slip_force(mode, x)
+        The integrator evaluates the right-hand side at the segment's ends; an input with a jump
+        at a breakpoint must give its value from inside the segment there, whichever side of
+        the jump the input assigns the breakpoint itself to.
+        """
+        self.window = (np.nextafter(start, np.inf), np.nextafter(end, -np.inf))
+        self._memo = None  # the forces at a breakpoint differ on its two sides
 
-    def fun(self, mode):
-        p = self.plant
-        if mode == STUCK:
+    def xdot(self, t, x, F):
+        lo, hi = self.window
+        return np.asarray(self.rhs(min(max(t, lo), hi), x, F), dtype=float)
 
-            def stuck(t, xj):
-                x = xj[:-1]
-                a, b = p.affine(t, x)
-                d = p.xdot(t, x, -a / b)
-                d[p.pi] = 0.0
-                d[p.vi] = 0.0
-                return np.append(d, p.input(t, x) + a / b)
+    def _hold(self, t, x, F, held):
+        """Forces at the contacts ``held`` that keep their velocities still, the others at
+        ``F``: ``B_SS F_S = -(a_S + B_S,rest F_rest)``, ``B`` from ``|S| + 1`` evaluations,
+        then one Newton step on the residual (one more evaluation)."""
+        base_f = F.copy()
+        base_f[held] = 0.0
+        rows = self.v[held]
+        base = self.xdot(t, x, base_f)[rows]
+        B = np.empty((len(held), len(held)))
+        for j, i in enumerate(held):
+            f = base_f.copy()
+            f[i] = 1.0
+            B[:, j] = self.xdot(t, x, f)[rows] - base
+        if not np.all(np.diag(B) < 0.0):
+            bad = self.contacts[held[int(np.argmax(np.diag(B) >= 0.0))]].name
+            raise ValueError(
+                f"contact {bad}: its acceleration must decrease with its friction force "
+                f"(dvdot/dF = {np.diag(B).max()!r} at t = {t})"
+            )
+        held_f = base_f.copy()
+        held_f[held] = np.linalg.solve(B, -base)
+        # one Newton refinement on the residual acceleration: a block pushed below breakaway
+        # is held by exactly the push, not by the push plus a rounding error of B
+        residual = self.xdot(t, x, held_f)[rows]
+        return held_f[held] - np.linalg.solve(B, residual)
 
-            return stuck
+    def forces(self, t, y, modes):
+        """Contact forces ``F`` (k,) at ``y`` in ``modes``: slip forces, continuous models'
+        forces, and the holding forces of the stuck contacts (and of Karnopp contacts in their
+        band, clipped to ``±Fs``)."""
+        key = (t, y.tobytes(), tuple(modes))
+        if self._memo is not None and self._memo[0] == key:
+            return self._memo[1].copy()
+        x = y[: self.n]
+        F = np.zeros(self.k)
+        held, band = [], []
+        for i, c in enumerate(self.contacts):
+            v = x[self.v[i]]
+            model = c.model
+            if model.sticks:
+                if modes[i] == STUCK:
+                    held.append(i)
+                else:
+                    F[i] = modes[i] * float(model.sliding_magnitude(v)) + model.Fv * v
+            elif model.holds_in_band(v):
+                held.append(i)
+                band.append(i)
+            else:
+                F[i] = float(
+                    model.continuous_force(v, y[self.z_slices[i]][0] if model.n_states else None)
+                )
+        while held:
+            F[held] = self._hold(t, x, F, held)
+            over = [i for i in band if abs(F[i]) > self.limit[i]]
+            if not over:
+                break
+            worst = max(over, key=lambda i: abs(F[i]) / self.limit[i])
+            F[worst] = float(np.clip(F[worst], -self.limit[worst], self.limit[worst]))
+            held.remove(worst)
+            band.remove(worst)
+        self._memo = (key, F.copy())
+        return F
 
-        def slipping(t, xj):
-            x = xj[:-1]
-            f = self.slip_force(mode, x)
-            return np.append(p.xdot(t, x, p.input(t, x) - f), f)
+    def derivative(self, t, y, modes):
+        """``y' = [xdot, z', J']`` in ``modes``; stuck contacts' velocities held at exactly 0."""
+        F = self.forces(t, y, modes)
+        x = y[: self.n]
+        d = self.xdot(t, x, F)
+        for i in self.switching:
+            if modes[i] == STUCK:
+                d[self.v[i]] = 0.0
+        out = [d]
+        for i, c in enumerate(self.contacts):
+            if c.model.n_states:
+                zi = y[self.z_slices[i]][0]
+                out.append([float(c.model.state_derivative(x[self.v[i]], zi))])
+        out.append(F[self.switching])
+        return np.concatenate(out)
 
-        return slipping
+    def fun(self, modes):
+        modes = tuple(modes)
+        return lambda t, y: self.derivative(t, y, modes)
 
-    def events(self, mode, from_rest_at=None):
-        """Exit events of ``mode``. ``from_rest_at``: the time a slip starts from rest (v = 0
-        there); its end is where v returns to 0 after the slip got under way, not that start
-        (the event reads ``mode`` at it, and v after it)."""
-        p, limit = self.plant, self.limit
-        if mode == STUCK:
-            return [
-                _event(lambda t, xj: p.sticking_force(t, xj[:-1]) - limit, 1.0),
-                _event(lambda t, xj: -p.sticking_force(t, xj[:-1]) - limit, 1.0),
-            ]
-        if from_rest_at is None:
-            return [_event(lambda t, xj: xj[p.vi], -float(mode))]
-        start = from_rest_at
-        return [_event(lambda t, xj: xj[p.vi] if t > start else float(mode), -float(mode))]
+    def events(self, modes, start, y):
+        """Exit events of ``modes`` and what each means: ``(functions, [(contact, exit)])``.
+
+        Stuck contact ``i``: its holding force crosses ``+limit`` (exit FORWARD) or ``-limit``
+        (BACKWARD). Slipping contact ``i``: its velocity returns to 0 (exit None: decided at
+        rest); for a slip that starts from rest at ``start`` (v = 0 there), not at that start.
+        """
+        modes = tuple(modes)
+        funs, meaning = [], []
+        for i in self.switching:
+            vi, limit = self.v[i], self.limit[i]
+            if modes[i] == STUCK:
+                funs.append(_event(lambda t, y, i=i, L=limit: self.forces(t, y, modes)[i] - L, 1.0))
+                meaning.append((i, FORWARD))
+                funs.append(
+                    _event(lambda t, y, i=i, L=limit: -self.forces(t, y, modes)[i] - L, 1.0)
+                )
+                meaning.append((i, BACKWARD))
+            elif y[vi] == 0.0:
+                m = float(modes[i])
+                funs.append(_event(lambda t, y, vi=vi, m=m: y[vi] if t > start else m, -m))
+                meaning.append((i, None))
+            else:
+                funs.append(_event(lambda t, y, vi=vi: y[vi], -float(modes[i])))
+                meaning.append((i, None))
+        return funs, meaning
+
+    def settle(self, t, y, modes, fixed=()):
+        """Modes of the stuck contacts, and of the ``STUCK`` candidates just come to rest,
+        decided by the active-set rule (module docstring); ``fixed``: contacts whose new mode
+        is already known (an exit event fixed it). Zeroes the velocities held at rest."""
+        modes = list(modes)
+        while True:
+            stuck = [i for i in self.switching if modes[i] == STUCK and i not in fixed]
+            for i in stuck:
+                y[self.v[i]] = 0.0
+            if not stuck:
+                return tuple(modes)
+            F = self.forces(t, y, modes)
+            ratio = {i: abs(F[i]) / self.limit[i] if self.limit[i] > 0 else np.inf for i in stuck}
+            worst = max(stuck, key=lambda i: ratio[i])
+            if ratio[worst] < 1.0:  # strict: both exit events start strictly negative
+                return tuple(modes)
+            modes[worst] = FORWARD if F[worst] >= 0.0 else BACKWARD
+
+    def initial_modes(self, t, y):
+        modes = [CONTINUOUS] * self.k
+        for i in self.switching:
+            v = y[self.v[i]]
+            modes[i] = FORWARD if v > 0.0 else BACKWARD if v < 0.0 else STUCK
+        return self.settle(t, y, modes)
+
+
+class ContactForces:
+    """The contact forces the integrator uses, at given rows (for an output grid).
+
+    ``at(rhs, t, x, z, modes)``: ``F`` (k,) at state ``x`` (n,), internal states ``z`` (or
+    None) and ``modes`` (k,), with ``rhs(t, x, F)`` the plant at that row's inputs.
+    """
+
+    def __init__(self, contacts, n: int):
+        self._loop = _Loop(None, contacts, n)
+
+    def at(self, rhs, t, x, z, modes) -> np.ndarray:
+        loop = self._loop
+        loop.rhs, loop._memo = rhs, None
+        y = np.concatenate([np.asarray(x, float), [] if z is None else np.asarray(z, float)])
+        return loop.forces(float(t), y, tuple(int(m) for m in modes))
 
 
 class _Trace:
     """Accumulates the output of successive integration segments."""
 
-    def __init__(self, method):
-        self.method = method
+    def __init__(self, method, loop: _Loop):
+        self.method, self.loop = method, loop
         self.t, self.x, self.z, self.mode, self.force, self.events = [], [], [], [], [], []
 
-    def add(self, t, x, mode, force, z=None):
+    def add(self, t, y, modes, force):
+        n, nz = self.loop.n, self.loop.n_z
         self.t.append(float(t))
-        self.x.append(np.array(x, dtype=float))
-        self.mode.append(mode)
-        self.force.append(float(force))
-        if z is not None:
-            self.z.append(float(z))
+        self.x.append(np.array(y[:n], dtype=float))
+        self.mode.append(tuple(modes))
+        self.force.append(np.asarray(force, dtype=float).reshape(self.loop.k))
+        if nz:
+            self.z.append(np.array(y[n : n + nz], dtype=float))
 
     def finish(self, status, message) -> StickSlipResult:
-        n = self.x[0].size if self.x else 0
+        rows, loop = len(self.t), self.loop
         return StickSlipResult(
             t=np.asarray(self.t, dtype=float),
-            x=np.asarray(self.x, dtype=float).reshape(len(self.t), n),
-            z=np.asarray(self.z, dtype=float) if self.z else None,
-            mode=np.asarray(self.mode, dtype=int),
-            friction=np.asarray(self.force, dtype=float),
+            x=np.asarray(self.x, dtype=float).reshape(rows, loop.n),
+            z=np.asarray(self.z, dtype=float).reshape(rows, loop.n_z) if loop.n_z else None,
+            mode=np.asarray(self.mode, dtype=int).reshape(rows, loop.k),
+            friction=np.asarray(self.force, dtype=float).reshape(rows, loop.k),
             status=status,
             message=message,
             event_times=np.asarray(self.events, dtype=float),
@@ -290,11 +403,11 @@ class _Budget:
         except _BudgetSpentError:
             return None
 
-    def exhausted(self, trace: _Trace, t, x, z=None) -> StickSlipResult:
+    def exhausted(self, trace: _Trace, t, y, modes) -> StickSlipResult:
         """The run's result: status ``"failed"``, its rows up to the segment that ran out (the
         state at ``t`` if none was recorded)."""
         if not trace.t:
-            trace.add(t, x, CONTINUOUS, np.nan, z)
+            trace.add(t, y, modes, np.full(trace.loop.k, np.nan))
         return trace.finish(
             "failed",
             f"step budget of {self.limit} right-hand-side evaluations (max_evaluations) spent "
@@ -317,47 +430,29 @@ def _solver_trouble(sol, n_mode_events=0):
     return None
 
 
-class _Continuous:
-    """Right-hand side and friction of a model needing no mode switching."""
-
-    def __init__(self, plant: _Plant, friction):
-        self.plant = plant
-        self.friction = friction
-        self.n_z = friction.n_states
-
-    def force(self, t, xz):
-        p, fr = self.plant, self.friction
-        x = xz[: xz.size - self.n_z]
-        v = x[p.vi]
-        if fr.is_dynamic:
-            return float(fr.force(v, xz[-1]))
-        if isinstance(fr, NoFriction):
-            return 0.0
-        if isinstance(fr, Karnopp):
-            return float(fr.band_force(v, p.sticking_force(t, x)))
-        return float(fr.slip_force(v))
-
-    def fun(self, t, xz):
-        p, fr = self.plant, self.friction
-        x = xz[: xz.size - self.n_z]
-        d = p.xdot(t, x, p.input(t, x) - self.force(t, xz))
-        if self.n_z:
-            d = np.append(d, fr.state_derivative(x[p.vi], xz[-1]))
-        return d
+def _initial_z(contacts, z0) -> np.ndarray:
+    """Internal states at t0: ``z0`` one number for every dynamic contact, or one per
+    internal state (in contact order)."""
+    n_z = sum(c.model.n_states for c in contacts)
+    values = np.atleast_1d(np.asarray(z0, dtype=float)).ravel()
+    if values.size == 1:
+        return np.full(n_z, float(values[0]))
+    if values.size != n_z:
+        raise ValueError(
+            f"z0: expected 1 or {n_z} values (internal friction states), got {values.size}"
+        )
+    return values
 
 
-def simulate(
+def simulate_contacts(
     rhs: Callable,
     x0: Sequence[float],
     t_span: tuple[float, float],
-    friction,
+    contacts: Sequence[Contact],
     *,
-    u: Callable | float,
-    position_index: int,
-    velocity_index: int,
     breakpoints: Sequence[float] = (),
     stop: Callable | None = None,
-    z0: float = 0.0,
+    z0=0.0,
     rtol: float = 1e-9,
     atol: float = 1e-12,
     method: str | None = None,
@@ -368,151 +463,165 @@ def simulate(
     bound: float = 1e8,
     max_evaluations: int | None = None,
 ) -> StickSlipResult:
-    """Simulate ``xdot = rhs(t, x, u(t, x) - F)`` with friction ``F`` on the slider.
+    """Simulate ``xdot = rhs(t, x, F)`` with friction forces ``F`` at the ``contacts``.
 
     Parameters
     ----------
-    rhs : ``rhs(t, x, applied) -> xdot``; ``applied`` is the net horizontal force on the
-        slider, ``u - F``. The slider acceleration must be affine in it with positive slope.
-    x0 : initial plant state. t_span : ``(t0, tf)``.
-    friction : a model of :mod:`sim.friction`.
-    u : input force ``u(t, x)`` (N), or a constant.
-    position_index, velocity_index : slider position and velocity in ``x``.
-    breakpoints : times where ``u`` is discontinuous; integration restarts there.
+    rhs : ``rhs(t, x, F) -> xdot``, ``F`` the (k,) contact forces (each opposing its contact's
+        velocity); each contact's acceleration must be affine in ``F`` and decrease with its
+        own force. Inputs (controller, disturbance) are inside ``rhs``.
+    x0 : initial state. t_span : ``(t0, tf)``.
+    contacts : :class:`Contact` per friction site (any number, also none).
+    breakpoints : times where ``rhs`` is discontinuous in ``t``; integration restarts there.
     stop : ``stop(t, x) -> float``; the run ends with status ``"fell"`` when it crosses zero
-        upwards (e.g. ``abs(theta) - pi/2``).
-    z0 : initial bristle state of a dynamic model.
-    rtol, atol, method, max_step : passed to :func:`scipy.integrate.solve_ivp`.
+        upwards (e.g. ``abs(theta) - pi/2``, the plant's failure margin).
+    z0 : initial internal state of the dynamic models: one number for all, or one each.
+    rtol, atol, method, max_step : passed to :func:`scipy.integrate.solve_ivp`; ``method``
+        None: LSODA if a contact is dynamic or smoothed, else DOP853.
     chatter_events, chatter_window : ``chatter_events`` switches within ``chatter_window``
         seconds mean chattering.
     max_events : upper bound on the number of mode switches.
     bound : the run ends with status ``"diverged"`` when ``max |x_i|`` reaches it (or
         already exceeds it at ``t0``; a non-finite ``x0`` too).
     max_evaluations : budget of right-hand-side evaluations by the solver over the run; a run
-        that needs more ends with status ``"failed"`` (e.g. a stiff loop on an explicit
-        method, whose steps shrink without end); None: :data:`MAX_EVALUATIONS`.
+        that needs more ends with status ``"failed"``; None: :data:`MAX_EVALUATIONS`.
 
     Returns
     -------
     StickSlipResult
     """
-    plant = _Plant(rhs, u, int(position_index), int(velocity_index))
     x = np.array(x0, dtype=float)
     n = x.size
+    contacts = tuple(contacts)
+    loop = _Loop(rhs, contacts, n)
     t0, tf = float(t_span[0]), float(t_span[1])
     if not tf > t0:
         raise ValueError(f"t_span must be increasing, got {t_span!r}")
     ends = sorted({float(b) for b in breakpoints if t0 < b < tf}) + [tf]
     # Guards end the run: index 0 is divergence, index 1 (if any) the user's stop condition.
-    guards = [_event(lambda t, xa: float(np.max(np.abs(xa[:n]))) - bound, 1.0)]
+    guards = [_event(lambda t, y: float(np.max(np.abs(y[:n]))) - bound, 1.0)]
     if stop is not None:
-        guards.append(_event(lambda t, xa: float(stop(t, xa[:n])), 1.0))
-    switching = not (
-        friction.is_dynamic or friction.is_smoothed or isinstance(friction, Karnopp | NoFriction)
-    )
+        guards.append(_event(lambda t, y: float(stop(t, y[:n])), 1.0))
     if method is None:
-        method = "LSODA" if friction.is_dynamic or friction.is_smoothed else "DOP853"
+        stiff = any(c.model.is_dynamic or c.model.is_smoothed for c in contacts)
+        method = "LSODA" if stiff else "DOP853"
     options = dict(method=method, rtol=rtol, atol=atol, max_step=max_step)
-    trace = _Trace(method)
-    z_start = float(z0) if friction.is_dynamic else None  # the row of a run that ends at t0
+    trace = _Trace(method, loop)
+    y = np.concatenate([x, _initial_z(contacts, z0), np.zeros(len(loop.switching))])
+    unknown = np.full(loop.k, np.nan)
+    idle = tuple(CONTINUOUS for _ in contacts)
     if not (np.all(np.isfinite(x)) and np.max(np.abs(x), initial=0.0) <= bound):
-        trace.add(t0, x, CONTINUOUS, np.nan, z_start)
+        trace.add(t0, y, idle, unknown)
         return trace.finish("diverged", f"the state at t0 = {t0:.6g} is beyond the bound {bound:g}")
-    options["budget"] = _Budget(
-        int(MAX_EVALUATIONS if max_evaluations is None else max_evaluations)
-    )
+    budget = _Budget(int(MAX_EVALUATIONS if max_evaluations is None else max_evaluations))
     if stop is not None and stop(t0, x) >= 0.0:
-        trace.add(t0, x, CONTINUOUS, np.nan, z_start)
+        trace.add(t0, y, idle, unknown)
         return trace.finish("fell", f"stop condition already holds at t0 = {t0:.6g}")
-    if switching:
-        limits = (chatter_events, chatter_window, max_events)
-        return _run_hybrid(_Hybrid(plant, friction), x, t0, ends, guards, options, trace, limits)
-    return _run_continuous(_Continuous(plant, friction), x, z0, t0, ends, guards, options, trace)
+    limits = (chatter_events, chatter_window, max_events)
+    return _run(loop, y, t0, ends, guards, options, trace, budget, limits)
 
 
-def _run_hybrid(h: _Hybrid, x, t, ends, guards, options, trace: _Trace, limits):
-    budget = options.pop("budget")
+def _run(loop: _Loop, y, t, ends, guards, options, trace: _Trace, budget: _Budget, limits):
     chatter_events, chatter_window, max_events = limits
-    vi = h.plant.vi
     events = trace.events
 
-    def at_rest_mode(t_, x_):
-        x_[vi] = 0.0
-        return _decide(h.plant.sticking_force(t_, x_), h.limit)
-
-    def switch(t_, x_, new=None):
-        """Record a switch of the slider, now at rest; return the new mode and any trouble.
-
-        ``new`` is given when leaving STUCK: the exit event that fired fixes the direction,
-        whatever the sign of ``|F_req| - limit`` at the located root (it may sit a rounding
-        error before the crossing; re-deciding there would re-enter STUCK at the same instant).
-        """
-        if new is None:
-            new = at_rest_mode(t_, x_)
-        else:
-            x_[vi] = 0.0
-        trace.add(t_, x_, new, h.force(new, t_, x_))
+    def switch(t_, y_, modes):
+        """Record a mode switch at ``t_`` (the right limit); return any trouble."""
+        trace.add(t_, y_, modes, loop.forces(t_, y_, modes))
         events.append(t_)
         if len(events) > max_events:
-            return new, ("failed", f"more than {max_events} mode switches by t = {t_:.6g}")
+            return "failed", f"more than {max_events} mode switches by t = {t_:.6g}"
         if len(events) >= chatter_events:
             span = events[-1] - events[-chatter_events]
             if span <= chatter_window:
-                return new, (
+                return (
                     "chattering",
                     f"{chatter_events} mode switches within {span:.3g} s at t = {t_:.6g}",
                 )
-        return new, None
+        return None
 
-    v0 = x[vi]
-    mode = FORWARD if v0 > 0.0 else BACKWARD if v0 < 0.0 else at_rest_mode(t, x)
+    loop.segment(t, ends[0])
+    modes = loop.initial_modes(t, y)
     for end in ends:
-        h.plant.segment(t, end)
-        if mode == STUCK and at_rest_mode(t, x) != STUCK:  # input jumped at a breakpoint
-            mode, trouble = switch(t, x)
-            if trouble:
-                return trace.finish(*trouble)
+        loop.segment(t, end)
+        if STUCK in modes:  # the input may have jumped at a breakpoint
+            new = loop.settle(t, y, modes)
+            if new != modes:
+                modes = new
+                trouble = switch(t, y, modes)
+                if trouble:
+                    return trace.finish(*trouble)
         while t < end:
-            mode_events = h.events(mode, t if mode != STUCK and x[vi] == 0.0 else None)
-            sol = budget.solve(
-                h.fun(mode), (t, end), np.append(x, 0.0), events=mode_events + guards, **options
-            )
+            mode_events, meaning = loop.events(modes, t, y)
+            sol = budget.solve(loop.fun(modes), (t, end), y, events=mode_events + guards, **options)
             if sol is None:
-                return budget.exhausted(trace, t, x)
-            for k in range(sol.t.size):
-                xk = sol.y[:-1, k]
-                trace.add(sol.t[k], xk, mode, h.force(mode, sol.t[k], xk))
+                return budget.exhausted(trace, t, y, modes)
+            for j in range(sol.t.size):
+                yj = sol.y[:, j]
+                trace.add(sol.t[j], yj, modes, loop.forces(sol.t[j], yj, modes))
             trouble = _solver_trouble(sol, len(mode_events))
             if trouble:
                 return trace.finish(*trouble)
-            t, x = float(sol.t[-1]), sol.y[:-1, -1].copy()
+            t, y = float(sol.t[-1]), sol.y[:, -1].copy()
             if sol.status != 1:
                 break
             # A switch back to the same slipping mode (force exactly at the limit) is still
             # counted, so that a degenerate restart loop ends as "chattering", not forever.
-            exit_to = None
-            if mode == STUCK:
-                exit_to = FORWARD if sol.t_events[0].size else BACKWARD
-            mode, trouble = switch(t, x, exit_to)
+            fired = [meaning[j] for j in range(len(mode_events)) if sol.t_events[j].size]
+            new, fixed = list(modes), []
+            for i, exit_to in fired:
+                if exit_to is None:  # came to rest: a candidate for sticking
+                    new[i] = STUCK
+                else:  # the exit event fixes the direction, whatever the located root's sign
+                    new[i] = exit_to
+                    fixed.append(i)
+                    y[loop.v[i]] = 0.0
+            modes = loop.settle(t, y, new, fixed)
+            trouble = switch(t, y, modes)
             if trouble:
                 return trace.finish(*trouble)
-    return trace.finish("ok", f"reached t = {t:.6g} with {len(events)} mode switches")
-
-
-def _run_continuous(c: _Continuous, x, z0, t, ends, guards, options, trace: _Trace):
-    budget = options.pop("budget")
-    n = x.size
-    xz = np.append(x, float(z0)) if c.n_z else x
-    for end in ends:
-        c.plant.segment(t, end)
-        sol = budget.solve(c.fun, (t, end), xz, events=guards, **options)
-        if sol is None:
-            return budget.exhausted(trace, t, xz[:n], xz[n] if c.n_z else None)
-        for k in range(sol.t.size):
-            z = sol.y[n, k] if c.n_z else None
-            trace.add(sol.t[k], sol.y[:n, k], CONTINUOUS, c.force(sol.t[k], sol.y[:, k]), z)
-        trouble = _solver_trouble(sol)
-        if trouble:
-            return trace.finish(*trouble)
-        t, xz = float(sol.t[-1]), sol.y[:, -1].copy()
+    if loop.switching:
+        return trace.finish("ok", f"reached t = {t:.6g} with {len(events)} mode switches")
     return trace.finish("ok", f"reached t = {t:.6g}")
+
+
+def simulate(
+    rhs: Callable,
+    x0: Sequence[float],
+    t_span: tuple[float, float],
+    friction,
+    *,
+    u: Callable | float,
+    position_index: int | None = None,
+    velocity_index: int,
+    **options,
+) -> StickSlipResult:
+    """Simulate ``xdot = rhs(t, x, u(t, x) - F)`` with friction ``F`` on one slider.
+
+    The single-slider form of :func:`simulate_contacts`: ``rhs(t, x, applied)`` takes the net
+    force ``applied = u - F`` on the slider, whose velocity is ``x[velocity_index]`` (its
+    acceleration must increase with ``applied``); ``u`` is a function ``u(t, x)`` or a
+    constant. ``position_index`` is accepted for the earlier interface and not needed (a
+    stuck slider's position rate is its velocity, held at 0). Other options as
+    :func:`simulate_contacts`. ``mode``, ``friction`` and ``z`` of the result are 1-D.
+    """
+    del position_index
+    force = u if callable(u) else (lambda t, x, _u=float(u): _u)
+
+    def full(t, x, F):
+        return rhs(t, x, float(force(t, x)) - F[0])
+
+    res = simulate_contacts(
+        full, x0, t_span, [Contact(int(velocity_index), friction, "slider")], **options
+    )
+    return StickSlipResult(
+        t=res.t,
+        x=res.x,
+        z=None if res.z is None else res.z[:, 0],
+        mode=res.mode[:, 0],
+        friction=res.friction[:, 0],
+        status=res.status,
+        message=res.message,
+        event_times=res.event_times,
+        method=res.method,
+    )

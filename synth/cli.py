@@ -81,6 +81,14 @@ def _controller_spec(plant, degree, q, r, parameters, method, name):
     )
 
 
+def _with_dynamics(spec) -> list:
+    """``[spec, its plant's dynamics]``: a designed controller's folder holds the plant it was
+    designed on (``PLANT_dynamics``, with its contact forces), so that ``sim`` can run it."""
+    from synth.specs import DynamicsSpec, load_plant
+
+    return [spec, DynamicsSpec(f"{load_plant(spec.plant).name}_dynamics", spec.plant)]
+
+
 def _write(out, specs) -> int:
     from synth.generate import write_generated
 
@@ -120,7 +128,7 @@ def _cmd_design(args) -> int:
         args.method,
         args.name,
     )
-    return _write(args.out, [spec])
+    return _write(args.out, _with_dynamics(spec))
 
 
 def _cmd_generate(args) -> int:
@@ -165,7 +173,7 @@ def _cmd_config(path: str) -> int:
     plant = rebase_plant_spec(plant, Path(path).parent)
     spec = _controller_spec(plant, degree, data.get("q"), data.get("r"), parameters, method, name)
     out = Path(path).parent / data["out"]
-    return _write(out, [spec])
+    return _write(out, _with_dynamics(spec))
 
 
 def _cmd_show(args) -> int:

@@ -28,6 +28,7 @@ __all__ = [
     "TOOL",
     "FolderError",
     "check_file",
+    "contact_dynamics_name",
     "check_folder",
     "marker_bytes",
     "replace_folder",
@@ -35,6 +36,14 @@ __all__ = [
     "write_bytes",
     "write_text",
 ]
+
+
+def contact_dynamics_name(name: str) -> str:
+    """File stem and C name of the dynamics ``name`` with its contact forces and failure margin
+    (:func:`synth.emit.c.contact_dynamics_c`): ``NAME_contacts``. Written here, where the
+    simulator reads it too without importing sympy."""
+    return f"{name}_contacts"
+
 
 #: The marker file of every folder the tool writes.
 MARKER = ".hjb-synth-output.json"

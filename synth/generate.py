@@ -37,7 +37,13 @@ import numpy as np
 from synth import polynomials as poly
 from synth.emit.base import float_literal, versions, wrap_polynomial
 from synth.files import MARKER as FOLDER_MARKER
-from synth.files import FolderError, check_folder, marker_bytes, replace_folder
+from synth.files import (
+    FolderError,
+    check_folder,
+    contact_dynamics_name,
+    marker_bytes,
+    replace_folder,
+)
 from synth.specs import MAX_DEGREE, ControllerSpec, DynamicsSpec, check, load_plant
 from synth.validity import describe as describe_validity
 from synth.validity import estimate as estimate_validity
@@ -209,6 +215,11 @@ def _readme(entries: list[tuple], files: list[str], no_kernel: dict | None = Non
         "  the plant parameters in the order listed below. CasADi: `casadi.Function.load(path)`;",
         "  `NAME.casadi` is `(x) -> u`, `NAME_value.casadi` is `(x) -> V`, dynamics",
         "  `(x, u, p) -> xdot`.",
+        "- With friction (what `sim` integrates): `NAME_contacts.c` has",
+        "  `void NAME_contacts(x, u, p, F, xdot)`, `xdot = f(x, u, p, F)` with `F` the contact",
+        "  forces in the order of the manifest's `contacts`, and `double NAME_contacts_failure(x)`,",
+        "  the failure margin (>= 0: the plant has failed); `NAME_contacts.casadi` is",
+        "  `(x, u, p, F) -> (xdot, g)`.",
         "",
     ]
     for kind, name, payload in entries:
@@ -225,7 +236,9 @@ def _readme(entries: list[tuple], files: list[str], no_kernel: dict | None = Non
             params = ", ".join(
                 f"{with_unit(str(s))} = {float_literal(v)}" for s, v in plant.parameters.items()
             )
-            out += [f"- p = [{', '.join(plant.parameter_names)}], defaults: {params}", ""]
+            out += [f"- p = [{', '.join(plant.parameter_names)}], defaults: {params}"]
+            forces = ", ".join(f"{c.name}: {c.force}" for c in plant.contacts)
+            out += [f"- F = [{forces or 'no contacts'}]", ""]
             continue
         doc = payload
         params = ", ".join(f"{k} = {float_literal(v)}" for k, v in doc["parameters"].items())
@@ -280,8 +293,13 @@ def _kernel_refusal(plant) -> str:
 
 def build_files(specs) -> dict[str, bytes]:
     """File name -> bytes of the whole output folder for ``specs`` (nothing is written)."""
-    from synth.emit.c import controller_c, dynamics_c
-    from synth.emit.casadi import controller_function, dynamics_function, value_function
+    from synth.emit.c import contact_dynamics_c, controller_c, dynamics_c
+    from synth.emit.casadi import (
+        contact_dynamics_function,
+        controller_function,
+        dynamics_function,
+        value_function,
+    )
     from synth.emit.closed_loop import (
         closed_loop_c,
         closed_loop_name,
@@ -312,6 +330,11 @@ def build_files(specs) -> dict[str, bytes]:
             plant = load_plant(spec.plant)
             c, h = dynamics_c(plant, name)
             put(f"{name}.casadi", _casadi_bytes(dynamics_function(plant, name)))
+            full = contact_dynamics_name(name)
+            full_c, full_h = contact_dynamics_c(plant, full)
+            put(f"{full}.c", full_c.encode())
+            put(f"{full}.h", full_h.encode())
+            put(f"{full}.casadi", _casadi_bytes(contact_dynamics_function(plant, full)))
             entries.append(("dynamics", name, plant))
         else:
             controller = synthesize_spec(spec)
@@ -374,11 +397,12 @@ def stale_plant_files(folder) -> list[str]:
         specs = json.loads((Path(folder) / MANIFEST).read_text())["specs"]
     except (OSError, ValueError, KeyError, TypeError):
         return []
-    stale = []
+    stale, seen = [], set()
     for spec in specs:
         recorded = spec.get("plant_sha256") if isinstance(spec, dict) else None
-        if recorded is None:
+        if recorded is None or spec.get("plant") in seen:  # once per plant (its dynamics too)
             continue
+        seen.add(spec.get("plant"))
         try:
             source = plant_source(spec["plant"])
             current = None if source is None else source.sha256

@@ -21,6 +21,7 @@ __all__ = [
     "Plant",
     "PlantError",
     "check_assumptions",
+    "failure_margin",
     "parse_failure",
     "require_expressions",
 ]
@@ -512,6 +513,27 @@ _BINARY = {
     ast.BitOr: sp.Or,
 }
 _COMPARE = {ast.Gt: sp.Gt, ast.GtE: sp.Ge, ast.Lt: sp.Lt, ast.LtE: sp.Le}
+
+
+def failure_margin(failure) -> sp.Expr:
+    """A function ``g(x)`` that is ``>= 0`` exactly where the Boolean ``failure`` holds (up to
+    the boundary): the event function a simulator locates (``Abs(theta) > pi/2`` gives
+    ``Abs(theta) - pi/2``).
+
+    ``a > b`` and ``a >= b`` give ``a - b``, ``a < b`` and ``a <= b`` give ``b - a``; ``And``
+    is the ``Min`` of its parts, ``Or`` the ``Max``, ``Not`` the negation.
+    """
+    if isinstance(failure, sp.Gt | sp.Ge):
+        return failure.lhs - failure.rhs
+    if isinstance(failure, sp.Lt | sp.Le):
+        return failure.rhs - failure.lhs
+    if isinstance(failure, sp.And):
+        return sp.Min(*(failure_margin(a) for a in failure.args))
+    if isinstance(failure, sp.Or):
+        return sp.Max(*(failure_margin(a) for a in failure.args))
+    if isinstance(failure, sp.Not):
+        return -failure_margin(failure.args[0])
+    raise PlantError(f"failure {failure} is not built from comparisons, &, | and ~")
 
 
 def parse_failure(text: str, states: Sequence[sp.Symbol]):

@@ -130,7 +130,7 @@ def test_run_accepts_a_negative_initial_state(tmp_path):
     [
         # negative values reach the value checks (not argparse's "expected one argument")
         (["run", "--t-final", "-3", "--out", "o"], "--t-final: must be > 0"),
-        (["compensate", "--method", "dob", "--x0", "-0.1,0.3,0", "--out", "o"], "--x0: expected 4"),
+        (["compensate", "--method", "dob", "--x0", "-0.1,0.3,0", "--out", "o"], "x0 must have 4"),
         (["compensate-report", "--x0", "-0.1,0.3", "--out", "o.md"], "--x0: expected 4"),
         (["compensate-report", "--jobs", "-3", "--out", "o.md"], "--jobs: must be >= 0"),
         (["roa", "--theta-range", "-1,0.5,2", "--out", "o"], "--theta-range: expected 2"),
@@ -164,7 +164,7 @@ def test_negative_values_are_option_values_for_every_command(
         (["compensate-report", "--r", "1,2"], "--r: expected 1 number"),
         (["compensate", "--method", "dob", "--parameter-error", "nan"], "--parameter-error"),
         (["compensate", "--method", "anc-signal", "--count", "2.5"], "--count"),
-        (["run", "--x0", "0,0.1,0,0,0"], "--x0: expected 4 numbers"),
+        (["run", "--x0", "0,0.1,0,0,0"], "x0 must have 4 entries (X, theta, Xdot, thetadot)"),
         (["run", "--output-step", "0"], "--output-step: must be > 0"),
         (["weight-sweep", "--t-final", "inf"], "--t-final: must be finite"),
         (["sweep", "c.toml", "--out", "o", "--connect-timeout", "0"], "--connect-timeout"),

@@ -70,18 +70,26 @@ def test_design_writes_a_plant_files_controller(tmp_path, capsys, vdp_file):
         ".hjb-synth-output.json",
         "README.md",
         "manifest.json",
+        "vdp_dynamics.c",
+        "vdp_dynamics.casadi",
+        "vdp_dynamics.h",
+        "vdp_dynamics_contacts.c",
+        "vdp_dynamics_contacts.casadi",
+        "vdp_dynamics_contacts.h",
         "vdp_noc3.c",
         "vdp_noc3.casadi",
         "vdp_noc3.coefficients.json",
         "vdp_noc3.h",
         "vdp_noc3_value.casadi",
-    ]  # no closed-loop kernel for this plant: a note in the README, not an error
+    ]  # the plant for sim; no closed-loop kernel for it: a note in the README, not an error
     readme = (out / "README.md").read_text()
     assert "- no closed-loop kernel (`vdp_noc3_closed_loop.c`): expected a cart-pendulum" in readme
     doc = json.loads((out / "vdp_noc3.coefficients.json").read_text())
     np.testing.assert_allclose(doc["K"], _vdp_lqr(0.5, [1, 2], 0.5), rtol=1e-10)
     assert doc["parameters"] == {"mu": 0.5} and doc["degree"] == 3
-    (record,) = json.loads((out / "manifest.json").read_text())["specs"]
+    controllers, dynamics = json.loads((out / "manifest.json").read_text())["specs"]
+    assert dynamics == {**dynamics, "kind": "dynamics", "name": "vdp_dynamics"}
+    record = controllers
     assert record["plant"] == f"{vdp_file}:vdp"
     assert record["plant_sha256"] == hashlib.sha256(vdp_file.read_bytes()).hexdigest()
     facts = json.loads((out / "manifest.json").read_text())["plants"][f"{vdp_file}:vdp"]

@@ -29,6 +29,6 @@ def test_trajectory_csv_reads_back_bit_for_bit_with_mode_as_integer(tmp_path):
     header = lines[0].split(",")
     data = np.loadtxt(out / "trajectory.csv", delimiter=",", skiprows=1)
     assert np.array_equal(data[:, header.index("X")], result.x[:, 0])
-    assert np.array_equal(data[:, header.index("friction")], result.friction)
+    assert np.array_equal(data[:, header.index("friction")], result.friction[:, 0])
     modes = {row.split(",")[header.index("mode")] for row in lines[1:]}
     assert modes <= {"-1", "0", "1"}  # written as integers, not as 1.0

@@ -57,7 +57,7 @@ def test_frictionless_lqr_matches_linear_closed_form_for_small_x0():
     assert res.status == "ok"
     expected = np.array([expm((A + B @ K) * t) @ x0 for t in res.t[::100]])
     np.testing.assert_allclose(res.x[::100], expected, rtol=0, atol=1e-9)
-    np.testing.assert_allclose(res.u[::100], expected @ K[0], rtol=0, atol=1e-8)
+    np.testing.assert_allclose(res.u[::100, 0], expected @ K[0], rtol=0, atol=1e-8)
 
 
 def test_disturbance_pulse_splits_integration_and_matches_linear_response():
@@ -95,12 +95,16 @@ def test_disturbance_pulse_splits_integration_and_matches_linear_response():
 
 def test_mass_scales_change_the_loaded_plant_parameters():
     setup = prepare(
-        "lqr", "none", x0=(0, 0.1, 0, 0), t_final=1.0, cart_mass_scale=1.2, pendulum_mass_scale=1.1
+        "lqr",
+        "none",
+        x0=(0, 0.1, 0, 0),
+        t_final=1.0,
+        parameter_scales={"M1": 1.2, "M2": 1.1},
     )
     params = setup.plant.parameters
-    assert params.M1 == pytest.approx(0.815 * 1.2, rel=1e-15)
-    assert params.M2 == pytest.approx(0.21 * 1.1, rel=1e-15)
-    assert (params.l, params.g) == (0.305, 9.81)
+    assert params["M1"] == pytest.approx(0.815 * 1.2, rel=1e-15)
+    assert params["M2"] == pytest.approx(0.21 * 1.1, rel=1e-15)
+    assert (params["l"], params["g"]) == (0.305, 9.81)
     x = np.array([0.1, 0.2, -0.3, 0.4])
     p = np.array([0.815 * 1.2, 0.21 * 1.1, 0.305, 9.81])
     np.testing.assert_allclose(
@@ -143,7 +147,7 @@ def test_sampled_data_at_1khz_stays_close_to_continuous():
     err = np.max(np.abs(sampled.x[::4, :2] - cont.x[:, :2]))
     assert 1e-7 < err < 2e-3
     # held input: constant over each 1 ms period, on the grid of 0.25 ms
-    u = sampled.u[:4000].reshape(-1, 4)
+    u = sampled.u[:4000, 0].reshape(-1, 4)
     assert np.all(u == u[:, :1])
     assert np.all(u[1:, 0] != u[:-1, 0])
 
@@ -185,8 +189,9 @@ def test_saturated_actuator_never_exceeds_its_limit():
         (dict(t_final=-1.0), "t_final"),
         (dict(controller="pid"), "unknown controller"),
         (dict(friction="stiction"), "unknown friction"),
-        (dict(cart_mass_scale=-1.2), "cart_mass_scale"),
-        (dict(pendulum_mass_scale=0.0), "pendulum_mass_scale"),
+        (dict(parameter_scales={"M1": -1.2}), "M1"),
+        (dict(parameter_scales={"M2": 0.0}), "M2"),
+        (dict(parameter_scales={"mass": 1.1}), "unknown parameter scale"),
         (dict(disturbance="pulse:4:6"), "disturbance"),
         (dict(disturbance="pulse:6:4:1"), "pulse"),
         (dict(delay=True), "sample_time"),

@@ -285,14 +285,8 @@ def closed_loop_response(setup, frequencies, *, step: float = 1e-6) -> np.ndarra
     parameters, no friction) under the controller's feedback law: ``A_cl = d/dx f(x, u(x))``,
     ``B = d/dF f``, ``G(s) = e_X' (s I - A_cl)^-1 B``. No friction model is used.
     """
-    from sim.plant import Plant, PlantParameters
-
     params = setup.config["plant"]["design_parameters"]
-    nominal = Plant(
-        setup.plant.artifact,
-        PlantParameters.from_mapping(params),
-        engine=setup.plant.engine,
-    )
+    nominal = setup.plant.with_parameters(params)
     law = setup.controller.law
     n = len(setup.x0)
     a = np.empty((n, n))

@@ -30,7 +30,7 @@ from dataclasses import replace
 import numpy as np
 
 from sim.friction import LuGre
-from sim.plant import VELOCITY_INDEX, Plant, PlantParameters
+from sim.plant import VELOCITY_INDEX, Plant
 
 __all__ = [
     "FF_WIDTH",
@@ -169,11 +169,7 @@ class DisturbanceObserver:
     def from_setup(cls, setup, bandwidth: float = 100.0) -> DisturbanceObserver:
         """The observer on the design parameters of ``setup`` (:func:`sim.simulate.prepare`)."""
         params = setup.config["plant"]["design_parameters"]
-        nominal = Plant(
-            setup.plant.artifact,
-            PlantParameters.from_mapping(params),
-            engine=setup.plant.engine,
-        )
+        nominal = setup.plant.with_parameters(params)
         return cls(nominal, bandwidth)
 
     def initial_state(self) -> np.ndarray:

@@ -16,7 +16,7 @@ from __future__ import annotations
 
 from sim._args import MAX_WORKERS, UsageError, integer, names, number, numbers
 from sim.compensators import METHODS
-from sim.defaults import COMPENSATION_Q, COMPENSATION_R, MAX_FREQUENCIES, PAPER_X0_TEXT
+from sim.defaults import COMPENSATION_Q, COMPENSATION_R, MAX_FREQUENCIES, PAPER_X0, PAPER_X0_TEXT
 
 __all__ = ["DEFAULT_Q", "DEFAULT_R", "add_commands", "run_command"]
 
@@ -84,7 +84,7 @@ def _compensate(args, options) -> int:
         extra["transient"] = number(args.transient, "--transient")
     from sim.compensators.experiment import compensate
 
-    x0, t_final = opts.pop("x0"), opts.pop("t_final")
+    x0, t_final = opts.pop("x0", PAPER_X0), opts.pop("t_final")
     run = compensate(
         args.method,
         args.controller,

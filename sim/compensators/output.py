@@ -36,9 +36,9 @@ def _columns(run) -> dict:
     res = run.result
     cols = {"t": res.t}
     cols.update({name: res.x[:, i] for i, name in enumerate(STATE_NAMES)})
-    cols.update(u=res.u, friction=res.friction)
+    cols.update(u=res.u[:, 0], friction=res.friction[:, 0])
     if res.z is not None:
-        cols["z"] = res.z
+        cols["z"] = res.z[:, 0]
     for key in ("compensator_force", "noise", "sns", "residual", "modified_position"):
         if key in run.signals:
             cols[key] = run.signals[key]

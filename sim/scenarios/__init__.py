@@ -142,8 +142,7 @@ class Scenario:
                     q=self.q,
                     r=self.r,
                     design=self.design,
-                    cart_mass_scale=self.cart_mass_scale,
-                    pendulum_mass_scale=self.pendulum_mass_scale,
+                    parameter_scales={"M1": self.cart_mass_scale, "M2": self.pendulum_mass_scale},
                     disturbance=self.disturbance,
                     **self.solver,
                 )

@@ -24,7 +24,13 @@ from synth.emit.base import (
 )
 from synth.emit.c_tables import TABLE_THRESHOLD, table_map_body, used_monomials
 
-__all__ = ["controller_c", "dynamics_c", "dynamics_jacobian_c", "polynomial_map_body"]
+__all__ = [
+    "contact_dynamics_c",
+    "controller_c",
+    "dynamics_c",
+    "dynamics_jacobian_c",
+    "polynomial_map_body",
+]
 
 
 def _comment(text: str) -> str:
@@ -243,8 +249,9 @@ def parameter_reciprocals(exprs: list[sp.Expr], parameters, taken: set[str]):
     return definitions, [e.xreplace(mapping) for e in exprs]
 
 
-def _plant_body(plant, outputs) -> list[str]:
-    """C statements of a function of ``(x, u, p)`` that stores ``outputs``.
+def _plant_body(plant, outputs, forces=()) -> list[str]:
+    """C statements of a function of ``(x, u, p)`` (and ``F``, the contact ``forces``, if
+    given) that stores ``outputs``.
 
     ``outputs``: ``[(lvalue, sympy expression in the plant's symbols, comment or None)]``.
     The locals read from ``x``, ``u``, ``p`` (only those used), then the temporaries of
@@ -252,8 +259,8 @@ def _plant_body(plant, outputs) -> list[str]:
     :func:`expand_multiple_angles`, then one assignment per output.
     """
     params = list(plant.parameters)
-    symbols = list(plant.states) + list(plant.inputs) + params
-    idents = c_identifiers([str(s) for s in symbols])
+    symbols = list(plant.states) + list(plant.inputs) + params + list(forces)
+    idents = c_identifiers([str(s) for s in symbols], taken=("F",) if forces else ())
     local = dict(zip(symbols, idents, strict=True))
     # Plain (assumption-free) symbols named as the C locals, so printing is just the name.
     plain = {s: sp.Symbol(ident) for s, ident in local.items()}
@@ -269,9 +276,12 @@ def _plant_body(plant, outputs) -> list[str]:
         [("x", i, s) for i, s in enumerate(plant.states)]
         + [("u", i, s) for i, s in enumerate(plant.inputs)]
         + [("p", i, s) for i, s in enumerate(params)]
+        + [("F", i, s) for i, s in enumerate(forces)]
     )
     lines = []
-    unused = {"x", "u", "p"} - {a for a, _, s in arrays if plain[s] in free}
+    unused = {"x", "u", "p", *(["F"] if forces else [])} - {
+        a for a, _, s in arrays if plain[s] in free
+    }
     for array in sorted(unused):
         lines.append(f"    (void){array};")
     for array, i, s in arrays:
@@ -365,3 +375,58 @@ def dynamics_jacobian_c(plant, name: str) -> tuple[str, str]:
         "Jacobians A = df/dx, B = df/du of the plant dynamics xdot = f(x, u, p)",
         "dynamics_jacobian_c", f"{name}: Jacobians of the dynamics of {plant.name}.",
     )  # fmt: skip
+
+
+def contact_dynamics_c(plant, name: str) -> tuple[str, str]:
+    """C source and header of the plant as a simulator with friction needs it:
+
+    - ``void <name>(x, u, p, F, xdot)``: ``xdot = f(x, u, p, F)``
+      (:attr:`~synth.plant.Plant.full_rhs`), ``F`` the contact forces in the order of
+      ``plant.contacts`` (``F`` is not read if there are none);
+    - ``double <name>_failure(x)``: the failure margin ``g(x)``, ``>= 0`` where the plant has
+      failed (:func:`synth.plant.failure_margin`; the constant -1 if it declares no failure).
+
+    Numeric constants of ``g`` (``pi``) are written as 30-digit literals: strict C99 has no
+    ``M_PI``.
+    """
+    from synth.plant import failure_margin
+
+    _check_identifier(name)
+    forces = plant.contact_forces
+    outputs = [
+        (f"xdot[{i}]", e, f"d{plant.state_names[i]}/dt") for i, e in enumerate(plant.full_rhs)
+    ]
+    lines = [
+        f"/* {name}: plant dynamics with the contact forces, xdot = f(x, u, p, F), and the",
+        " * failure margin g(x) (>= 0: failed).",
+        " *",
+        *_provenance_lines(
+            _dynamics_provenance(plant, "synth.emit.c.contact_dynamics_c")
+            + [("contacts", "F = [" + ", ".join(str(f) for f in forces) + "]")]
+        ),
+        " */",
+        f'#include "{name}.h"',
+        "",
+        "#include <math.h>",
+        "",
+    ]
+    prototype = (
+        f"void {name}(const double *x, const double *u, const double *p, const double *F, "
+        "double *xdot)"
+    )
+    body = _plant_body(plant, outputs, forces)
+    if not forces:
+        body.insert(0, "    (void)F;")
+    lines += [prototype, "{", *body, "}", ""]
+    margin = sp.S(-1) if plant.failure is None else failure_margin(plant.failure)
+    margin = sp.N(margin, 30)
+    failure = f"double {name}_failure(const double *x)"
+    fbody = _plant_body(plant, [("const double g", margin, None)])
+    fbody = [line for line in fbody if line.strip() not in ("(void)u;", "(void)p;")]
+    lines += [failure, "{", *fbody, "    return g;", "}", ""]
+    header = _header(
+        name,
+        f"{prototype};\n{failure}",
+        f"{name}: dynamics of plant {plant.name} with contact forces.",
+    )
+    return "\n".join(lines), header

@@ -18,6 +18,7 @@ __all__ = [
     "UnsupportedExpressionError",
     "controller_function",
     "value_function",
+    "contact_dynamics_function",
     "dynamics_function",
     "sympy_to_casadi",
 ]
@@ -51,7 +52,7 @@ def sympy_to_casadi(exprs, symbols: dict) -> ca.SX:
     shared between rows is translated once.
 
     Supported: numbers (integers, rationals, floats, pi, E), symbols, Add, Mul, Pow (sqrt is
-    ``Pow(., 1/2)``), sin, cos, tan, exp, log, tanh, sinh, cosh, asin, acos, atan, Abs, sign.
+    ``Pow(., 1/2)``), sin, cos, tan, exp, log, tanh, sinh, cosh, asin, acos, atan, Abs, sign, Min, Max.
     Anything else raises :class:`UnsupportedExpressionError`.
     """
     memo: dict = {}
@@ -96,6 +97,12 @@ def sympy_to_casadi(exprs, symbols: dict) -> ca.SX:
                 out = ca.power(b, visit(exponent))
         elif e.func in _FUNCTIONS and len(e.args) == 1:
             out = _FUNCTIONS[e.func](visit(e.args[0]))
+        elif e.func in (sp.Min, sp.Max):
+            pick = ca.fmin if e.func is sp.Min else ca.fmax
+            args = [visit(a) for a in e.args]
+            out = args[0]
+            for a in args[1:]:
+                out = pick(out, a)
         else:
             raise UnsupportedExpressionError(
                 f"cannot translate sympy {type(e).__name__} node to CasADi: {e}"
@@ -157,3 +164,27 @@ def dynamics_function(plant, name: str) -> ca.Function:
     symbols.update({s: p[i] for i, s in enumerate(params)})
     xdot = sympy_to_casadi(list(plant.rhs), symbols)
     return ca.Function(name, [x, u, p], [xdot], ["x", "u", "p"], ["xdot"])
+
+
+def contact_dynamics_function(plant, name: str) -> ca.Function:
+    """``name(x, u, p, F) -> (xdot, g)``: the plant with its contact forces ``F`` (in the order of
+    ``plant.contacts``) as inputs, ``f(x, u, p, F)`` (:attr:`~synth.plant.Plant.full_rhs`), and
+    the failure margin ``g(x)`` (:func:`synth.plant.failure_margin`; ``-1`` if the plant
+    declares no failure): what a simulator integrates, with friction, and stops on."""
+    from synth.plant import failure_margin
+
+    x = ca.SX.sym("x", plant.n)
+    u = ca.SX.sym("u", plant.m)
+    params = list(plant.parameters)
+    p = ca.SX.sym("p", len(params))
+    forces = plant.contact_forces
+    F = ca.SX.sym("F", len(forces))
+    symbols = {s: x[i] for i, s in enumerate(plant.states)}
+    symbols.update({s: u[i] for i, s in enumerate(plant.inputs)})
+    symbols.update({s: p[i] for i, s in enumerate(params)})
+    symbols.update({s: F[i] for i, s in enumerate(forces)})
+    xdot = sympy_to_casadi(list(plant.full_rhs), symbols)
+    g = sp.S(-1) if plant.failure is None else failure_margin(plant.failure)
+    return ca.Function(
+        name, [x, u, p, F], [xdot, sympy_to_casadi(g, symbols)], ["x", "u", "p", "F"], ["xdot", "g"]
+    )

@@ -37,6 +37,35 @@ FILES = {
     "sweep_atol.toml": "[sweep]\nruns = 2\n[solver]\natol = 1e300\n",
     "sweep_rtol.toml": "[sweep]\nruns = 2\n[solver]\nrtol = 1e-30\n",
     "sweep_steps.toml": "[sweep]\nruns = 2\n[solver]\nmax_steps = 1e300\n",
+    "no_manifest/notes.txt": "a folder synth did not write\n",
+    # a folder of another plant, with one controller (its files are never reached)
+    "other_plant/manifest.json": json.dumps(
+        {
+            "plants": {
+                "vdp": {
+                    "name": "vdp",
+                    "states": [{"name": "x1"}, {"name": "x2"}],
+                    "inputs": [{"name": "u"}],
+                    "parameters": [],
+                    "contacts": [],
+                    "failure": None,
+                    "initial_state": None,
+                }
+            },
+            "specs": [
+                {
+                    "kind": "controller",
+                    "name": "vdp_lqr",
+                    "plant": "vdp",
+                    "degree": 1,
+                    "Q": [[1.0, 0.0], [0.0, 1.0]],
+                    "R": [[1.0]],
+                    "parameters": {},
+                }
+            ],
+            "files": {},
+        }
+    ),
 }
 
 
@@ -108,6 +137,39 @@ SIM_CASES = {
     "output_step_tiny": (["run", "--output-step", "1e-300"], "output rows"),
     "friction_unknown": (["run", "--friction", "teflon"], "teflon"),
     "x0_nan": (["run", "--x0", "nan,0,0,0"], "must be finite"),
+    "x0_length": (["run", "--x0", "0,0.1,0"], "x0 must have 4 entries (X, theta, Xdot, thetadot)"),
+    "friction_unknown_contact": (["run", "--friction", "wheel=lugre"], "no contact 'wheel'"),
+    "friction_unknown_model_at_contact": (["run", "--friction", "cart=teflon"], "'teflon'"),
+    "friction_contact_twice": (["run", "--friction", "cart=none,cart=lugre"], "given twice"),
+    "friction_param_other_contact": (
+        ["run", "--friction-param", "wheel.Fc=0.1"],
+        "friction_params: plant sipc has no contact 'wheel' (contacts: cart)",
+    ),
+    "friction_param_not_of_the_model": (
+        ["run", "--friction", "cart=classic", "--friction-param", "cart.sigma0=3"],
+        "has no parameter sigma0",
+    ),
+    "friction_param_mixed_forms": (
+        ["run", "--friction-param", "cart.Fc=0.1", "--friction-param", "Fv=1"],
+        "name every contact",
+    ),
+    "parameter_scale_unknown": (
+        ["run", "--parameter-scale", "mass=1.2"],
+        "unknown parameter scale 'mass' for plant sipc (parameters: M1, M2, l, g)",
+    ),
+    "parameter_unknown": (["run", "--param", "L=0.3"], "unknown parameter 'L'"),
+    "generated_without_manifest": (
+        ["run", "--generated", "IN/no_manifest"],
+        "manifest.json is missing",
+    ),
+    "controller_the_folder_does_not_hold": (
+        ["run", "--generated", "IN/other_plant", "--controller", "noc3", "--friction", "none"],
+        "no controller 'noc3' (plant vdp, degree 3, these weights) in ",
+    ),
+    "controller_of_another_plant": (
+        ["run", "--generated", "IN/other_plant", "--controller", "sipc_noc3"],
+        "unknown controller 'sipc_noc3'",
+    ),
     "generated_deep_manifest": (
         ["run", "--generated", "IN/deep_generated", "--t-final", "1"],
         "nested deeper than 32 levels",

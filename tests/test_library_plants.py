@@ -71,7 +71,8 @@ def test_library_plants_declare_their_facts():
     assert f.state_names == ("theta", "alpha", "thetadot", "alphadot")
     assert f.input_names == ("Vm",) and f.units[f.inputs[0]] == "V"
     assert [(c.name, str(c.velocity), str(c.force)) for c in f.contacts] == [
-        ("arm", "thetadot", "T")
+        ("arm", "thetadot", "T"),
+        ("pendulum", "alphadot", "Tp"),
     ]
     assert d.state_names == ("x", "theta1", "theta2", "xdot", "theta1dot", "theta2dot")
     assert [(c.name, str(c.velocity), str(c.force)) for c in d.contacts] == [("cart", "xdot", "F")]

@@ -144,7 +144,7 @@ def test_compiled_dynamics_of_a_mass_matrix_plant_equal_a_numeric_solve(build_c)
     pointer = ctypes.POINTER(ctypes.c_double)
     fn.argtypes, fn.restype = [pointer] * 4, None
     symbols = list(plant.states) + list(plant.inputs) + list(plant.parameters)
-    zero = {plant.contact_forces[0]: 0}
+    zero = {F: 0 for F in plant.contact_forces}
     mass = sp.lambdify(symbols, plant.mass_matrix.tolist(), modules="math")
     forcing = sp.lambdify(symbols, list(plant.forcing.subs(zero)), modules="math")
     rng = np.random.default_rng(5)
@@ -158,6 +158,41 @@ def test_compiled_dynamics_of_a_mass_matrix_plant_equal_a_numeric_solve(build_c)
         want = np.linalg.solve(np.array(mass(*args)), np.array(forcing(*args)))
         np.testing.assert_allclose(xdot[:2], x[2:], rtol=1e-15)
         np.testing.assert_allclose(xdot[2:], want, rtol=1e-10, atol=1e-10)
+
+
+def test_contact_dynamics_of_a_mass_matrix_plant_equal_a_numeric_solve(build_c):
+    """``NAME_contacts`` (f(x, u, p, F), what sim integrates with friction) against numpy's
+    solve of M(x) a = forcing(x, u, F) with random contact torques; its failure margin is
+    |alpha| - pi/2."""
+    import ctypes
+
+    from synth.emit.c import contact_dynamics_c
+    from synth.plants import furuta
+
+    plant = furuta()
+    c_src, h_src = contact_dynamics_c(plant, "dyn_contacts")
+    lib = build_c({"dyn_contacts.c": c_src, "dyn_contacts.h": h_src})
+    fn, failure = lib.dyn_contacts, lib.dyn_contacts_failure
+    pointer = ctypes.POINTER(ctypes.c_double)
+    fn.argtypes, fn.restype = [pointer] * 5, None
+    failure.argtypes, failure.restype = [pointer], ctypes.c_double
+    forces = list(plant.contact_forces)
+    symbols = list(plant.states) + list(plant.inputs) + list(plant.parameters) + forces
+    mass = sp.lambdify(symbols, plant.mass_matrix.tolist(), modules="math")
+    forcing = sp.lambdify(symbols, list(plant.forcing), modules="math")
+    rng = np.random.default_rng(6)
+    defaults = np.array(list(plant.parameters.values()))
+    xdot = (ctypes.c_double * plant.n)()
+    for _ in range(20):
+        x, u = rng.uniform(-2, 2, plant.n), rng.uniform(-5, 5, plant.m)
+        p, F = defaults * rng.uniform(0.5, 1.5, defaults.size), rng.uniform(-0.01, 0.01, 2)
+        fn(*[(ctypes.c_double * len(v))(*v) for v in (x, u, p, F)], xdot)
+        args = (*x, *u, *p, *F)
+        want = np.linalg.solve(np.array(mass(*args)), np.array(forcing(*args)))
+        np.testing.assert_allclose(xdot[:2], x[2:], rtol=1e-15)
+        np.testing.assert_allclose(xdot[2:], want, rtol=1e-10, atol=1e-10)
+        margin = failure((ctypes.c_double * plant.n)(*x))
+        assert margin == pytest.approx(abs(x[1]) - np.pi / 2, abs=1e-15)
 
 
 def test_a_mechanics_plant_whose_equilibrium_is_not_at_zero_is_refused():

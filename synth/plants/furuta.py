@@ -5,7 +5,9 @@ pendulum angle about the arm axis (``alpha = 0`` upright), their rates. Input ``
 voltage, through the DC-motor model with the armature inductance neglected (its electrical time
 constant, 0.14 ms, is far below the mechanical ones): ``tau = kt (Vm - km thetadot) / Rm``.
 The arm-joint contact ``arm`` (sliding velocity ``thetadot``) takes a friction torque ``T``
-entering as ``tau - T``.
+entering as ``tau - T``; the pendulum-joint contact ``pendulum`` (sliding velocity
+``alphadot``) a friction torque ``Tp`` entering beside the pendulum's viscous damping,
+``-Dp alphadot - Tp``. Both are 0 in the design model: the published ``Dr``, ``Dp`` are in it.
 
 Lagrange's equations of the arm (a slender rod about its end, with the motor rotor and the
 module hub) and the pendulum (a slender rod about its end), ``lp = Lp / 2``,
@@ -14,7 +16,7 @@ pivot), ``J0 = Jm + Jh + mr Lr^2 / 3 + mp Lr^2``, ``b = mp Lr lp``:
 
     (J0 + Ja sin^2 a) theta'' - b cos a alpha'' + 2 Ja sin a cos a theta' alpha' + b sin a alpha'^2
         = tau - Dr theta' - T
-    -b cos a theta'' + Ja alpha'' - Ja sin a cos a theta'^2 - mp g lp sin a = -Dp alpha'
+    -b cos a theta'' + Ja alpha'' - Ja sin a cos a theta'^2 - mp g lp sin a = -Dp alpha' - Tp
 
 (the form of the QUBE-Servo 2 rotary-pendulum workbook, with the pendulum's own inertia ``Jp
 sin^2 a`` kept in the arm's term). Parameters, each from a published source:
@@ -60,9 +62,9 @@ _UNITS = {
 
 def furuta() -> Plant:
     """The QUBE-Servo 2 rotary inverted pendulum (module docstring): a mass-matrix plant,
-    voltage input, the arm-joint contact, failure ``|alpha| > pi/2``."""
+    voltage input, the arm- and pendulum-joint contacts, failure ``|alpha| > pi/2``."""
     theta, alpha, thetadot, alphadot = sp.symbols("theta alpha thetadot alphadot", real=True)
-    Vm, T = sp.symbols("Vm T", real=True)
+    Vm, T, Tp = sp.symbols("Vm T Tp", real=True)
     p = {name: sp.Symbol(name, positive=True) for name in QUBE_SERVO_2}
     Rm, kt, km, Jm, Jh, mr, Lr, mp, Lp, Dr, Dp, g = p.values()
     lp = Lp / 2
@@ -75,12 +77,20 @@ def furuta() -> Plant:
     forcing = sp.Matrix(
         [
             tau - Dr * thetadot - T - 2 * Ja * s * c * thetadot * alphadot - b * s * alphadot**2,
-            -Dp * alphadot + Ja * s * c * thetadot**2 + mp * g * lp * s,
+            -Dp * alphadot - Tp + Ja * s * c * thetadot**2 + mp * g * lp * s,
         ]
     )
     units = {sym: _UNITS[name] for name, sym in p.items()}
     units.update(
-        {theta: "rad", alpha: "rad", thetadot: "rad/s", alphadot: "rad/s", Vm: "V", T: "N*m"}
+        {
+            theta: "rad",
+            alpha: "rad",
+            thetadot: "rad/s",
+            alphadot: "rad/s",
+            Vm: "V",
+            T: "N*m",
+            Tp: "N*m",
+        }
     )
     return Plant.from_mass_matrix(
         [theta, alpha],
@@ -91,6 +101,9 @@ def furuta() -> Plant:
         parameters={p[name]: value for name, value in QUBE_SERVO_2.items()},
         name="furuta",
         units=units,
-        contacts=[Contact("arm", velocity=thetadot, force=T)],
+        contacts=[
+            Contact("arm", velocity=thetadot, force=T),
+            Contact("pendulum", velocity=alphadot, force=Tp),
+        ],
         failure=sp.Abs(alpha) > sp.pi / 2,
     )

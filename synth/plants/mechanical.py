@@ -72,12 +72,13 @@ def furuta_method():
     """The QUBE-Servo 2 rotary pendulum (:mod:`synth.plants.furuta`) by Kane's method: the arm
     frame turns by ``theta`` about the vertical, the pendulum frame by ``alpha`` about the arm;
     speeds ``thetadot``, ``alphadot``; the motor torque ``kt (Vm - km thetadot) / Rm`` and the
-    friction torque ``T`` act on the arm, viscous damping at both joints."""
+    friction torque ``T`` act on the arm, viscous damping at both joints and the friction torque
+    ``Tp`` at the pendulum joint (on the pendulum, its reaction on the arm)."""
     from sympy.physics import mechanics as me
 
     theta, alpha = me.dynamicsymbols("theta alpha")
     w, v = me.dynamicsymbols("thetadot alphadot")
-    Vm, T = me.dynamicsymbols("Vm T")
+    Vm, T, Tp = me.dynamicsymbols("Vm T Tp")
     p = {name: sp.Symbol(name, positive=True) for name in QUBE_SERVO_2}
     Rm, kt, km, Jm, Jh, mr, Lr, mp, Lp, Dr, Dp, g = p.values()
     N = me.ReferenceFrame("N")
@@ -99,8 +100,8 @@ def furuta_method():
     pend = me.RigidBody("pendulum", pend_centre, B, mp, (me.inertia(B, Ip, Ip, 0), pend_centre))
     tau = kt * (Vm - km * w) / Rm
     loads = [
-        (A, (tau - Dr * w - T) * N.z + Dp * v * A.x),
-        (B, -Dp * v * A.x),
+        (A, (tau - Dr * w - T) * N.z + (Dp * v + Tp) * A.x),
+        (B, -(Dp * v + Tp) * A.x),
         (pend_centre, -mp * g * N.z),
     ]
     km_ = me.KanesMethod(
@@ -108,7 +109,8 @@ def furuta_method():
     )
     km_.kanes_equations([rotor, arm, pend], loads)
     parameters = {p[name]: value for name, value in QUBE_SERVO_2.items()}
-    return km_, [Vm], parameters, [Contact("arm", velocity=w, force=T)]
+    contacts = [Contact("arm", velocity=w, force=T), Contact("pendulum", velocity=v, force=Tp)]
+    return km_, [Vm], parameters, contacts
 
 
 def furuta_mechanics() -> Plant:

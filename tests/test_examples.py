@@ -25,3 +25,13 @@ def test_burgers_degree_3_law_lowers_the_cost_and_its_value_predicts_it():
     # is close to it, much closer than the LQR's x'Px is to the LQR loop's cost
     assert cubic["cost"] == pytest.approx(cubic["predicted"], rel=0.01)
     assert abs(cubic["cost"] - cubic["predicted"]) < 0.2 * abs(lqr["cost"] - lqr["predicted"])
+
+
+def test_furuta_example_designs_simulates_with_joint_friction_and_maps_a_region(tmp_path):
+    out = _load("furuta").main(["--smoke", "--out", str(tmp_path)])
+    assert out["status"] == "ok" and out["engine"] == "reference"
+    assert abs(out["final_alpha"]) < 0.05  # from 0.2 rad, with LuGre at the arm joint
+    assert 0.0 < out["max_arm_friction"] <= 1.5 * 3e-3  # the arm joint's friction acted
+    assert out["roa_origin"] and 0.0 < out["roa_fraction"] <= 1.0
+    assert (tmp_path / "roa.png").stat().st_size > 0
+    assert (tmp_path / "design" / "manifest.json").is_file()

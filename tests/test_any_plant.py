@@ -100,3 +100,22 @@ def test_sim_run_with_joint_friction_writes_columns_named_after_the_plant(furuta
     assert metrics["error_energy"] == pytest.approx(
         metrics["error_energy_theta"] + metrics["error_energy_alpha"], rel=1e-12
     )
+
+
+def test_the_readme_furuta_walkthrough_runs(furuta_folder, tmp_path, monkeypatch):
+    """README's two commands: its ``synth design`` is the one this module's folder was made
+    by; its ``sim run`` runs on that folder as written."""
+    import re
+    from pathlib import Path
+
+    text = (Path(__file__).resolve().parent.parent / "README.md").read_text()
+    block = text.split("### The Furuta pendulum from `synth design` to `sim run`")[1]
+    design = re.search(r"^synth (design --plant furuta .*)$", block, re.M).group(1).split()
+    assert design == ["design", "--plant", "furuta", "--degree", "3", "--out", "build/furuta"]
+    run = re.search(r"^sim (run --generated build/furuta .*)$", block, re.M).group(1).split()
+    (tmp_path / "build").mkdir()
+    (tmp_path / "build" / "furuta").symlink_to(furuta_folder)
+    monkeypatch.chdir(tmp_path)
+    assert sim_main(run) == 0
+    metrics = json.loads((tmp_path / "build" / "furuta_run" / "metrics.json").read_text())
+    assert metrics["status"] == "ok"

@@ -564,17 +564,11 @@ def _forces_on_rows(setup: Setup, t, x, z, mode, inputs) -> np.ndarray:
     (N, m): the integrator's own rule (:class:`sim.stick_slip.ContactForces`)."""
     plant = setup.plant
     forces = stick_slip.ContactForces(setup.contacts(), x.shape[1])
-    out = np.empty((t.size, setup.facts.k))
-    for i in range(t.size):
-        ui = inputs[i]
-        out[i] = forces.at(
-            lambda _t, xr, F, ui=ui: plant.rhs(_t, xr, ui, F),
-            float(t[i]),
-            x[i],
-            None if z is None else z[i],
-            mode[i],
-        )
-    return out
+
+    def rhs_at(i):
+        return lambda _t, xr, F: plant.rhs(_t, xr, inputs[i], F)
+
+    return forces.rows(rhs_at, t, x, z, mode)
 
 
 def _actuated(plant: Plant, commands) -> np.ndarray:

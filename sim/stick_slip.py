@@ -322,18 +322,36 @@ class _Loop:
 class ContactForces:
     """The contact forces the integrator uses, at given rows (for an output grid).
 
-    ``at(rhs, t, x, z, modes)``: ``F`` (k,) at state ``x`` (n,), internal states ``z`` (or
-    None) and ``modes`` (k,), with ``rhs(t, x, F)`` the plant at that row's inputs.
+    :meth:`rows`: ``F`` (N, k) at the states ``x`` (N, n), internal states ``z`` (N, n_z) or
+    None, and ``modes`` (N, k); ``rhs_at(i)`` gives the plant ``rhs(t, x, F)`` at row ``i``'s
+    inputs, needed only where a contact is held (its holding force). The other forces are
+    evaluated for all rows at once.
     """
 
     def __init__(self, contacts, n: int):
         self._loop = _Loop(None, contacts, n)
 
-    def at(self, rhs, t, x, z, modes) -> np.ndarray:
+    def rows(self, rhs_at, t, x, z, modes) -> np.ndarray:
         loop = self._loop
-        loop.rhs, loop._memo = rhs, None
-        y = np.concatenate([np.asarray(x, float), [] if z is None else np.asarray(z, float)])
-        return loop.forces(float(t), y, tuple(int(m) for m in modes))
+        x, modes = np.asarray(x, dtype=float), np.asarray(modes, dtype=int)
+        out = np.zeros((x.shape[0], loop.k))
+        held = np.zeros(x.shape[0], dtype=bool)
+        for i, c in enumerate(loop.contacts):
+            v, model = x[:, loop.v[i]], c.model
+            if model.sticks:
+                out[:, i] = modes[:, i] * model.sliding_magnitude(v) + model.Fv * v
+                held |= modes[:, i] == STUCK
+            else:
+                zi = None
+                if model.n_states:
+                    zi = z[:, loop.z_slices[i].start - loop.n]
+                out[:, i] = model.continuous_force(v, zi, np.zeros_like(v))
+                held |= np.array([model.holds_in_band(vj) for vj in v], dtype=bool)
+        for j in np.flatnonzero(held):
+            loop.rhs, loop._memo = rhs_at(j), None
+            y = np.concatenate([x[j], [] if z is None else np.asarray(z[j], dtype=float)])
+            out[j] = loop.forces(float(t[j]), y, tuple(int(m) for m in modes[j]))
+        return out
 
 
 class _Trace:

@@ -24,11 +24,22 @@ Run: ``python examples/dipc.py [--out build/dipc] [--degree 3] [--grid 7] [--smo
 
 from __future__ import annotations
 
-import argparse
+import importlib.util
 import json
 from pathlib import Path
 
 import numpy as np
+
+
+def _load_shared():
+    """The examples' shared helper ``examples/_shared.py`` (a script folder, not a package)."""
+    spec = importlib.util.spec_from_file_location("_shared", Path(__file__).with_name("_shared.py"))
+    module = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(module)
+    return module
+
+
+_shared = _load_shared()
 
 FRICTION = {"cart": "classic", "joint1": "exponential", "joint2": "exponential"}
 STRIBECK = {"Fc": 0.01, "Fs": 0.02, "vs": 0.05, "Fv": 0.0}
@@ -41,32 +52,14 @@ def dipc_joints():
     import sympy as sp
 
     from synth import Contact, Plant
-    from synth.plants.dipc import BOGDANOV_2004
+    from synth.plants.dipc import BOGDANOV_2004, bogdanov_matrices
 
     x, t1, ph = sp.symbols("x theta1 phi", real=True)
     xd, t1d, phd = sp.symbols("xdot theta1dot phidot", real=True)
     u, F, T1, T2 = sp.symbols("u F T1 T2", real=True)
     p = {name: sp.Symbol(name, positive=True) for name in BOGDANOV_2004}
-    m0, m1, m2, L1, L2, g = p.values()
     t2, t2d = t1 + ph, t1d + phd  # the absolute angle of link 2 and its rate
-    d1, d2, d3 = m0 + m1 + m2, (m1 / 2 + m2) * L1, m2 * L2 / 2
-    d4, d5, d6 = (m1 / 3 + m2) * L1**2, m2 * L1 * L2 / 2, m2 * L2**2 / 3
-    f1, f2 = (m1 / 2 + m2) * L1 * g, m2 * L2 * g / 2
-    D = sp.Matrix(
-        [
-            [d1, d2 * sp.cos(t1), d3 * sp.cos(t2)],
-            [d2 * sp.cos(t1), d4, d5 * sp.cos(t1 - t2)],
-            [d3 * sp.cos(t2), d5 * sp.cos(t1 - t2), d6],
-        ]
-    )
-    C = sp.Matrix(
-        [
-            [0, -d2 * sp.sin(t1) * t1d, -d3 * sp.sin(t2) * t2d],
-            [0, 0, d5 * sp.sin(t1 - t2) * t2d],
-            [0, -d5 * sp.sin(t1 - t2) * t1d, 0],
-        ]
-    )
-    G = sp.Matrix([0, -f1 * sp.sin(t1), -f2 * sp.sin(t2)])
+    D, C, G = bogdanov_matrices(t1, t2, t1d, t2d, p)
     joints = sp.Matrix([0, T2 - T1, -T2])
     forcing_abs = sp.Matrix([u - F, 0, 0]) - C * sp.Matrix([xd, t1d, t2d]) - G + joints
     T = sp.Matrix([[1, 0, 0], [0, 1, 0], [0, 1, 1]])
@@ -91,18 +84,6 @@ def dipc_joints():
     )
 
 
-def design(out: Path, degree: int) -> Path:
-    """``synth design --plant examples/dipc.py:dipc_joints --degree D --out OUT/design``."""
-    from synth.cli import main as synth_main
-
-    folder = out / "design"
-    spec = f"{Path(__file__).resolve()}:dipc_joints"
-    argv = ["design", "--plant", spec, "--degree", str(degree), "--out", str(folder)]
-    if synth_main(argv) != 0:
-        raise SystemExit("synth design failed")
-    return folder
-
-
 def simulate(folder: Path, controller: str, x0, t_final: float):
     """The closed loop with friction at the cart and both joints (module docstring)."""
     import sim
@@ -118,54 +99,23 @@ def simulate(folder: Path, controller: str, x0, t_final: float):
     )
 
 
-def region_of_attraction(folder, controller, theta1s, phis, t_final) -> np.ndarray:
-    """``stabilised[i, j]`` for ``theta1_0 = theta1s[i]``, ``phi_0 = phis[j]``."""
-    out = np.zeros((theta1s.size, phis.size), dtype=bool)
-    for i, a in enumerate(theta1s):
-        for j, b in enumerate(phis):
-            r = simulate(folder, controller, (0.0, a, b, 0.0, 0.0, 0.0), t_final)
-            final = max(abs(r.state("theta1")[-1]), abs(r.state("phi")[-1]))
-            out[i, j] = r.status == "ok" and final < 0.02
-    return out
-
-
-def figure(path: Path, theta1s, phis, stabilised, title: str) -> None:
-    import matplotlib
-
-    matplotlib.use("Agg")
-    from matplotlib.figure import Figure
-
-    fig = Figure(figsize=(5, 4), layout="constrained")
-    ax = fig.subplots()
-    A, B = np.meshgrid(theta1s, phis, indexing="ij")
-    ax.scatter(A[stabilised], B[stabilised], c="tab:green", s=18, label="stabilised")
-    ax.scatter(A[~stabilised], B[~stabilised], c="tab:red", marker="x", s=18, label="not")
-    ax.set_xlabel("theta1_0 (rad)")
-    ax.set_ylabel("phi_0 = theta2_0 - theta1_0 (rad)")
-    ax.set_title(title, fontsize=9)
-    ax.legend(fontsize=8)
-    fig.savefig(path, dpi=100)
-
-
 def main(argv=None) -> dict:
-    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument("--out", default="build/dipc")
-    parser.add_argument("--degree", type=int, default=3)
-    parser.add_argument("--grid", type=int, default=7, help="ROA grid points per axis")
-    parser.add_argument("--t-final", type=float, default=10.0)
-    parser.add_argument("--smoke", action="store_true", help="a small, fast run (the tests)")
-    args = parser.parse_args(argv)
-    grid, t_final = (3, 2.0) if args.smoke else (args.grid, args.t_final)
+    args, grid, t_final = _shared.arguments(argv, __doc__, "build/dipc", 7)
     out = Path(args.out)
-    out.mkdir(parents=True, exist_ok=True)
-    folder = design(out, args.degree)
+    folder = _shared.design(out, f"{Path(__file__).resolve()}:dipc_joints", args.degree)
     controller = f"dipc_joints_noc{args.degree}" if args.degree > 1 else "dipc_joints_lqr"
     run = simulate(folder, controller, None, t_final)
-    theta1s = np.linspace(-0.2, 0.2, grid)
-    phis = np.linspace(-0.2, 0.2, grid)
-    stabilised = region_of_attraction(folder, controller, theta1s, phis, t_final)
+
+    def start(x0):
+        return simulate(folder, controller, x0, t_final)
+
+    start.n_states = 6
+    axes = {1: (-0.2, 0.2), 2: (-0.2, 0.2)}  # theta1_0, phi_0
+    settled = ("theta1", "phi")
+    theta1s, phis, stabilised = _shared.region_of_attraction(start, grid, axes, settled, 0.02)
     title = f"{controller}, cart Coulomb, joints Stribeck: {stabilised.mean():.0%} stabilised"
-    figure(out / "roa.png", theta1s, phis, stabilised, title)
+    labels = ("theta1_0 (rad)", "phi_0 = theta2_0 - theta1_0 (rad)")
+    _shared.figure(out / "roa.png", theta1s, phis, stabilised, labels, title)
     summary = {
         "controller": controller,
         "status": run.status,

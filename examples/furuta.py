@@ -20,27 +20,27 @@ Run: ``python examples/furuta.py [--out build/furuta] [--degree 3] [--grid 9] [-
 
 from __future__ import annotations
 
-import argparse
+import importlib.util
 import json
 from pathlib import Path
 
 import numpy as np
 
+
+def _load_shared():
+    """The examples' shared helper ``examples/_shared.py`` (a script folder, not a package)."""
+    spec = importlib.util.spec_from_file_location("_shared", Path(__file__).with_name("_shared.py"))
+    module = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(module)
+    return module
+
+
+_shared = _load_shared()
+
 ARM_LUGRE = {"Fc": 2e-3, "Fs": 3e-3, "vs": 0.1, "sigma0": 5.0, "sigma1": 0.01, "Fv": 0.0}
 PENDULUM_VISCOUS = {"Fc": 0.0, "Fv": 2e-4}
 FRICTION = {"arm": "lugre", "pendulum": "classic"}
 FRICTION_PARAMS = {"arm": ARM_LUGRE, "pendulum": PENDULUM_VISCOUS}
-
-
-def design(out: Path, degree: int) -> Path:
-    """``synth design --plant furuta --degree D --out OUT/design``; the folder."""
-    from synth.cli import main as synth_main
-
-    folder = out / "design"
-    argv = ["design", "--plant", "furuta", "--degree", str(degree), "--out", str(folder)]
-    if synth_main(argv) != 0:
-        raise SystemExit("synth design failed")
-    return folder
 
 
 def simulate(folder: Path, controller: str, x0, t_final: float):
@@ -58,53 +58,22 @@ def simulate(folder: Path, controller: str, x0, t_final: float):
     )
 
 
-def region_of_attraction(folder, controller, alphas, rates, t_final) -> np.ndarray:
-    """``stabilised[i, j]`` for ``alpha0 = alphas[i]``, ``alphadot0 = rates[j]``."""
-    out = np.zeros((alphas.size, rates.size), dtype=bool)
-    for i, a in enumerate(alphas):
-        for j, w in enumerate(rates):
-            r = simulate(folder, controller, (0.0, a, 0.0, w), t_final)
-            out[i, j] = r.status == "ok" and abs(r.state("alpha")[-1]) < 0.05
-    return out
-
-
-def figure(path: Path, alphas, rates, stabilised, title: str) -> None:
-    import matplotlib
-
-    matplotlib.use("Agg")
-    from matplotlib.figure import Figure
-
-    fig = Figure(figsize=(5, 4), layout="constrained")
-    ax = fig.subplots()
-    A, W = np.meshgrid(alphas, rates, indexing="ij")
-    ax.scatter(A[stabilised], W[stabilised], c="tab:green", s=18, label="stabilised")
-    ax.scatter(A[~stabilised], W[~stabilised], c="tab:red", marker="x", s=18, label="not")
-    ax.set_xlabel("alpha0 (rad)")
-    ax.set_ylabel("alphadot0 (rad/s)")
-    ax.set_title(title, fontsize=9)
-    ax.legend(fontsize=8)
-    fig.savefig(path, dpi=100)
-
-
 def main(argv=None) -> dict:
-    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument("--out", default="build/furuta")
-    parser.add_argument("--degree", type=int, default=3)
-    parser.add_argument("--grid", type=int, default=9, help="ROA grid points per axis")
-    parser.add_argument("--t-final", type=float, default=10.0)
-    parser.add_argument("--smoke", action="store_true", help="a small, fast run (the tests)")
-    args = parser.parse_args(argv)
-    grid, t_final = (3, 2.0) if args.smoke else (args.grid, args.t_final)
+    args, grid, t_final = _shared.arguments(argv, __doc__, "build/furuta", 9)
     out = Path(args.out)
-    out.mkdir(parents=True, exist_ok=True)
-    folder = design(out, args.degree)
+    folder = _shared.design(out, "furuta", args.degree)
     controller = f"furuta_noc{args.degree}" if args.degree > 1 else "furuta_lqr"
     run = simulate(folder, controller, (0.0, 0.2, 0.0, 0.0), t_final)
-    alphas = np.linspace(-0.6, 0.6, grid)
-    rates = np.linspace(-4.0, 4.0, grid)
-    stabilised = region_of_attraction(folder, controller, alphas, rates, t_final)
+
+    def start(x0):
+        return simulate(folder, controller, x0, t_final)
+
+    start.n_states = 4
+    axes = {1: (-0.6, 0.6), 3: (-4.0, 4.0)}  # alpha0, alphadot0
+    alphas, rates, stabilised = _shared.region_of_attraction(start, grid, axes, ("alpha",), 0.05)
     title = f"{controller}, arm LuGre, pendulum viscous: {stabilised.mean():.0%} stabilised"
-    figure(out / "roa.png", alphas, rates, stabilised, title)
+    labels = ("alpha0 (rad)", "alphadot0 (rad/s)")
+    _shared.figure(out / "roa.png", alphas, rates, stabilised, labels, title)
     summary = {
         "controller": controller,
         "status": run.status,

@@ -28,20 +28,16 @@ import sympy as sp
 
 from synth.plant import Contact, Plant
 
-__all__ = ["dipc", "BOGDANOV_2004"]
+__all__ = ["dipc", "bogdanov_matrices", "BOGDANOV_2004"]
 
 #: Bogdanov (2004), section 2: masses (kg), link lengths (m), gravity (m/s^2).
 BOGDANOV_2004 = {"m0": 1.5, "m1": 0.5, "m2": 0.75, "L1": 0.5, "L2": 0.75, "g": 9.8}
 
 
-def dipc() -> Plant:
-    """The DIPC of Bogdanov (2004) (module docstring) as a mass-matrix plant, failure
-    ``|theta1| > pi/2 or |theta2| > pi/2``."""
-    x, t1, t2 = sp.symbols("x theta1 theta2", real=True)
-    xd, t1d, t2d = sp.symbols("xdot theta1dot theta2dot", real=True)
-    u, F = sp.symbols("u F", real=True)
-    p = {name: sp.Symbol(name, positive=True) for name in BOGDANOV_2004}
-    m0, m1, m2, L1, L2, g = p.values()
+def bogdanov_matrices(t1, t2, t1d, t2d, p):
+    """``D(theta)``, ``C(theta, theta')``, ``G(theta)`` of eqs. (2.1)-(2.3) (module docstring) in
+    the absolute link angles ``t1``, ``t2`` and their rates, parameters ``p`` (name -> symbol)."""
+    m0, m1, m2, L1, L2, g = (p[name] for name in BOGDANOV_2004)
     d1, d2, d3 = m0 + m1 + m2, (m1 / 2 + m2) * L1, m2 * L2 / 2
     d4, d5, d6 = (m1 / 3 + m2) * L1**2, m2 * L1 * L2 / 2, m2 * L2**2 / 3
     f1, f2 = (m1 / 2 + m2) * L1 * g, m2 * L2 * g / 2
@@ -60,6 +56,18 @@ def dipc() -> Plant:
         ]
     )
     G = sp.Matrix([0, -f1 * sp.sin(t1), -f2 * sp.sin(t2)])
+    return D, C, G
+
+
+def dipc() -> Plant:
+    """The DIPC of Bogdanov (2004) (module docstring) as a mass-matrix plant, failure
+    ``|theta1| > pi/2 or |theta2| > pi/2``."""
+    x, t1, t2 = sp.symbols("x theta1 theta2", real=True)
+    xd, t1d, t2d = sp.symbols("xdot theta1dot theta2dot", real=True)
+    u, F = sp.symbols("u F", real=True)
+    p = {name: sp.Symbol(name, positive=True) for name in BOGDANOV_2004}
+    m0, m1, m2, L1, L2, g = p.values()
+    D, C, G = bogdanov_matrices(t1, t2, t1d, t2d, p)
     H = sp.Matrix([1, 0, 0])
     forcing = H * (u - F) - C * sp.Matrix([xd, t1d, t2d]) - G
     units = {x: "m", t1: "rad", t2: "rad", xd: "m/s", t1d: "rad/s", t2d: "rad/s"}

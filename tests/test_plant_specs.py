@@ -93,8 +93,10 @@ def test_config_file_plant_path_is_relative_to_the_config_folder(tmp_path, monke
     out = tmp_path / "project" / "ctl"
     doc = json.loads((out / "mine_noc2.coefficients.json").read_text())
     assert doc["Q"] == [[1.0, 0.0], [0.0, 3.0]] and doc["R"] == [[1.0, 0.0], [0.0, 1.0]]
-    (record,) = json.loads((out / "manifest.json").read_text())["specs"]
-    assert record["plant"] == "project/plants/mine.py:make"  # as synth resolved it, from cwd
+    records = json.loads((out / "manifest.json").read_text())["specs"]
+    assert [r["kind"] for r in records] == ["controller", "dynamics"]  # the plant, for sim
+    for record in records:
+        assert record["plant"] == "project/plants/mine.py:make"  # as synth resolved it, from cwd
 
 
 @pytest.mark.parametrize(

@@ -25,9 +25,9 @@ basis has ``≈ k n N_k`` non-zeros (10¹⁰ at ``n = 128, k = 4``) and is never
     the fallback for ill-conditioned (near-defective) closed loops: complex Schur form
     ``A_cl = Z T Z^H`` (unitary: perfectly conditioned changes of variables), where
     ``L = D + N`` with ``D`` the diagonal ``y^α ↦ (α · λ) y^α`` and ``N`` (the strictly upper
-    part of ``T``) raising the weight ``Σ_l i_l`` of every monomial: the sweep
-    ``w <- D⁻¹ (c - N w)`` is forward substitution level by level, exact after at most
-    ``k (n - 1) + 1`` matrix-free applications of ``N`` (fewer when the levels stop changing).
+    part of ``T``) raising the weight ``Σ_l i_l`` of every monomial: ``(D + N) w = c`` is
+    solved by forward substitution level by level, the pushes of each finished level into
+    the levels above costing one matrix-free application of ``N`` in all.
 """
 
 from __future__ import annotations
@@ -234,6 +234,51 @@ def refine(
     return best, best_v
 
 
+@lru_cache(maxsize=4)
+def _levels(n: int, k: int):
+    """The weight ``Σ_l i_l`` of each degree-``k`` monomial (its level), the ranks grouped by
+    level (``order``, ``starts``), and the degree-``k - 1`` monomials sorted by level
+    (``lower``, ``lower_levels``)."""
+    level = poly.multisets(n, k).sum(axis=1, dtype=np.int64)
+    order = np.argsort(level, kind="stable")
+    starts = np.searchsorted(level[order], np.arange(k * (n - 1) + 2))
+    below = poly.multisets(n, k - 1).sum(axis=1, dtype=np.int64)
+    lower = np.argsort(below, kind="stable")
+    return order, starts, lower, below[lower]
+
+
+def _forward_substitution(c: np.ndarray, diag: np.ndarray, U: np.ndarray, k: int) -> np.ndarray:
+    """``(D + N) w = c`` level by level, ``N w = ∇w · U y`` with ``U`` strictly upper.
+
+    ``N`` maps a monomial of level ``s`` only to levels above ``s`` (``∂_i`` then ``y_j``,
+    ``j > i``): once the level-``s`` part ``w_s = (c_s - (N w)_s) / D_s`` is known, ``N w_s``
+    is pushed into the levels above. The monomials ``μ`` of degree ``k - 1`` that the
+    level-``s`` part reaches through ``∂_i`` are those of level ``s - i``: one ``i`` per ``μ``,
+    so the pushes over all levels cost one matrix-free application of ``N`` in total.
+    """
+    n = U.shape[0]
+    order, starts, lower, lower_levels = _levels(n, k)
+    table, counts = raise_table(n, k - 1), poly.exponent_counts(n, k - 1)
+    w = np.zeros(c.shape, dtype=complex)
+    pushed = np.zeros(c.shape, dtype=complex)  # (N w) from the finished levels
+    size = c.shape[0]
+    for s in range(k * (n - 1) + 1):
+        ranks = order[starts[s] : starts[s + 1]]
+        w[ranks] = (c[ranks] - pushed[ranks]) / diag[ranks]
+        lo = np.searchsorted(lower_levels, s - (n - 1))
+        hi = np.searchsorted(lower_levels, s, side="right")
+        step = max(1, CHUNK_ELEMENTS // n)
+        for a in range(lo, hi, step):
+            mu = lower[a : min(hi, a + step)]
+            i = s - lower_levels[a : min(hi, a + step)]  # the one ∂_i from level s to μ
+            g = w[table[i, mu]] * (counts[i, mu] + 1)  # ∂_i w_s at μ
+            contrib = U[i, :] * g[:, None]  # (μ, j): U[i, j] ∂_i w_s, zero for j <= i
+            target = table[:, mu].T  # rank of y_j x^μ
+            pushed += np.bincount(target.ravel(), weights=contrib.real.ravel(), minlength=size)
+            pushed += 1j * np.bincount(target.ravel(), weights=contrib.imag.ravel(), minlength=size)
+    return w
+
+
 def _schur_sweep_pass(b: np.ndarray, T: np.ndarray, Z: np.ndarray, k: int) -> np.ndarray:
     n = T.shape[0]
     c = substitute(b, Z, k)  # b(Z y)
@@ -242,14 +287,7 @@ def _schur_sweep_pass(b: np.ndarray, T: np.ndarray, Z: np.ndarray, k: int) -> np
     lam = np.diag(T)
     for j in range(k):
         diag += lam[ms[:, j]]
-    upper = np.triu(T, 1)
-    w = c / diag
-    for _ in range(k * (n - 1)):
-        new = (c - apply(w, upper, k)) / diag
-        change = np.abs(new - w).max()
-        w = new
-        if change <= np.finfo(float).eps * 1e-3 * np.abs(w).max():
-            break
+    w = _forward_substitution(c, diag, np.triu(T, 1), k)
     return substitute(w, Z.conj().T, k).real
 
 

@@ -80,6 +80,11 @@ def _random_plant_data(path: str) -> dict:
             block[:, l, :] = F[a + 1][:, poly.rank_exponents(joint)]
         arrays[f"input{a}"] = block
     results = {}
+    import synth.albrekht
+
+    # the baseline is the path before issue 14, which had no size limit: MAX_TERMS (issue 11)
+    # now refuses degree 4 on 32 sympy states, so it is lifted for this measurement only
+    synth.albrekht.MAX_TERMS = 10**6
     for d in (3, 4):
         ctrl, times = _timed(
             lambda d=d: synthesize(sym, np.eye(n), np.eye(m), d, solver="schur"), TODAY_REPEATS

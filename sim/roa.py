@@ -65,6 +65,7 @@ from pathlib import Path
 import numpy as np
 
 from sim.atomic import SIMULATION, json_text, replace_folder
+from sim.study import Grid, Listed, Study, run_study
 
 __all__ = [
     "MAX_GRID_POINTS",
@@ -150,19 +151,22 @@ def growth_window(t, theta, t_final: float) -> float:
     return max(window, PERIOD_MARGIN * period) if math.isfinite(period) else window
 
 
-def stabilised(run, t_final: float) -> bool:
+def stabilised(run, t_final: float, watch: int = 1, bounds=None) -> bool:
     """Whether a :class:`sim.compiled.CompiledRun` counts as stabilised (module docstring).
 
-    ``run`` needs ``t``, ``x`` (columns ``X, theta, ...``), ``status`` and ``t_end``. A run too
-    short for two growth windows of a whole period each after ``GROWTH_START * t_final`` is
-    not stabilised.
+    ``run`` needs ``t``, ``x`` (one column per state), ``status`` and ``t_end``. ``watch``:
+    the column of the growth test (the SIPC's theta, column 1); ``bounds``: ``((column,
+    bound), ...)`` on ``max |x|`` over the last quarter (default the SIPC's ``|theta| <=
+    THETA_BOUND``, ``|X| <= X_BOUND``). A run too short for two growth windows of a whole
+    period each after ``GROWTH_START * t_final`` is not stabilised.
     """
     if run.status != "ok" or run.t_end < t_final * (1 - 1e-12):
         return False
-    t, X, theta = run.t, run.x[:, 0], run.x[:, 1]
+    bounds = ((1, THETA_BOUND), (0, X_BOUND)) if bounds is None else bounds
+    t, theta = run.t, run.x[:, watch]
     last = t >= 0.75 * t_final
     peak = np.abs(theta[last]).max()
-    if not (peak <= THETA_BOUND and np.abs(X[last]).max() <= X_BOUND):
+    if not all(np.abs(run.x[last, k]).max() <= bound for k, bound in bounds):
         return False
     if peak <= GROWTH_SLACK:
         return True
@@ -177,8 +181,18 @@ def stabilised(run, t_final: float) -> bool:
     return bool(growth <= GROWTH_SLACK)
 
 
+#: The SIPC's axes, the default: the pendulum's angle and rate.
+DEFAULT_AXES = ("theta", "thetadot")
+
+
 @dataclass(frozen=True)
 class _Job:
+    """One controller's runs: the kernel, the loop's settings and the plant's names.
+
+    ``states``: the plant's state names; ``axes``: the states varied (the others start at
+    0); ``watch``: index of the state of the growth test (the first axis); ``bounds``:
+    ``((index, bound), ...)`` on ``max |x_i|`` over the last quarter."""
+
     name: str
     folder: str
     friction: str
@@ -187,15 +201,21 @@ class _Job:
     atol: float
     out_step: float
     max_steps: int
+    states: tuple = ("X", "theta", "Xdot", "thetadot")
+    axes: tuple = DEFAULT_AXES
+    watch: int = 1
+    bounds: tuple = ((1, THETA_BOUND), (0, X_BOUND))
 
 
-def _run(job: _Job, theta0: float, thetadot0: float):
+def _run(job: _Job, point: dict):
+    """The compiled run from the state with the axes at ``point`` (``{axis: value}``), the
+    other states at 0."""
     from sim.compiled import run_compiled
 
     return run_compiled(
         job.name,
         job.friction,
-        [0.0, theta0, 0.0, thetadot0],
+        [float(point.get(name, 0.0)) for name in job.states],
         job.t_final,
         rtol=job.rtol,
         atol=job.atol,
@@ -205,20 +225,38 @@ def _run(job: _Job, theta0: float, thetadot0: float):
     )
 
 
-def _cells(job: _Job, points) -> list[tuple[str, bool]]:
-    out = []
-    for theta0, thetadot0 in points:
-        run = _run(job, theta0, thetadot0)
-        out.append((run.status, stabilised(run, job.t_final)))
-    return out
+def _judged(job: _Job, run) -> bool:
+    return stabilised(run, job.t_final, job.watch, job.bounds)
 
 
-def _stabilised_at(job: _Job, theta0: float) -> bool:
-    return stabilised(_run(job, theta0, 0.0), job.t_final)
+def _cell(job: _Job, index: int, point: dict, run) -> tuple[str, bool]:
+    """The metric of a grid cell: ``(status, stabilised)``."""
+    return run.status, _judged(job, run)
 
 
-def _scan(job: _Job, thetas) -> list[bool]:
-    return [_stabilised_at(job, float(theta0)) for theta0 in thetas]
+def _flag(job: _Job, index: int, point: dict, run) -> bool:
+    """The metric of an axis sample: stabilised."""
+    return _judged(job, run)
+
+
+def _stabilised_at(job: _Job, value: float) -> bool:
+    return _judged(job, _run(job, {job.axes[0]: float(value)}))
+
+
+def _scan_study(job: _Job, values) -> Study:
+    points = tuple({job.axes[0]: float(v)} for v in values)
+    return Study(Listed(points), functools.partial(_run, job), functools.partial(_flag, job))
+
+
+def _grid_study(job: _Job, values) -> Study:
+    """Cells of the axes' grid, the first axis fastest (``values[k]``: axis ``k``'s)."""
+    axes = tuple((name, tuple(v)) for name, v in zip(job.axes, values, strict=True))
+    return Study(Grid(axes[::-1]), functools.partial(_run, job), functools.partial(_cell, job))
+
+
+def _scan(job: _Job, values, workers: int = 1) -> list[bool]:
+    study = _scan_study(job, values)
+    return run_study(study, workers=workers, chunk=math.ceil(study.size / max(1, workers)))
 
 
 def axis_samples(hi: float, step: float) -> np.ndarray:
@@ -302,7 +340,8 @@ def axis_edge(samples, flags, ok, tol: float) -> AxisEstimate:
 
 
 def theta_axis(job: _Job, hi: float, step: float, tol: float) -> AxisEstimate:
-    """Scan ``[0, hi]`` every ``step`` (at most) and bisect the first edge (:func:`axis_edge`)."""
+    """Scan ``[0, hi]`` of the first axis every ``step`` (at most) and bisect the first edge
+    (:func:`axis_edge`)."""
     samples = axis_samples(hi, step)
     return axis_edge(samples, _scan(job, samples), functools.partial(_stabilised_at, job), tol)
 
@@ -340,8 +379,11 @@ class ControllerROA:
 class ROAResult:
     """:func:`estimate`'s result: the grid and one :class:`ControllerROA` per controller.
 
-    ``theta_hi``, ``scan_step`` (the axis scan's spacing, rad) and ``bisection_tol`` give the
-    resolution of each controller's ``theta_max``.
+    ``theta0`` and ``thetadot0`` are the grid values of the first and second axis (``axes``,
+    with their ``units``; ``thetadot0`` is empty for one axis), ``theta_max`` and its kin the
+    edge along the first axis; in ``roa.json`` they are named after the axes (``theta0``,
+    ``theta_max`` for the SIPC's ``theta``). ``theta_hi``, ``scan_step`` (the axis scan's
+    spacing) and ``bisection_tol`` give the resolution of each controller's ``theta_max``.
     """
 
     friction: str
@@ -356,11 +398,16 @@ class ROAResult:
     theta_hi: float = math.nan
     scan_step: float = math.nan
     bisection_tol: float = math.nan
+    axes: tuple = DEFAULT_AXES
+    units: tuple = ("rad", "rad/s")
+    states: tuple = ("X", "theta", "Xdot", "thetadot")
 
 
 def _axis_row(theta, thetadot, stable) -> tuple[np.ndarray, np.ndarray] | None:
     """Grid theta0 >= 0 (increasing) on the thetadot0 = 0 row and their flags, or None."""
     theta, thetadot = np.asarray(theta, dtype=float), np.asarray(thetadot, dtype=float)
+    if thetadot.size == 0:  # one axis: its grid is the row
+        thetadot = np.zeros(1)
     rows = np.flatnonzero(np.isclose(thetadot, 0.0))
     if rows.size == 0:
         return None
@@ -398,12 +445,23 @@ def grid_hole_below_edge(result: ROAResult, c) -> float | None:
     return float(samples[inside[0]]) if inside.size else None
 
 
+def _bounds(states: tuple, axes: tuple) -> tuple:
+    """``((column, bound), ...)`` of the stabilised test: the SIPC's ``|theta| <= THETA_BOUND``
+    and ``|X| <= X_BOUND``; for another plant ``|first axis| <= THETA_BOUND``."""
+    if set(DEFAULT_AXES) <= set(states) and "X" in states and axes[0] == "theta":
+        return ((states.index("theta"), THETA_BOUND), (states.index("X"), X_BOUND))
+    return ((states.index(axes[0]), THETA_BOUND),)
+
+
 def estimate(
     controllers=("lqr", "noc3", "noc5"),
     friction: str = "lugre",
     *,
     q=None,
     r=None,
+    axes=DEFAULT_AXES,
+    ranges=None,
+    counts=None,
     theta_range=(-1.2, 1.2),
     thetadot_range=(-3.0, 3.0),
     n_theta: int = 41,
@@ -419,166 +477,213 @@ def estimate(
     workers: int | None = None,
     generated=None,
 ) -> ROAResult:
-    """Grid and theta-axis estimates for each controller (module docstring).
+    """Grid and first-axis estimates for each controller (module docstring).
 
-    The axis ``[0, theta_hi]`` (thetadot0 = 0) is scanned with spacing at most ``scan_step``
-    and the first edge bisected to ``bisection_tol`` (:func:`theta_axis`): ``theta_max`` is
-    the edge of the contiguous stabilised interval from 0, to within the scan's spacing for
-    holes narrower than it. ``t_final`` defaults to 40 s: the growth test needs ``t_final >=
-    2.93 P`` for a limit cycle of period ``P`` (module docstring), about 19 s for the ~6.4 s
-    stick-slip cycle under LuGre at Q = I, R = 0.1.
+    ``axes``: one or two state names of the plant (default the SIPC's ``theta, thetadot``);
+    the other states start at 0. ``ranges``: ``[(low, high), ...]`` per axis and ``counts``
+    the grid points per axis; by default ``theta_range``, ``thetadot_range`` and
+    ``n_theta``, ``n_thetadot`` (the first and second axis). The first axis ``[0, theta_hi]``
+    (the second at 0) is scanned with spacing at most ``scan_step`` and the first edge
+    bisected to ``bisection_tol`` (:func:`theta_axis`): ``theta_max`` is the edge of the
+    contiguous stabilised interval from 0, to within the scan's spacing for holes narrower
+    than it. ``t_final`` defaults to 40 s: the growth test needs ``t_final >= 2.93 P`` for a
+    limit cycle of period ``P`` (module docstring), about 19 s for the ~6.4 s stick-slip cycle
+    under LuGre at Q = I, R = 0.1.
 
     Raises
     ------
     ValueError
-        Bad ranges or counts, unknown controller or friction model.
+        Bad axes, ranges or counts, unknown controller or friction model.
     sim.artifacts.ArtifactError, sim.compiled.CompiledError
         A controller or its kernel cannot be made.
     """
     from sim.artifacts import load_controller
     from sim.compiled import FRICTION_MODELS, load_kernel
+    from sim.sweep import plant_names
 
     friction = str(friction).strip().lower()
     if friction not in FRICTION_MODELS:
         raise ValueError(
             f"friction: expected one of {', '.join(FRICTION_MODELS)}, got {friction!r}"
         )
-    for name, (a, b) in (("theta_range", theta_range), ("thetadot_range", thetadot_range)):
+    axes = tuple(axes)
+    if not 1 <= len(axes) <= 2 or len(set(axes)) != len(axes):
+        raise ValueError(f"axes: one or two different states, got {', '.join(axes) or 'none'}")
+    ranges = [theta_range, thetadot_range][: len(axes)] if ranges is None else list(ranges)
+    counts = [n_theta, n_thetadot][: len(axes)] if counts is None else list(counts)
+    if len(ranges) != len(axes) or len(counts) != len(axes):
+        raise ValueError(f"need a range and a count per axis ({', '.join(axes)})")
+    for name, (a, b) in zip(axes, ranges, strict=True):
         if not (math.isfinite(a) and math.isfinite(b) and a < b):
-            raise ValueError(f"{name}: need low < high, got [{a}, {b}]")
-    if n_theta < 2 or n_thetadot < 2:
-        raise ValueError(f"grid needs >= 2 points per axis, got {n_theta} x {n_thetadot}")
-    if n_theta * n_thetadot > MAX_GRID_POINTS:
+            raise ValueError(f"{name} range: need low < high, got [{a}, {b}]")
+    if min(counts) < 2:
+        raise ValueError(f"grid needs >= 2 points per axis, got {' x '.join(map(str, counts))}")
+    if math.prod(counts) > MAX_GRID_POINTS:
         raise ValueError(
-            f"grid {n_theta} x {n_thetadot} has more than {MAX_GRID_POINTS} points "
+            f"grid {' x '.join(map(str, counts))} has more than {MAX_GRID_POINTS} points "
             "(MAX_GRID_POINTS)"
         )
-    if not (t_final > 0 and 0 < theta_hi < math.pi / 2):
-        raise ValueError("t_final must be > 0 and theta_hi in (0, pi/2)")
+    if not (t_final > 0 and 0 < theta_hi):
+        raise ValueError("t_final and the axis scan's end must be > 0")
     if not (0 < scan_step <= theta_hi and 0 < bisection_tol < scan_step):
-        raise ValueError("need 0 < bisection_tol < scan_step <= theta_hi")
-    theta = np.linspace(*theta_range, n_theta)
-    thetadot = np.linspace(*thetadot_range, n_thetadot)
-    points = [(float(a), float(b)) for b in thetadot for a in theta]
+        raise ValueError("need 0 < bisection_tol < scan_step <= the axis scan's end")
+    values = [np.linspace(a, b, n) for (a, b), n in zip(ranges, counts, strict=True)]
+    theta = values[0]
+    thetadot = values[1] if len(axes) == 2 else np.zeros(1)
     samples = axis_samples(theta_hi, scan_step)
     workers = workers or os.cpu_count() or 1
     start = time.perf_counter()
     estimates: dict[str, ControllerROA] = {}
-    pool = None
-    if workers > 1:
-        from sim.parallel import process_pool
-
-        pool = process_pool(workers)
-    try:
-        for controller in controllers:
-            t0 = time.perf_counter()
-            artifact = load_controller(controller, q, r, generated=generated)
-            load_kernel(artifact.name, artifact.folder, max_steps)
-            job = _Job(
-                artifact.name, str(artifact.folder), friction, t_final, rtol, atol, out_step,
-                max_steps,
-            )  # fmt: skip
-            futures = None
-            if pool is None:
-                cells, flags = _cells(job, points), _scan(job, samples)
-            else:
-                # the axis scan first (the pool runs jobs in submission order), so that the
-                # bracket's bisection below runs while the pool works through the grid
-                step = math.ceil(samples.size / workers)
-                scans = [
-                    pool.submit(_scan, job, samples[k : k + step])
-                    for k in range(0, samples.size, step)
-                ]
-                size = math.ceil(len(points) / (4 * workers))
-                parts = [points[k : k + size] for k in range(0, len(points), size)]
-                futures = [pool.submit(_cells, job, part) for part in parts]
-                flags = [flag for f in scans for flag in f.result()]
-            axis = axis_edge(samples, flags, functools.partial(_stabilised_at, job), bisection_tol)
-            if futures is not None:
-                cells = [c for f in futures for c in f.result()]
-            stable = np.array([s for _, s in cells]).reshape(n_thetadot, n_theta)
-            counts: dict = {}
-            for status, _ in cells:
-                counts[status] = counts.get(status, 0) + 1
-            area = (theta_range[1] - theta_range[0]) * (thetadot_range[1] - thetadot_range[0])
-            estimates[controller] = ControllerROA(
-                controller=controller,
-                name=artifact.name,
-                fraction=float(stable.mean()),
-                area=float(stable.mean() * area),
-                theta_max=axis.theta_max,
-                theta_max_sampled=axis.theta_max_sampled,
-                theta_max_grid=_grid_edge(theta, thetadot, stable),
-                status_counts=counts,
-                stable=stable.tolist(),
-                seconds=time.perf_counter() - t0,
-                axis_runs=axis.runs,
+    units: tuple = ()
+    for controller in controllers:
+        t0 = time.perf_counter()
+        artifact = load_controller(controller, q, r, generated=generated)
+        names = plant_names(artifact.folder)
+        unknown = [a for a in axes if a not in names.states]
+        if unknown:
+            raise ValueError(
+                f"axes: {names.name} has no state {', '.join(unknown)} "
+                f"(states: {', '.join(names.states)})"
             )
-    finally:
-        if pool is not None:
-            pool.shutdown()
+        unit_of = _state_units(artifact.folder, names.name)
+        units = tuple(unit_of[a] for a in axes)
+        load_kernel(artifact.name, artifact.folder, max_steps)
+        job = _Job(
+            artifact.name, str(artifact.folder), friction, t_final, rtol, atol, out_step,
+            max_steps, names.states, axes, names.states.index(axes[0]),
+            _bounds(names.states, axes),
+        )  # fmt: skip
+        flags = _scan(job, samples, workers)
+        axis = axis_edge(samples, flags, functools.partial(_stabilised_at, job), bisection_tol)
+        grid = _grid_study(job, values)
+        cells = run_study(grid, workers=workers)
+        stable = np.array([s for _, s in cells]).reshape(thetadot.size, theta.size)
+        status_counts: dict = {}
+        for status, _ in cells:
+            status_counts[status] = status_counts.get(status, 0) + 1
+        area = math.prod(b - a for a, b in ranges)
+        estimates[controller] = ControllerROA(
+            controller=controller,
+            name=artifact.name,
+            fraction=float(stable.mean()),
+            area=float(stable.mean() * area),
+            theta_max=axis.theta_max,
+            theta_max_sampled=axis.theta_max_sampled,
+            theta_max_grid=_grid_edge(theta, thetadot, stable),
+            status_counts=status_counts,
+            stable=stable.tolist(),
+            seconds=time.perf_counter() - t0,
+            axis_runs=axis.runs,
+        )
+    if not estimates:
+        raise ValueError("controllers: none given")
+    bounds = " and ".join(
+        f"|{names.states[k]}| <= {bound} {unit_of[names.states[k]]}" for k, bound in job.bounds
+    )
+    watch = axes[0]
+    unit = units[0] if units else ""
     return ROAResult(
         friction=friction,
         q=None if q is None else [float(v) for v in q],
         r=None if r is None else float(r),
         t_final=float(t_final),
         theta0=theta.tolist(),
-        thetadot0=thetadot.tolist(),
+        thetadot0=thetadot.tolist() if len(axes) == 2 else [],
         controllers=estimates,
         definition=(
-            f"stabilised: status ok at t_final = {t_final:g} s, |theta| <= {THETA_BOUND} rad and "
-            f"|X| <= {X_BOUND} m over the last quarter, and either |theta| <= {GROWTH_SLACK:g} "
-            f"rad there or max |theta| over the last window W <= {GROWTH_RTOL} x that over the "
-            f"W before + {GROWTH_SLACK:g} rad, with W = max(t_final/8, {PERIOD_MARGIN:g} x the "
-            f"period of theta after {GROWTH_START:g} t_final) and both windows after "
+            f"stabilised: status ok at t_final = {t_final:g} s, {bounds} over the last "
+            f"quarter, and either |{watch}| <= {GROWTH_SLACK:g} {unit} there or max |{watch}| "
+            f"over the last window W <= {GROWTH_RTOL} x that over the W before + "
+            f"{GROWTH_SLACK:g} {unit}, with W = max(t_final/8, {PERIOD_MARGIN:g} x the period "
+            f"of {watch} after {GROWTH_START:g} t_final) and both windows after "
             f"{GROWTH_START:g} t_final (else too short: not stabilised)"
         ),
         seconds=time.perf_counter() - start,
         theta_hi=float(theta_hi),
         scan_step=float(samples[1] - samples[0]),
         bisection_tol=float(bisection_tol),
+        axes=axes,
+        units=units,
+        states=names.states,
     )
 
 
-def _degrees(theta: float) -> str:
+def _state_units(folder, plant: str) -> dict:
+    """``{state: unit}`` of ``plant`` in the manifest of ``folder`` ("" where none is given)."""
+    from synth.datafile import json_loads
+
+    path = Path(folder) / "manifest.json"
+    states = json_loads(path.read_text(), str(path))["plants"][plant]["states"]
+    return {s["name"]: s.get("unit", "") for s in states}
+
+
+def _degrees(theta: float, unit: str = "rad") -> str:
+    if unit != "rad":
+        return f"{theta:.6f} {unit}"
     return f"{theta:.6f} rad ({math.degrees(theta):.2f}°)"
 
 
+def _area_unit(units: tuple) -> str:
+    """The unit of the grid's area: ``rad²/s`` for ``rad`` x ``rad/s``."""
+    if len(units) == 1:
+        return units[0]
+    a, b = units
+    if b == f"{a}/s":
+        return f"{a}²/s"
+    return f"{a}·{b}"
+
+
+def _x0_text(result: ROAResult) -> str:
+    return ", ".join(f"{s}0" if s in result.axes else "0" for s in result.states)
+
+
 def _markdown(result: ROAResult) -> str:
+    first = result.axes[0]
+    unit = result.units[0]
+    other = f"{result.axes[1]}0 = 0" if len(result.axes) == 2 else "the other states at 0"
     weights = "Q = I, R = 1 (generated set)"
     if result.q is not None or result.r is not None:
-        weights = f"Q = diag({result.q or [1, 1, 1, 1]}), R = {result.r if result.r else 1}"
+        q = result.q or [1] * len(result.states)
+        weights = f"Q = diag({q}), R = {result.r if result.r else 1}"
+    grids = [(first, result.theta0)]
+    if len(result.axes) == 2:
+        grids.append((result.axes[1], result.thetadot0))
+    ranges = " x ".join(
+        f"{name}0 in [{v[0]:g}, {v[-1]:g}] {u}"
+        for (name, v), u in zip(grids, result.units, strict=True)
+    )
+    shape = " x ".join(str(len(v)) for _, v in grids)
     lines = [
         f"Region of attraction, friction `{result.friction}`, {weights}; initial states "
-        f"x0 = (0, theta0, 0, thetadot0), theta0 in [{result.theta0[0]:g}, "
-        f"{result.theta0[-1]:g}] rad x thetadot0 in [{result.thetadot0[0]:g}, "
-        f"{result.thetadot0[-1]:g}] rad/s, {len(result.theta0)} x {len(result.thetadot0)} "
-        f"grid, {result.t_final:g} s runs. {result.definition[0].upper()}"
-        f"{result.definition[1:]}.",
+        f"x0 = ({_x0_text(result)}), {ranges}, {shape} grid, {result.t_final:g} s runs. "
+        f"{result.definition[0].upper()}{result.definition[1:]}.",
         "",
     ]
     if math.isfinite(result.scan_step):
         lines += [
-            f"Along the theta axis (thetadot0 = 0), theta0 in [0, {result.theta_hi:g}] rad is "
-            f"scanned every {result.scan_step:g} rad and the first edge bisected to "
-            f"{result.bisection_tol:g} rad: theta_max is the edge of the contiguous stabilised "
-            f"interval [0, theta_max] (a hole narrower than {result.scan_step:g} rad can be "
-            "missed); the largest stabilised theta0 sampled anywhere on the axis is beside it.",
+            f"Along the {first} axis ({other}), {first}0 in [0, {result.theta_hi:g}] {unit} is "
+            f"scanned every {result.scan_step:g} {unit} and the first edge bisected to "
+            f"{result.bisection_tol:g} {unit}: {first}_max is the edge of the contiguous "
+            f"stabilised interval [0, {first}_max] (a hole narrower than {result.scan_step:g} "
+            f"{unit} can be missed); the largest stabilised {first}0 sampled anywhere on the "
+            "axis is beside it.",
             "",
         ]
     lines += [
-        "| controller | stabilised share of the grid | area (rad²/s) | theta_max (contiguous "
-        "from 0, thetadot0 = 0) | largest stabilised theta0 sampled | grid edge along theta | "
-        "outcomes |",
+        f"| controller | stabilised share of the grid | area ({_area_unit(result.units)}) | "
+        f"{first}_max (contiguous from 0, {other}) | largest stabilised {first}0 sampled | "
+        f"grid edge along {first} | outcomes |",
         "|---|---|---|---|---|---|---|",
     ]
     for c in result.controllers.values():
         outcomes = ", ".join(f"{k} {v}" for k, v in sorted(c.status_counts.items()))
         edge = "–" if c.theta_max_grid is None else f"{c.theta_max_grid:.4f}"
         largest = (
-            _degrees(c.theta_max) if math.isfinite(c.theta_max) else "– (theta0 = 0 not stabilised)"
+            _degrees(c.theta_max, unit)
+            if math.isfinite(c.theta_max)
+            else f"– ({first}0 = 0 not stabilised)"
         )
-        sampled = _degrees(c.theta_max_sampled) if math.isfinite(c.theta_max_sampled) else "–"
+        sampled = _degrees(c.theta_max_sampled, unit) if math.isfinite(c.theta_max_sampled) else "–"
         lines.append(
             f"| {c.controller} | {c.fraction:.3f} | {c.area:.3f} | {largest} | {sampled} | "
             f"{edge} | {outcomes} |"
@@ -587,9 +692,9 @@ def _markdown(result: ROAResult) -> str:
     if gaps:
         lines += [
             "",
-            f"Not an interval ({', '.join(gaps)}): along the theta axis some theta0 past an "
-            "unstabilised one are stabilised again, up to the largest sampled; theta_max is "
-            "the edge of the contiguous interval containing 0.",
+            f"Not an interval ({', '.join(gaps)}): along the {first} axis some {first}0 past "
+            f"an unstabilised one are stabilised again, up to the largest sampled; {first}_max "
+            "is the edge of the contiguous interval containing 0.",
         ]
     holes = {
         c.controller: hole
@@ -597,12 +702,12 @@ def _markdown(result: ROAResult) -> str:
         if (hole := grid_hole_below_edge(result, c)) is not None
     }
     if holes:
-        where = ", ".join(f"{k} at theta0 = {v:g}" for k, v in holes.items())
+        where = ", ".join(f"{k} at {first}0 = {v:g}" for k, v in holes.items())
         lines += [
             "",
-            f"Caution ({where}): the grid has an unstabilised cell on the theta axis below "
-            "theta_max, a hole narrower than the scan's spacing that the scan missed, so "
-            "theta_max overstates the contiguous interval there; the grid edge is the "
+            f"Caution ({where}): the grid has an unstabilised cell on the {first} axis below "
+            f"{first}_max, a hole narrower than the scan's spacing that the scan missed, so "
+            f"{first}_max overstates the contiguous interval there; the grid edge is the "
             "contiguous one at the grid's resolution.",
         ]
     lines += ["", f"Wall times: `{TIMINGS}` beside this file (they change on every run)."]
@@ -619,6 +724,33 @@ def write_outputs(result: ROAResult, out) -> list[Path]:
     return [out / name for name in ("roa.json", "roa.md", "roa.png", "roa_grid.csv", TIMINGS)]
 
 
+def _named(key: str, axes: tuple) -> str:
+    """A key of :class:`ROAResult` as ``roa.json`` names it, after the axes."""
+    if key == "theta0":
+        return f"{axes[0]}0"
+    if key == "thetadot0" and len(axes) == 2:
+        return f"{axes[1]}0"
+    if key.startswith("theta_"):
+        return f"{axes[0]}_{key[len('theta_') :]}"
+    return key
+
+
+def _document(result: ROAResult) -> dict:
+    """``roa.json``'s content: :class:`ROAResult` with keys named after the axes, ``axes``
+    stated only when they are not the SIPC's default (so its files read as before)."""
+    doc = asdict(result)
+    axes = tuple(doc.pop("axes"))
+    doc.pop("units"), doc.pop("states")
+    if len(axes) == 1:
+        doc.pop("thetadot0")
+    doc = {_named(k, axes): v for k, v in doc.items()}
+    for name, c in doc["controllers"].items():
+        doc["controllers"][name] = {_named(k, axes): v for k, v in c.items()}
+    if axes != DEFAULT_AXES:
+        doc = {"axes": list(axes), **doc}
+    return doc
+
+
 def _write_files(result: ROAResult, out: Path) -> list[Path]:
     import matplotlib
 
@@ -627,7 +759,8 @@ def _write_files(result: ROAResult, out: Path) -> list[Path]:
 
     from sim.provenance import versions
 
-    doc = asdict(result)
+    first = result.axes[0]
+    doc = _document(result)
     doc["versions"] = versions()
     # Wall times change on every run: timings.json, apart from what a run computes.
     timings = {"note": TIMINGS_NOTE, "seconds": doc.pop("seconds"), "controllers": {}}
@@ -639,25 +772,34 @@ def _write_files(result: ROAResult, out: Path) -> list[Path]:
     (out / TIMINGS).write_text(json_text(timings, indent=1) + "\n")
     n = len(result.controllers)
     fig, axes = plt.subplots(1, n, figsize=(4.2 * n, 3.8), squeeze=False, sharey=True)
-    th, thd = np.array(result.theta0), np.array(result.thetadot0)
+    th = np.array(result.theta0)
+    thd = np.array(result.thetadot0) if len(result.axes) == 2 else np.array([-0.5, 0.5])
     for ax, c in zip(axes[0], result.controllers.values(), strict=True):
-        ax.pcolormesh(th, thd, np.array(c.stable, dtype=float), cmap="Greens", vmin=0, vmax=1.4,
-                      shading="nearest")  # fmt: skip
+        cells = np.array(c.stable, dtype=float)
+        if len(result.axes) == 1:
+            cells = np.repeat(cells, 2, axis=0)  # one row, drawn as a band
+        ax.pcolormesh(th, thd, cells, cmap="Greens", vmin=0, vmax=1.4, shading="nearest")
         if math.isfinite(c.theta_max):
             ax.plot([-c.theta_max, c.theta_max], [0, 0], "k|-", lw=1.2,
-                    label=f"contiguous theta_max ±{c.theta_max:.3f} rad")  # fmt: skip
+                    label=f"contiguous {first}_max ±{c.theta_max:.3f} {result.units[0]}")  # fmt: skip
             ax.legend(loc="upper right", fontsize=8)
         ax.set_title(f"{c.controller}: {c.fraction:.0%} of grid")
-        ax.set_xlabel("theta0 (rad)")
-    axes[0][0].set_ylabel("thetadot0 (rad/s)")
+        ax.set_xlabel(f"{first}0 ({result.units[0]})")
+    if len(result.axes) == 2:
+        axes[0][0].set_ylabel(f"{result.axes[1]}0 ({result.units[1]})")
+    else:
+        axes[0][0].set_yticks([])
     fig.suptitle(f"Stabilised initial states (green), friction {result.friction}")
     fig.tight_layout()
     fig.savefig(paths[2], dpi=110)
     plt.close(fig)
+    names = [f"{a}0" for a in result.axes]
     with open(paths[3], "w") as fh:
-        fh.write("controller,theta0,thetadot0,stabilised\n")
+        fh.write(f"controller,{','.join(names)},stabilised\n")
         for c in result.controllers.values():
-            for i, b in enumerate(thd):
+            # the values as numpy floats (their repr, np.float64(...)), as the files have had
+            for i, b in enumerate(np.array(result.thetadot0) if result.thetadot0 else [None]):
                 for j, a in enumerate(th):
-                    fh.write(f"{c.controller},{a!r},{b!r},{str(c.stable[i][j]).lower()}\n")
+                    cell = f"{a!r}" if b is None else f"{a!r},{b!r}"
+                    fh.write(f"{c.controller},{cell},{str(c.stable[i][j]).lower()}\n")
     return paths

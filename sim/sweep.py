@@ -1,8 +1,9 @@
 """Monte Carlo sweeps of the closed loop: sampled parameters, recorded seeds, resumable tables.
 
-After Drake's ``MonteCarloSimulation``: a sweep is a *factory* (the TOML config: what is
-sampled and how), a *metric* per run (a flat row of :data:`COLUMNS`), and a result that
-records the seed of every run so any one of them can be replayed alone by its index.
+A use of the study runner (:mod:`sim.study`): the sampler is Monte Carlo (the TOML config:
+what is sampled and how), the factory a compiled closed-loop run, the metric a flat row of
+:func:`columns`; the result records the seed of every run so any one of them can be replayed
+alone by its index.
 
     from sim.sweep import load_config, run_sweep, replay
     sweep = load_config("sweep.toml")
@@ -29,25 +30,33 @@ Config (data only)::
     friction = "lugre"
     q = [1, 1, 1, 1]       # diagonal of Q; {choice = [[1,1,1,1], [100,1,1,1]]}
     r = 1.0
-    cart_mass_scale = {uniform = [0.8, 1.2]}
-    theta0 = {uniform = [-0.5, 0.5]}
+    scale.M1 = {uniform = [0.8, 1.2]}   # the SIPC's cart mass, 0.8 .. 1.2 x its design value
+    x0.theta = {uniform = [-0.5, 0.5]}
     Fc = {normal = [0.431, 0.03]}
     sigma0 = {loguniform = [60, 240]}
 
-Parameters: ``controller``, ``friction`` (none, classic, exponential, lugre), ``q``, ``r``
-(discrete: a constant or a ``choice``; each combination is synthesised and compiled once,
-before the runs), ``cart_mass_scale``, ``pendulum_mass_scale``, ``X0``, ``theta0``, ``Xdot0``,
-``thetadot0``, the Table 2 friction parameters ``Fc``, ``Fs``, ``vs``, ``Fv``, ``sigma0``,
-``sigma1`` (a model reads those it has), and ``saturation``. Distributions: ``uniform = [lo,
-hi]`` and ``loguniform = [lo, hi]`` (``lo < hi``), ``normal = [mean, std]`` (``std > 0``),
-``choice = [v, ...]`` (non-empty).
+Parameters, by the plant's own names (the manifest of the generated folder, ``plants.<plant>``;
+``[sweep] plant`` names it when the folder holds several): ``controller``, ``friction`` (none,
+classic, exponential, lugre), ``q``, ``r`` (discrete: a constant or a ``choice``; each
+combination is synthesised and compiled once, before the runs), ``x0.<state>`` (the initial
+state, by state name; default the plant's ``initial_state``), ``scale.<parameter>`` (true plant
+parameter over its design value, by parameter name; default 1), the friction model's parameters
+``Fc``, ``Fs``, ``vs``, ``Fv``, ``sigma0``, ``sigma1`` (a model reads those it has), and
+``saturation``. In TOML, ``x0.theta = {uniform = [-0.5, 0.5]}`` under ``[parameters]`` is the
+dotted key it reads as. Older SIPC names are read as their new ones: ``<state>0`` (``X0``,
+``theta0``, ``Xdot0``, ``thetadot0``) as ``x0.<state>``, ``cart_mass_scale`` and
+``pendulum_mass_scale`` as ``scale.M1`` and ``scale.M2`` (:data:`ALIASES`). Distributions:
+``uniform = [lo, hi]`` and ``loguniform = [lo, hi]`` (``lo < hi``), ``normal = [mean, std]``
+(``std > 0``), ``choice = [v, ...]`` (non-empty).
 
-Seeds: run ``i`` draws its parameters, in the order of :data:`PARAMETERS`, from
+Seeds: run ``i`` draws its parameters, in the order of :func:`parameter_names` (the plant's
+parameters and states in manifest order), from
 ``numpy.random.default_rng(SeedSequence(seed, spawn_key=(i,)))`` (the ``i``-th child of
 ``SeedSequence(seed)``), so a run depends on the config and its index only, never on the
-order, chunking or machine the sweep ran with.
+order, chunking or machine the sweep ran with (:class:`sim.study.MonteCarlo`).
 
-Outputs in the results folder: ``results.csv`` (one row per run, :data:`COLUMNS`, appended per
+Outputs in the results folder (:func:`sim.study.run_into`): ``results.csv`` (one row per run,
+:func:`columns`, appended per
 completed chunk), ``runs.jsonl`` (per run: index, seed, spawn key, sampled parameters, status
 message), ``sweep.json`` (the config, its digest, the kernels used, versions) and the marker
 :data:`synth.files.MARKER` (hjb-synth wrote this folder). A sweep started again on the same
@@ -57,83 +66,58 @@ time writes a folder: it holds ``sweep.lock`` (:mod:`sim.lock`, owner pid and ho
 runs, and a second one is refused. Its local worker processes end with it, even when it is
 killed (:func:`run_chunk` watches the parent).
 
-Failures are results: a run that falls, diverges, chatters or is rejected by the kernel (for
-example a sampled mass <= 0) is a row with that ``status``.
+Failures are results: a run that falls (the plant's failure predicate), diverges, chatters or
+is rejected by the kernel (for example a sampled mass <= 0) is a row with that ``status``.
+Metrics per row: error and control energies, the largest ``|u|``, the settling time of the
+configuration states (the first half of the state, positions and angles), the final state, and
+a limit cycle of the first state (:mod:`sim.metrics`).
 """
 
 from __future__ import annotations
 
+import functools
 import hashlib
 import json
 import math
-import os
-import signal
-import threading
 import tomllib
 from dataclasses import dataclass
 from pathlib import Path
 
-import numpy as np
-
-from sim.atomic import check_folder, json_text, write_bytes, write_text
 from sim.compiled import METHODS, check_output_rows, check_tolerances
-from sim.lock import LOCK, folder_lock
-from sim.progress import Progress
-from sim.provenance import versions
+from sim.study import MonteCarlo, Study, StudyError, Table, read_meta, read_rows, run_into
 from synth.datafile import NestingError, json_loads, toml_loads
-from synth.files import MARKER, marker_bytes
 
 __all__ = [
+    "ALIASES",
     "MAX_RUNS",
     "MAX_STEPS",
-    "COLUMNS",
-    "PARAMETERS",
+    "METRICS",
+    "PlantNames",
     "Sweep",
     "SweepError",
+    "columns",
     "load_config",
     "load_results",
+    "parameter_names",
     "parse_config",
+    "plant_names",
     "replay",
-    "run_chunk",
     "run_one",
     "run_sweep",
     "sample",
+    "study",
 ]
 
-#: Sampled parameters, in the order they are drawn.
-PARAMETERS = (
-    "controller",
-    "friction",
-    "q",
-    "r",
-    "cart_mass_scale",
-    "pendulum_mass_scale",
-    "X0",
-    "theta0",
-    "Xdot0",
-    "thetadot0",
-    "Fc",
-    "Fs",
-    "vs",
-    "Fv",
-    "sigma0",
-    "sigma1",
-    "saturation",
-)
+#: Bad sweep input (config, results folder, scheduler address): one line for the user.
+SweepError = StudyError
+
+#: Discrete parameters (one kernel per combination), drawn first, in this order.
 _DISCRETE = ("controller", "friction", "q", "r")
+#: Friction model parameters (a model reads those it has), drawn after the states.
 _FRICTION_PARAMS = ("Fc", "Fs", "vs", "Fv", "sigma0", "sigma1")
-_DEFAULTS = {
-    "controller": "lqr",
-    "friction": "lugre",
-    "q": [1.0, 1.0, 1.0, 1.0],
-    "r": 1.0,
-    "cart_mass_scale": 1.0,
-    "pendulum_mass_scale": 1.0,
-    "X0": 0.0,
-    "theta0": 0.2325,
-    "Xdot0": 0.0,
-    "thetadot0": 0.0,
-}
+_DEFAULTS = {"controller": "lqr", "friction": "lugre", "r": 1.0}
+#: Older SIPC names, read as their new ones (``<state>0`` is read as ``x0.<state>`` too).
+ALIASES = {"cart_mass_scale": "scale.M1", "pendulum_mass_scale": "scale.M2"}
 _DISTRIBUTIONS = ("uniform", "loguniform", "normal", "choice")
 #: Most runs of one sweep: a million rows of results.csv (about 200 MB) and, at the default
 #: 50 000-step budget, hours of work on a laptop; a larger study is several sweeps.
@@ -143,10 +127,9 @@ MAX_STEPS = 100_000_000
 _SOLVER = {"method": "auto", "rtol": 1e-8, "atol": 1e-10, "out_step": 0.01, "max_steps": 50_000}
 #: Adaptive methods of the compiled kernel a sweep may use (auto: sim.compiled.auto_method).
 _SOLVER_METHODS = ("auto", *(m for m in METHODS if m != "rk4"))  # the adaptive ones
-#: Columns of ``results.csv``: index, sampled scalars, outcome and metrics.
-COLUMNS = (
-    "index",
-    *PARAMETERS,
+#: Outcome and metric columns of ``results.csv`` (after the index and the sampled values; the
+#: final state's columns ``final.<state>`` come before the limit cycle's).
+METRICS = (
     "status",
     "fell",
     "time_of_fall",
@@ -155,19 +138,81 @@ COLUMNS = (
     "control_energy",
     "max_abs_u",
     "settling_time",
-    "final_X",
-    "final_theta",
-    "limit_cycle",
-    "limit_cycle_amplitude",
-    "limit_cycle_period",
-    "n_steps",
-    "n_rhs",
-    "method",
 )
+_CYCLE = ("limit_cycle", "limit_cycle_amplitude", "limit_cycle_period", "n_steps", "n_rhs",
+          "method")  # fmt: skip
 
 
-class SweepError(ValueError):
-    """Bad sweep input (config, results folder, scheduler address): one line for the user."""
+@dataclass(frozen=True)
+class PlantNames:
+    """A plant's names from a generated folder's manifest (``plants.<name>``)."""
+
+    name: str
+    states: tuple
+    parameters: tuple
+    initial_state: tuple
+
+
+def plant_names(generated=None, plant: str | None = None) -> PlantNames:
+    """The names of ``plant`` (default: the folder's only plant) in ``generated``'s manifest.
+
+    Raises
+    ------
+    SweepError
+        No manifest, no such plant, or several plants and none named.
+    """
+    from sim.artifacts import generated_dir
+
+    folder = generated_dir(generated)
+    path = folder / "manifest.json"
+    try:
+        plants = json_loads(path.read_text(), str(path)).get("plants", {})
+    except OSError as exc:
+        raise SweepError(f"{folder}: no manifest.json ({exc.strerror or exc})") from None
+    except ValueError as exc:
+        raise SweepError(f"{path} is not a manifest ({exc})") from None
+    if plant is None:
+        if len(plants) != 1:
+            raise SweepError(
+                f"{path} holds the plants {', '.join(sorted(plants)) or 'none'}: "
+                "name one ([sweep] plant)"
+            )
+        plant = next(iter(plants))
+    if plant not in plants:
+        raise SweepError(
+            f"{path} has no plant {plant!r} (it holds {', '.join(sorted(plants)) or 'none'})"
+        )
+    facts = plants[plant]
+    states = tuple(s["name"] for s in facts.get("states", []))
+    initial = facts.get("initial_state") or [0.0] * len(states)
+    return PlantNames(
+        name=plant,
+        states=states,
+        parameters=tuple(p["name"] for p in facts.get("parameters", [])),
+        initial_state=tuple(float(v) for v in initial),
+    )
+
+
+def parameter_names(names: PlantNames) -> tuple:
+    """Every sweep parameter of a plant, in the order they are drawn."""
+    return (
+        *_DISCRETE,
+        *(f"scale.{p}" for p in names.parameters),
+        *(f"x0.{s}" for s in names.states),
+        *_FRICTION_PARAMS,
+        "saturation",
+    )
+
+
+def columns(names: PlantNames) -> tuple:
+    """The columns of ``results.csv`` for a plant."""
+    return (
+        "index",
+        *parameter_names(names),
+        *METRICS,
+        *(f"final.{s}" for s in names.states),
+        *_CYCLE,
+    )
 
 
 @dataclass(frozen=True)
@@ -177,8 +222,9 @@ class Sweep:
     Attributes
     ----------
     runs, seed, t_final, chunk : as in the config. solver : ``{method, rtol, atol, out_step,
-    max_steps}``.
-    parameters : ``{name: spec}``, spec a constant or ``{distribution: arguments}``.
+    max_steps}``. plant : the plant's names (:class:`PlantNames`).
+    parameters : ``{name: spec}``, spec a constant or ``{distribution: arguments}``, by the
+    names of :func:`parameter_names`.
     config : the config as read (for the record). digest : sha256 of its canonical JSON.
     """
 
@@ -190,6 +236,7 @@ class Sweep:
     parameters: dict
     config: dict
     digest: str
+    plant: PlantNames
 
 
 # ----------------------------------------------------------------------------- config
@@ -204,7 +251,7 @@ def _number(where: str, value) -> float:
     return value
 
 
-def _check_value(name: str, value, where: str):
+def _check_value(name: str, value, where: str, n_states: int):
     if name in ("controller", "friction"):
         if not isinstance(value, str) or not value.strip():
             raise SweepError(f"{where}: expected a name, got {value!r}")
@@ -218,16 +265,18 @@ def _check_value(name: str, value, where: str):
                 )
         return value.strip().lower()
     if name == "q":
-        if not isinstance(value, list) or len(value) != 4:
-            raise SweepError(f"{where}: expected the 4 diagonal entries of Q, got {value!r}")
+        if not isinstance(value, list) or len(value) != n_states:
+            raise SweepError(
+                f"{where}: expected the {n_states} diagonal entries of Q, got {value!r}"
+            )
         return [_number(where, v) for v in value]
     return _number(where, value)
 
 
-def _parameter_spec(name: str, spec):
+def _parameter_spec(name: str, spec, n_states: int):
     where = f"parameters.{name}"
     if not isinstance(spec, dict):
-        return _check_value(name, spec, where)
+        return _check_value(name, spec, where, n_states)
     if len(spec) != 1 or next(iter(spec)) not in _DISTRIBUTIONS:
         raise SweepError(
             f"{where}: expected a value or one of {{{', '.join(_DISTRIBUTIONS)} = ...}}, "
@@ -237,7 +286,7 @@ def _parameter_spec(name: str, spec):
     if kind == "choice":
         if not isinstance(args, list) or not args:
             raise SweepError(f"{where}: choice needs a non-empty list, got {args!r}")
-        return {"choice": [_check_value(name, v, f"{where}.choice") for v in args]}
+        return {"choice": [_check_value(name, v, f"{where}.choice", n_states) for v in args]}
     if name in _DISCRETE:
         raise SweepError(f"{where}: {name} is discrete; give a value or a choice, not {kind}")
     if not isinstance(args, list) or len(args) != 2:
@@ -255,13 +304,38 @@ def _parameter_spec(name: str, spec):
     return {kind: [a, b]}
 
 
-def parse_config(config: dict) -> Sweep:
-    """Validate a sweep config (the TOML as a dict); see the module docstring.
+def _flat_parameters(given: dict, names: PlantNames) -> dict:
+    """``[parameters]`` with its ``x0`` and ``scale`` tables flattened to dotted names and the
+    older names (:data:`ALIASES`, ``<state>0``) read as the new ones."""
+    out: dict = {}
+    for key, value in given.items():
+        if (
+            key in ("x0", "scale")
+            and isinstance(value, dict)
+            and not (len(value) == 1 and next(iter(value)) in _DISTRIBUTIONS)
+        ):
+            items = [(f"{key}.{k}", v) for k, v in value.items()]
+        elif key in ALIASES:
+            items = [(ALIASES[key], value)]
+        elif key.endswith("0") and key[:-1] in names.states:
+            items = [(f"x0.{key[:-1]}", value)]
+        else:
+            items = [(key, value)]
+        for name, spec in items:
+            if name in out:
+                raise SweepError(f"parameters: {name} is given twice ({key} is another name)")
+            out[name] = spec
+    return out
+
+
+def parse_config(config: dict, generated=None) -> Sweep:
+    """Validate a sweep config (the TOML as a dict) against the plant of ``generated``'s
+    manifest; see the module docstring.
 
     Raises
     ------
     SweepError
-        Unknown keys, bad values, empty or inverted ranges, ``runs < 1``.
+        Unknown keys or names, bad values, empty or inverted ranges, ``runs < 1``.
     """
     unknown = sorted(set(config) - {"sweep", "solver", "parameters"})
     if unknown:
@@ -270,7 +344,7 @@ def parse_config(config: dict) -> Sweep:
         if not isinstance(config.get(section, {}), dict):
             raise SweepError(f"[{section}] must be a table, got {config[section]!r}")
     head = dict(config.get("sweep", {}))
-    bad = sorted(set(head) - {"runs", "seed", "t_final", "chunk"})
+    bad = sorted(set(head) - {"runs", "seed", "t_final", "chunk", "plant"})
     if bad:
         raise SweepError(f"sweep: unknown key(s) {', '.join(bad)}")
     runs = head.get("runs")
@@ -289,6 +363,9 @@ def parse_config(config: dict) -> Sweep:
     chunk = head.get("chunk", max(1, min(250, math.ceil(runs / 16))))
     if isinstance(chunk, bool) or not isinstance(chunk, int) or chunk < 1:
         raise SweepError(f"sweep.chunk: expected an integer >= 1, got {chunk!r}")
+    plant = head.get("plant")
+    if plant is not None and not isinstance(plant, str):
+        raise SweepError(f"sweep.plant: expected a plant name, got {plant!r}")
     solver = dict(_SOLVER)
     for key, value in config.get("solver", {}).items():
         if key not in _SOLVER:
@@ -314,15 +391,25 @@ def parse_config(config: dict) -> Sweep:
         check_output_rows(t_final, solver["out_step"], "solver.out_step:")
     except ValueError as exc:
         raise SweepError(str(exc)) from None
-    given = dict(config.get("parameters", {}))
-    bad = sorted(set(given) - set(PARAMETERS))
+    names = plant_names(generated, plant)
+    known = parameter_names(names)
+    given = _flat_parameters(dict(config.get("parameters", {})), names)
+    bad = sorted(set(given) - set(known))
     if bad:
-        raise SweepError(f"parameters: unknown {', '.join(bad)} (known: {', '.join(PARAMETERS)})")
-    parameters = {name: _parameter_spec(name, given[name]) for name in PARAMETERS if name in given}
-    for name, value in _DEFAULTS.items():
+        raise SweepError(f"parameters: unknown {', '.join(bad)} (known: {', '.join(known)})")
+    n = len(names.states)
+    parameters = {name: _parameter_spec(name, given[name], n) for name in known if name in given}
+    defaults = {
+        **_DEFAULTS,
+        "q": [1.0] * n,
+        **{f"scale.{p}": 1.0 for p in names.parameters},
+        **{f"x0.{s}": v for s, v in zip(names.states, names.initial_state, strict=True)},
+    }
+    for name, value in defaults.items():
         parameters.setdefault(name, value)
     canonical = json.dumps(
-        {"sweep": {"runs": runs, "seed": seed, "t_final": t_final, "chunk": chunk},
+        {"sweep": {"runs": runs, "seed": seed, "t_final": t_final, "chunk": chunk,
+                   "plant": names.name},
          "solver": solver, "parameters": parameters},
         sort_keys=True,
     )  # fmt: skip
@@ -335,11 +422,12 @@ def parse_config(config: dict) -> Sweep:
         parameters=parameters,
         config=config,
         digest=hashlib.sha256(canonical.encode()).hexdigest(),
+        plant=names,
     )
 
 
-def load_config(path) -> Sweep:
-    """Read and validate a TOML sweep config.
+def load_config(path, generated=None) -> Sweep:
+    """Read and validate a TOML sweep config (:func:`parse_config`).
 
     Raises
     ------
@@ -356,13 +444,13 @@ def load_config(path) -> Sweep:
         raise SweepError(f"{path}: not valid TOML ({exc})") from None
     except NestingError as exc:
         raise SweepError(str(exc)) from None
-    return parse_config(config)
+    return parse_config(config, generated)
 
 
 # ----------------------------------------------------------------------------- sampling
 
 
-def _draw(rng: np.random.Generator, spec):
+def _draw(rng, spec):
     if not isinstance(spec, dict):
         return spec
     kind, args = next(iter(spec.items()))
@@ -376,16 +464,24 @@ def _draw(rng: np.random.Generator, spec):
     return float(rng.normal(a, b))
 
 
+def _draw_all(sweep: Sweep, rng) -> dict:
+    """The parameters of one run, drawn from ``rng`` in :func:`parameter_names` order."""
+    return {
+        name: _draw(rng, sweep.parameters[name])
+        for name in parameter_names(sweep.plant)
+        if name in sweep.parameters
+    }
+
+
+def _sampler(sweep: Sweep) -> MonteCarlo:
+    return MonteCarlo(sweep.runs, sweep.seed, functools.partial(_draw_all, sweep))
+
+
 def sample(sweep: Sweep, index: int) -> dict:
     """Parameters of run ``index``: drawn from its own child seed (module docstring)."""
     if not 0 <= int(index) < sweep.runs:
         raise SweepError(f"run index {index} is outside 0..{sweep.runs - 1}")
-    rng = np.random.default_rng(np.random.SeedSequence(sweep.seed, spawn_key=(int(index),)))
-    out = {}
-    for name in PARAMETERS:
-        if name in sweep.parameters:
-            out[name] = _draw(rng, sweep.parameters[name])
-    return out
+    return _sampler(sweep).point(int(index))
 
 
 def _kernel_key(controller: str, q, r) -> str:
@@ -404,8 +500,8 @@ def _combinations(sweep: Sweep):
 
 
 def prepare_kernels(sweep: Sweep, generated=None) -> dict:
-    """``{key: {"name", "folder", "sha256"}}`` of every controller the sweep can draw,
-    synthesised if needed and compiled once (into the shared cache) before any run.
+    """``{key: {"name", "folder", "sha256", "design"}}`` of every controller the sweep can
+    draw, synthesised if needed and compiled once (into the shared cache) before any run.
 
     Raises
     ------
@@ -426,7 +522,7 @@ def prepare_kernels(sweep: Sweep, generated=None) -> dict:
             "name": artifact.name,
             "folder": str(artifact.folder),
             "sha256": hashlib.sha256(kernel.source.read_bytes()).hexdigest(),
-            "design": list(kernel.design_parameters),  # M1, M2, l, g of the design
+            "design": list(kernel.design_parameters),  # the plant parameters of the design
         }
     return kernels
 
@@ -434,10 +530,19 @@ def prepare_kernels(sweep: Sweep, generated=None) -> dict:
 # ----------------------------------------------------------------------------- one run
 
 
-def _row(index: int, params: dict, run=None, status=None) -> dict:
-    row = dict.fromkeys(COLUMNS)
+@dataclass(frozen=True)
+class _Run:
+    """What the factory made of a point: the compiled run, or None and why it was rejected."""
+
+    run: object
+    message: str
+
+
+def _row(sweep: Sweep, index: int, params: dict, run=None, status=None) -> dict:
+    names = sweep.plant
+    row = dict.fromkeys(columns(names))
     row["index"] = index
-    for name in PARAMETERS:
+    for name in parameter_names(names):
         value = params.get(name)
         row[name] = " ".join(f"{v:g}" for v in value) if name == "q" else value
     if run is None:
@@ -445,24 +550,24 @@ def _row(index: int, params: dict, run=None, status=None) -> dict:
         return row
     from sim import metrics
 
-    fell = run.status == "fell"
     row.update(
         status=run.status,
-        fell=fell,
+        fell=run.status == "fell",
         time_of_fall=run.time_of_fall,
         t_end=run.t_end,
-        final_X=float(run.x_end[0]),
-        final_theta=float(run.x_end[1]),
         n_steps=run.n_steps,
         n_rhs=run.n_rhs,
         method=run.method,
     )
+    for k, state in enumerate(names.states):
+        row[f"final.{state}"] = float(run.x_end[k])
     if run.t.size >= 2:
         row["error_energy"] = metrics.error_energy(run.t, run.x)
         row["control_energy"] = metrics.control_energy(run.t, run.u)
         row["max_abs_u"] = metrics.max_abs_u(run.u)
     if run.status == "ok":
-        row["settling_time"] = metrics.settling_time(run.t, run.x[:, :2])
+        configuration = max(1, len(names.states) // 2)  # positions and angles
+        row["settling_time"] = metrics.settling_time(run.t, run.x[:, :configuration])
         cycle = metrics.limit_cycle(run.t, run.x[:, 0])
         row["limit_cycle"] = bool(cycle.present)
         row["limit_cycle_amplitude"] = cycle.amplitude if cycle.present else None
@@ -470,27 +575,22 @@ def _row(index: int, params: dict, run=None, status=None) -> dict:
     return row
 
 
-def run_one(sweep: Sweep, kernels: dict, index: int, params: dict | None = None):
-    """``(row, compiled_run or None, message)`` of run ``index`` (parameters from
-    :func:`sample` unless given). Never raises for a failing run: its status says why."""
+def _factory(sweep: Sweep, kernels: dict, params: dict) -> _Run:
+    """The compiled run of ``params`` (a :class:`_Run`; a rejected one says why)."""
     from sim.compiled import run_compiled
-
-    params = sample(sweep, index) if params is None else params
-    kernel = kernels[_kernel_key(params["controller"], params["q"], params["r"])]
-    friction = params["friction"]
     from sim.friction import from_name
 
+    names = sweep.plant
+    kernel = kernels[_kernel_key(params["controller"], params["q"], params["r"])]
+    friction = params["friction"]
     known = set(vars(from_name(friction)))
     fp = {k: params[k] for k in _FRICTION_PARAMS if k in params and k in known}
+    design = kernel["design"]
+    plant = tuple(
+        value * params[f"scale.{p}"] for p, value in zip(names.parameters, design, strict=True)
+    )
+    x0 = [params[f"x0.{s}"] for s in names.states]
     try:
-        design = kernel["design"]
-        plant = (
-            design[0] * params["cart_mass_scale"],
-            design[1] * params["pendulum_mass_scale"],
-            design[2],
-            design[3],
-        )
-        x0 = [params["X0"], params["theta0"], params["Xdot0"], params["thetadot0"]]
         run = run_compiled(
             kernel["name"],
             friction,
@@ -507,42 +607,39 @@ def run_one(sweep: Sweep, kernels: dict, index: int, params: dict | None = None)
             max_steps=sweep.solver["max_steps"],
         )
     except ValueError as exc:
-        return _row(index, params, status="rejected"), None, " ".join(str(exc).split())
-    return _row(index, params, run), run, run.status
+        return _Run(None, " ".join(str(exc).split()))
+    return _Run(run, run.status)
 
 
-def _serve_parent(parent: int) -> None:
-    """In a local worker process of the sweep ``parent``: exit as soon as the parent is gone,
-    so a SIGKILLed sweep leaves no worker running (:func:`sim.parallel.exit_with_parent`), and
-    leave Ctrl-C to the parent, which stops the workers and reports in one line. Nothing
-    happens in the parent."""
-    from sim.parallel import exit_with_parent
+def _metric(sweep: Sweep, keep_run: bool, index: int, params: dict, made: _Run) -> tuple:
+    """``(row, note, run)`` of one run: the table row, its ``runs.jsonl`` line and the run
+    (None unless ``keep_run``: a worker sends back the row and the note only)."""
+    row = _row(sweep, index, params, made.run, status="rejected")
+    note = {
+        "index": int(index),
+        **_sampler(sweep).seed_of(index),
+        "parameters": params,
+        "status": row["status"],
+        "message": made.message,
+    }
+    return row, note, made.run if keep_run else None
 
-    if exit_with_parent(parent) and threading.current_thread() is threading.main_thread():
-        signal.signal(signal.SIGINT, signal.SIG_IGN)
+
+def study(sweep: Sweep, kernels: dict, keep_run: bool = False) -> Study:
+    """The sweep as a :class:`sim.study.Study`: Monte Carlo points, compiled runs, table rows
+    (records ``(row, note, run)``, the run kept only if ``keep_run``)."""
+    return Study(
+        _sampler(sweep),
+        functools.partial(_factory, sweep, kernels),
+        functools.partial(_metric, sweep, keep_run),
+    )
 
 
-def run_chunk(sweep: Sweep, kernels: dict, indices, parent: int | None = None):
-    """``[(row, meta), ...]`` for ``indices``: the unit of work sent to a process or worker.
-
-    ``parent``: pid of the sweep, when this runs in one of its local worker processes
-    (:func:`_serve_parent`)."""
-    if parent is not None:
-        _serve_parent(parent)
-    out = []
-    for i in indices:
-        params = sample(sweep, i)
-        row, _, message = run_one(sweep, kernels, i, params)
-        meta = {
-            "index": int(i),
-            "seed": sweep.seed,
-            "spawn_key": [int(i)],
-            "parameters": params,
-            "status": row["status"],
-            "message": message,
-        }
-        out.append((row, meta))
-    return out
+def run_one(sweep: Sweep, kernels: dict, index: int, params: dict | None = None):
+    """``(row, compiled_run or None, message)`` of run ``index`` (parameters from
+    :func:`sample` unless given). Never raises for a failing run: its status says why."""
+    row, note, run = study(sweep, kernels, keep_run=True).record(index, params)
+    return row, run, note["message"]
 
 
 def replay(sweep, index: int, generated=None):
@@ -556,12 +653,12 @@ def replay(sweep, index: int, generated=None):
     if not isinstance(sweep, Sweep):
         path = Path(sweep)
         if path.is_dir():
-            meta = _read_meta(path)
+            meta = read_meta(path, "sweep")
             if meta is None:
                 raise SweepError(f"{path} holds no sweep (sweep.json is missing)")
-            sweep = parse_config(meta["config"])
+            sweep = parse_config(meta["config"], generated)
         else:
-            sweep = load_config(path)
+            sweep = load_config(path, generated)
     kernels = prepare_kernels(sweep, generated)
     row, run, _ = run_one(sweep, kernels, int(index), sample(sweep, int(index)))
     return row, run
@@ -569,214 +666,40 @@ def replay(sweep, index: int, generated=None):
 
 # ----------------------------------------------------------------------------- storage
 
-
-def _cell(value) -> str:
-    if value is None:
-        return ""
-    if isinstance(value, bool):
-        return "true" if value else "false"
-    if isinstance(value, float):
-        return repr(value) if math.isfinite(value) else ("inf" if value > 0 else "nan")
-    return str(value)
-
-
-def _trim_partial_line(path: Path) -> None:
-    """Drop a last line left without its newline by an interrupted append."""
-    if not path.is_file():
-        return
-    data = path.read_bytes()
-    if data and not data.endswith(b"\n"):
-        with open(path, "r+b") as fh:
-            fh.truncate(data.rfind(b"\n") + 1)
-
-
-def _done_indices(path: Path) -> set[int]:
-    if not path.is_file():
-        return set()
-    lines = path.read_text().splitlines()
-    return {int(line.split(",", 1)[0]) for line in lines[1:] if line}
+_TEXT = ("controller", "friction", "status", "q", "method")
+_INTEGERS = ("index", "n_steps", "n_rhs")
 
 
 def load_results(folder) -> list[dict]:
     """Rows of ``folder/results.csv`` sorted by index, typed (numbers, bools, None)."""
-    import csv
-
-    def typed(key, text):
-        if text == "":
-            return None
-        if key in ("controller", "friction", "status", "q", "method"):
-            return text
-        if text in ("true", "false"):
-            return text == "true"
-        if key in ("index", "n_steps", "n_rhs"):
-            return int(text)
-        return float(text)
-
-    with open(Path(folder) / "results.csv", newline="") as fh:
-        rows = [{k: typed(k, v) for k, v in row.items()} for row in csv.DictReader(fh)]
-    return sorted(rows, key=lambda row: row["index"])
+    return read_rows(folder, _TEXT, _INTEGERS)
 
 
-def _read_meta(folder: Path) -> dict | None:
-    path = folder / "sweep.json"
-    if not path.is_file():
-        return None
-    try:
-        return json_loads(path.read_text(), str(path))
-    except NestingError:
-        raise SweepError(f"{path} is nested too deep: not overwriting it") from None
-    except ValueError:
-        raise SweepError(f"{path} is not valid JSON: not overwriting it") from None
-
-
-def _open_results(folder: Path, sweep: Sweep, kernels: dict) -> set[int]:
-    """Create or check ``folder``; the indices already done."""
-    if folder.exists() and not folder.is_dir():
-        raise SweepError(f"results path {folder} exists and is not a folder")
-    meta = _read_meta(folder) if folder.is_dir() else None
-    ours = {LOCK, MARKER}
-    if meta is None and folder.is_dir() and any(p.name not in ours for p in folder.iterdir()):
-        raise SweepError(f"results folder {folder} is not empty and holds no sweep.json")
-    if meta is not None:
-        if meta.get("digest") != sweep.digest:
-            raise SweepError(
-                f"results folder {folder} holds a different sweep config "
-                f"(digest {str(meta.get('digest'))[:12]} != {sweep.digest[:12]}); "
-                "use another --out"
-            )
-        changed = sorted(
-            key
-            for key in set(kernels) | set(meta.get("kernels", {}))
-            if kernels.get(key, {}).get("sha256")
-            != meta.get("kernels", {}).get(key, {}).get("sha256")
-        )
-        if changed:
-            raise SweepError(
-                f"results folder {folder} was run with other kernels ({', '.join(changed)} "
-                "changed since: regenerated or resynthesised); resuming would mix them: "
-                "use another --out"
-            )
-        for name in ("results.csv", "runs.jsonl"):
-            _trim_partial_line(folder / name)
-        done = _done_indices(folder / "results.csv")
-        _keep_metadata_of(folder / "runs.jsonl", done)
-        return done
-    folder.mkdir(parents=True, exist_ok=True)
-    meta = {
-        "digest": sweep.digest,
-        "config": sweep.config,
-        "resolved": {
-            "runs": sweep.runs,
-            "seed": sweep.seed,
-            "t_final": sweep.t_final,
-            "chunk": sweep.chunk,
-            "solver": sweep.solver,
-            "parameters": sweep.parameters,
+def _table(sweep: Sweep) -> Table:
+    return Table(
+        name="sweep",
+        columns=columns(sweep.plant),
+        digest=sweep.digest,
+        meta={
+            "config": sweep.config,
+            "resolved": {
+                "runs": sweep.runs,
+                "seed": sweep.seed,
+                "t_final": sweep.t_final,
+                "chunk": sweep.chunk,
+                "plant": sweep.plant.name,
+                "solver": sweep.solver,
+                "parameters": sweep.parameters,
+            },
+            "seeding": "numpy.random.SeedSequence(seed, spawn_key=(index,)); draws in the "
+            "order " + ", ".join(parameter_names(sweep.plant)),
+            "engine": "compiled kernel (sim.compiled.run_compiled; integrator: solver.method)",
         },
-        "seeding": "numpy.random.SeedSequence(seed, spawn_key=(index,)); draws in the order "
-        + ", ".join(PARAMETERS),
-        "engine": "compiled kernel (sim.compiled.run_compiled; integrator: solver.method)",
-        "kernels": kernels,
-        "columns": list(COLUMNS),
-        "versions": versions(),
-    }
-    (folder / "results.csv").write_text(",".join(COLUMNS) + "\n")
-    (folder / "runs.jsonl").write_text("")
-    write_text(folder / "sweep.json", json_text(meta, indent=2, sort_keys=True) + "\n")  # last
-    return set()
-
-
-def _keep_metadata_of(path: Path, done: set[int]) -> None:
-    """Rewrite ``runs.jsonl`` with one line per index of ``done`` (the first), dropping the
-    metadata of runs whose table row an interruption lost (they run again on resume)."""
-    if not path.is_file():
-        return
-    lines = path.read_text().splitlines()
-    kept, seen = [], set()
-    for line in lines:
-        try:
-            index = json.loads(line)["index"]
-        except (ValueError, KeyError, TypeError):
-            continue
-        if index in done and index not in seen:
-            seen.add(index)
-            kept.append(line + "\n")
-    if len(kept) < len(lines):  # an interruption left lines to drop
-        write_text(path, "".join(kept))
-
-
-def _append(folder: Path, results: list[tuple[dict, dict]]) -> None:
-    results = sorted(results, key=lambda rm: rm[0]["index"])
-    with open(folder / "runs.jsonl", "a") as fh:
-        fh.writelines(json.dumps(meta, sort_keys=True) + "\n" for _, meta in results)
-    with open(folder / "results.csv", "a") as fh:  # last: a row in the table means done
-        fh.writelines(",".join(_cell(row[c]) for c in COLUMNS) + "\n" for row, _ in results)
-        fh.flush()
-        os.fsync(fh.fileno())
-
-
-# ----------------------------------------------------------------------------- execution
-
-
-def _chunk_results(sweep: Sweep, kernels: dict, chunks: list, client, workers):
-    """:func:`run_chunk` of every chunk, in the order they complete: on the Dask ``client``,
-    else in local processes through joblib (loky workers), else in this process (one worker
-    or one chunk)."""
-    if client is not None:
-        from distributed import as_completed
-
-        futures = [client.submit(run_chunk, sweep, kernels, c, pure=False) for c in chunks]
-        for future in as_completed(futures):
-            yield future.result()
-        return
-    workers = workers or os.cpu_count() or 1
-    if workers <= 1 or len(chunks) <= 1:
-        for c in chunks:
-            yield run_chunk(sweep, kernels, c)
-        return
-    import warnings
-
-    from joblib import Parallel, delayed, parallel_config
-
-    # an interrupted sweep says so in one line (sim.cli); joblib's note that it cancelled the
-    # chunks in flight would be a second (they run again on resume)
-    warnings.filterwarnings("ignore", r"\d+ tasks which were still being processed")
-    parent = os.getpid()
-    with parallel_config(backend="loky", initializer=_serve_parent, initargs=(parent,)):
-        parallel = Parallel(n_jobs=workers, return_as="generator_unordered")
-    # Ctrl-C in a terminal signals the workers too. This call starts them, with SIGINT ignored:
-    # a disposition they keep across exec, so none prints a traceback while it imports (a
-    # Ctrl-C during the call itself, a fraction of a second, is ignored: press it again).
-    main = threading.current_thread() is threading.main_thread()
-    previous = signal.signal(signal.SIGINT, signal.SIG_IGN) if main else None
-    try:
-        results = parallel(delayed(run_chunk)(sweep, kernels, c, parent) for c in chunks)
-    finally:
-        if main:
-            signal.signal(signal.SIGINT, previous)
-    yield from results
-
-
-def _dask_client(scheduler, timeout: float):
-    try:
-        import distributed
-    except ImportError:
-        raise SweepError(
-            "--scheduler needs dask.distributed: pip install 'hjb-synth[dask]'"
-        ) from None
-    if isinstance(scheduler, distributed.Client):
-        return scheduler, False
-    address = scheduler.scheduler_address if hasattr(scheduler, "scheduler_address") else scheduler
-    if isinstance(address, str) and "://" not in address:
-        raise SweepError(f"scheduler address {address!r}: expected tcp://HOST:PORT")
-    try:
-        client = distributed.Client(address, timeout=timeout)
-    except (OSError, TimeoutError) as exc:
-        raise SweepError(
-            f"cannot reach the dask scheduler at {address} within {timeout:g} s "
-            f"({type(exc).__name__})"
-        ) from None
-    return client, True
+        row=lambda record: record[0],
+        note=lambda record: record[1],
+        text_columns=_TEXT,
+        integer_columns=_INTEGERS,
+    )
 
 
 def run_sweep(
@@ -811,53 +734,23 @@ def run_sweep(
     sim.lock.LockedError
         Another sweep writes the folder now.
     """
-    folder = Path(out)
-    check_folder(folder)  # a folder hjb-synth did not write is refused, untouched
-    created = not folder.exists()
-    folder.mkdir(parents=True, exist_ok=True)
-    marked = not (folder / MARKER).exists()
-    if marked:  # before the lock: a second sweep sees a folder of ours, held by the first
-        write_bytes(folder / MARKER, marker_bytes("sim sweep", _FILES))
-    try:
-        with folder_lock(folder):
-            return _run_locked(
-                sweep, folder, workers, scheduler, connect_timeout, progress, generated, max_chunks
-            )
-    finally:  # a sweep refused before its first file leaves the folder as it found it
-        if marked and {p.name for p in folder.iterdir()} == {MARKER}:
-            (folder / MARKER).unlink()
-            if created:
-                folder.rmdir()
+    from sim.progress import Progress
 
-
-#: The files of a results folder (the marker aside).
-_FILES = ("results.csv", "runs.jsonl", "sweep.json", LOCK)
-
-
-def _run_locked(
-    sweep, folder, workers, scheduler, connect_timeout, progress, generated, max_chunks
-):
-    if (meta := _read_meta(folder)) is not None:
-        if meta.get("digest") != sweep.digest:  # before any synthesis or connection
-            _open_results(folder, sweep, {})
-    client, owned = (None, False)
-    if scheduler is not None:
-        client, owned = _dask_client(scheduler, connect_timeout)
-    try:
+    def make():
         kernels = prepare_kernels(sweep, generated)
-        done = _open_results(folder, sweep, kernels)
-        todo = [i for i in range(sweep.runs) if i not in done]
-        chunks = [todo[k : k + sweep.chunk] for k in range(0, len(todo), sweep.chunk)]
-        if max_chunks is not None:
-            chunks = chunks[:max_chunks]
-        bar = Progress(sweep.runs, "sweep", done=len(done), enabled=progress)
-        try:
-            for results in _chunk_results(sweep, kernels, chunks, client, workers):
-                _append(folder, results)  # each chunk as it completes: an interrupt keeps it
-                bar.update(len(results))
-        finally:
-            bar.close()
-    finally:
-        if owned:
-            client.close()
-    return load_results(folder)
+        return study(sweep, kernels), kernels
+
+    def bar(done):
+        return Progress(sweep.runs, "sweep", done=done, enabled=progress)
+
+    return run_into(
+        out,
+        _table(sweep),
+        make,
+        workers=workers,
+        scheduler=scheduler,
+        connect_timeout=connect_timeout,
+        chunk=sweep.chunk,
+        progress=bar,
+        max_chunks=max_chunks,
+    )

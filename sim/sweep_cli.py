@@ -4,6 +4,7 @@
     sim sweep sweep.toml --replay INDEX [--out DIR]
     sim sweep RESULTS_DIR --replay INDEX        # the config recorded in RESULTS_DIR/sweep.json
     sim roa --controller lqr,noc3,noc5 --friction lugre [--q 100,1,1,1 --r 1] --out DIR
+            [--axes theta,thetadot] [--range theta=-1.2,1.2 ...] [--grid 41,41]
 
 The weight sweep of the paper's figures is ``sim weight-sweep`` (:mod:`sim.reproduction_cli`).
 Bad input is one line and exit code 2 (:func:`sim.cli.main`), with nothing overwritten. Heavy
@@ -20,6 +21,8 @@ from sim._args import UsageError, integer, integers, names, number, numbers, wor
 __all__ = ["COMMANDS", "add_commands", "run_command"]
 
 COMMANDS = ("sweep", "roa")
+#: The axes of ``sim roa`` unless ``--axes`` names others (the SIPC's; sim.roa.DEFAULT_AXES).
+DEFAULT_AXES = ("theta", "thetadot")
 
 
 def add_commands(commands) -> None:
@@ -34,16 +37,27 @@ def add_commands(commands) -> None:
     sweep.add_argument("--connect-timeout", default="5", help="seconds to reach it (5)")
     sweep.add_argument("--replay", metavar="INDEX", help="run one index again, print its row")
     sweep.add_argument("--no-progress", action="store_true", help="no progress bar")
-    roa = commands.add_parser("roa", help="region of attraction over (theta0, thetadot0)")
+    sweep.add_argument("--generated", metavar="DIR", help="generated artefacts (generated/)")
+    roa = commands.add_parser("roa", help="region of attraction over one or two states")
     roa.add_argument("--controller", default="lqr,noc3,noc5", help="comma-separated (all three)")
     roa.add_argument("--friction", default="lugre", help="none, classic, exponential, lugre")
-    roa.add_argument("--q", help="diagonal of Q, 4 numbers (1,1,1,1)")
+    roa.add_argument("--q", help="diagonal of Q, one number per state (all 1)")
     roa.add_argument("--r", help="R (1)")
-    roa.add_argument("--theta-range", default="-1.2,1.2", help="theta0 grid, rad (-1.2,1.2)")
-    roa.add_argument("--thetadot-range", default="-3,3", help="thetadot0 grid, rad/s (-3,3)")
-    roa.add_argument("--grid", default="41,41", help="points in theta0, thetadot0 (41,41)")
+    roa.add_argument(
+        "--axes", default=",".join(DEFAULT_AXES),
+        help="one or two states to vary, by the plant's names (theta,thetadot)",
+    )  # fmt: skip
+    roa.add_argument(
+        "--range", action="append", default=[], metavar="STATE=LOW,HIGH",
+        help="grid range of an axis; repeatable (theta=-1.2,1.2 and thetadot=-3,3)",
+    )  # fmt: skip
+    roa.add_argument("--theta-range", help="the same as --range theta=LOW,HIGH")
+    roa.add_argument("--thetadot-range", help="the same as --range thetadot=LOW,HIGH")
+    roa.add_argument("--grid", help="points per axis (41 each)")
+    roa.add_argument("--scan-end", default="1.5", help="end of the first axis' scan (1.5)")
     roa.add_argument("--t-final", default="40", help="run length in s (40)")
     roa.add_argument("--workers", help="parallel processes (CPU count)")
+    roa.add_argument("--generated", metavar="DIR", help="generated artefacts (generated/)")
     roa.add_argument("--out", required=True, metavar="DIR", help="output folder")
 
 
@@ -57,7 +71,7 @@ def _sweep(args) -> int:
     source = Path(args.config)
     if args.replay is not None:
         index = integer(args.replay, "--replay", minimum=0)
-        row, _ = replay(source, index)  # a results folder or a config file
+        row, _ = replay(source, index, args.generated)  # a results folder or a config file
         out = {"row": row}
         folder = Path(args.out) if args.out else source if source.is_dir() else None
         if folder is not None and (folder / "results.csv").is_file():
@@ -74,7 +88,7 @@ def _sweep(args) -> int:
         raise UsageError("sim sweep CONFIG needs --out DIR (the results folder)")
     n_workers = workers(args.workers)
     timeout = number(args.connect_timeout, "--connect-timeout", positive=True)
-    sweep = load_config(args.config)
+    sweep = load_config(args.config, args.generated)
     start = time.perf_counter()
     rows = run_sweep(
         sweep,
@@ -83,6 +97,7 @@ def _sweep(args) -> int:
         scheduler=args.scheduler,
         connect_timeout=timeout,
         progress=False if args.no_progress else None,
+        generated=args.generated,
     )
     seconds = time.perf_counter() - start
     counts: dict = {}
@@ -101,34 +116,64 @@ def _same(a, b) -> bool:
     return a == b
 
 
+#: Default grid range per axis, by state name (the SIPC's).
+RANGES = {"theta": (-1.2, 1.2), "thetadot": (-3.0, 3.0)}
+
+
+def _ranges(args, axes: list[str]) -> list[tuple[float, float]]:
+    given = {}
+    for text in args.range:
+        name, sep, values = text.partition("=")
+        if not sep or not name.strip():
+            raise UsageError(f"--range: expected STATE=LOW,HIGH, got {text!r}")
+        given[name.strip()] = tuple(numbers(values, f"--range {name.strip()}", 2))
+    for name, text in (("theta", args.theta_range), ("thetadot", args.thetadot_range)):
+        if text is not None:
+            given[name] = tuple(numbers(text, f"--{name}-range", 2))
+    stray = sorted(set(given) - set(axes))
+    if stray:
+        raise UsageError(f"--range: {', '.join(stray)} is not an axis (--axes {','.join(axes)})")
+    missing = [a for a in axes if a not in given and a not in RANGES]
+    if missing:
+        raise UsageError(f"--range: give {missing[0]}=LOW,HIGH (no default range for it)")
+    return [given.get(a, RANGES.get(a)) for a in axes]
+
+
 def _roa(args) -> int:
     from sim.atomic import check_folder
     from sim.roa import estimate, write_outputs
 
     check_folder(args.out)  # before computing: a folder hjb-synth did not write is refused
     controllers = names(args.controller, "--controller")
-    n_theta, n_thetadot = integers(args.grid, "--grid", 2, minimum=2)
-    q = None if args.q is None else numbers(args.q, "--q", 4)
+    axes = names(args.axes, "--axes")
+    if not 1 <= len(axes) <= 2 or len(set(axes)) != len(axes):
+        raise UsageError(f"--axes: one or two different states, got {args.axes!r}")
+    counts = [41] * len(axes)
+    if args.grid is not None:
+        counts = integers(args.grid, "--grid", len(axes), minimum=2)
+    q = None if args.q is None else numbers(args.q, "--q")
     r = None if args.r is None else number(args.r, "--r", positive=True)
-    theta_range = tuple(numbers(args.theta_range, "--theta-range", 2))
-    thetadot_range = tuple(numbers(args.thetadot_range, "--thetadot-range", 2))
+    ranges = _ranges(args, axes)
     t_final = number(args.t_final, "--t-final", positive=True)
+    scan_end = number(args.scan_end, "--scan-end", positive=True)
     n_workers = workers(args.workers)
     result = estimate(
         controllers,
         args.friction,
         q=q,
         r=r,
-        theta_range=theta_range,
-        thetadot_range=thetadot_range,
-        n_theta=n_theta,
-        n_thetadot=n_thetadot,
+        axes=axes,
+        ranges=ranges,
+        counts=counts,
         t_final=t_final,
+        theta_hi=scan_end,
         workers=n_workers,
+        generated=args.generated,
     )
     write_outputs(result, args.out)
+    first, unit = result.axes[0], result.units[0]
     parts = [
-        f"{c.controller} theta_max {c.theta_max:.4f} rad, {c.fraction:.0%} of grid"
+        f"{c.controller} {first}_max {c.theta_max:.4f} {unit}, {c.fraction:.0%} of grid"
         for c in result.controllers.values()
     ]
     summary = f"sim: roa ({result.friction}): {'; '.join(parts)}"

@@ -36,12 +36,13 @@ the measured sweep, never to a paper figure.
 
 from __future__ import annotations
 
+import functools
 import math
 import os
 from concurrent.futures import ThreadPoolExecutor
 from dataclasses import asdict, dataclass
 
-from sim.parallel import process_pool
+from sim.study import Listed, Study, run_study
 from synth.datafile import json_loads
 
 __all__ = [
@@ -61,6 +62,7 @@ __all__ = [
     "load_sweep",
     "premise_weights",
     "run_sweep",
+    "study",
     "sweep_table",
     "write_sweep",
 ]
@@ -220,26 +222,32 @@ def _synthesize_one(key):
     return key
 
 
-def _run_one(point: dict, t_final: float, engine: str) -> SweepRun:
+def _simulate(t_final: float, engine: str, point: dict):
+    """The factory: the closed-loop run of one point."""
     from sim.simulate import simulate
 
     x0 = (0.0, point["theta0"], 0.0, 0.0)
-    result = simulate(
+    return simulate(
         point["controller"], point["friction"], x0, t_final,
         q=point["q"], r=point["r"], design=point["design"], engine=engine,
     )  # fmt: skip
-    final = result.x[-1] if len(result.x) else x0
-    outcome = classify(result.status, result.metrics, final)
+
+
+def _outcome(index: int, point: dict, result) -> SweepRun:
+    """The metric: the point and what its run did (:func:`classify`)."""
+    final = result.x[-1] if len(result.x) else (0.0, point["theta0"], 0.0, 0.0)
     return SweepRun(
         **point,
-        outcome=outcome,
+        outcome=classify(result.status, result.metrics, final),
         error_energy=result.metrics.get("error_energy"),
         engine=result.config.get("solver", {}).get("engine"),
     )
 
 
-def _run_chunk(points, t_final, engine):
-    return [_run_one(p, t_final, engine) for p in points]
+def study(points: list[dict], t_final: float = T_FINAL, engine: str = "auto") -> Study:
+    """The weight sweep as a :class:`sim.study.Study`: the listed points, their runs, their
+    :class:`SweepRun` records."""
+    return Study(Listed(tuple(points)), functools.partial(_simulate, t_final, engine), _outcome)
 
 
 def run_sweep(
@@ -265,24 +273,17 @@ def run_sweep(
             done += 1
             if progress:
                 progress(done, total, "synthesis")
+
+    def simulated(n: int) -> None:
+        nonlocal done
+        done += n
+        if progress:
+            progress(done, total, "simulation")
+
     chunk = max(1, min(16, len(points) // (4 * workers) or 1))
-    chunks = [points[i : i + chunk] for i in range(0, len(points), chunk)]
-    out: list[SweepRun] = []
-    if workers == 1:
-        mapped = (_run_chunk(c, t_final, engine) for c in chunks)
-        for rows in mapped:
-            out += rows
-            done += len(rows)
-            if progress:
-                progress(done, total, "simulation")
-        return out
-    with process_pool(workers) as pool:
-        for rows in pool.map(_run_chunk, chunks, [t_final] * len(chunks), [engine] * len(chunks)):
-            out += rows
-            done += len(rows)
-            if progress:
-                progress(done, total, "simulation")
-    return out
+    return run_study(
+        study(points, t_final, engine), workers=workers, chunk=chunk, progress=simulated
+    )
 
 
 def premise_weights(runs: list[SweepRun], theta0: float = THETA0[0]):

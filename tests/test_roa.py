@@ -119,12 +119,15 @@ def _holed(theta0: float) -> bool:
 @pytest.fixture
 def holed_predicate(monkeypatch):
     """Every run 'stabilised' exactly when its theta0 lies in :func:`_holed`'s set."""
-    monkeypatch.setattr(sim.roa, "_run", lambda job, a, b: SimpleNamespace(theta0=a, status="ok"))
-    monkeypatch.setattr(sim.roa, "stabilised", lambda run, t_final: _holed(run.theta0))
+    def run(job, point):
+        return SimpleNamespace(theta0=point["theta"], status="ok")
+
+    monkeypatch.setattr(sim.roa, "_run", run)
+    monkeypatch.setattr(sim.roa, "stabilised", lambda run, *args: _holed(run.theta0))
 
 
 def test_axis_estimate_stops_at_the_first_hole(holed_predicate):
-    job = SimpleNamespace(t_final=1.0)
+    job = SimpleNamespace(t_final=1.0, axes=("theta", "thetadot"), watch=1, bounds=())
     axis = sim.roa.theta_axis(job, 1.5, 0.005, 1e-6)
     assert axis.theta_max == pytest.approx(0.1, abs=1e-6)
     assert axis.theta_max_sampled == pytest.approx(1.0, abs=0.005)

@@ -98,16 +98,23 @@ class Row:
     notes: str
 
 
-def _one(task) -> Row:
-    """One row; a variant that cannot run on these inputs is a row saying why (status
-    ``not run``, amplitudes NaN), not an exception: the table states what it lacks."""
+def _compensate(task):
+    """The factory: the compensated run of one task, or the ValueError that refused it."""
     label, method, opts, needs, note, controller, common = task
     from sim.compensators.experiment import compensate
 
     try:
-        run = compensate(method, controller, **opts, **common)
+        return compensate(method, controller, **opts, **common)
     except ValueError as exc:
-        return Row(label, method, controller, "not run", math.nan, None, needs, f"{note}; {exc}")
+        return exc
+
+
+def _row(index: int, task, run) -> Row:
+    """The metric: one row; a variant that cannot run on these inputs is a row saying why
+    (status ``not run``, amplitudes NaN), not an exception: the table states what it lacks."""
+    label, method, opts, needs, note, controller, common = task
+    if isinstance(run, ValueError):
+        return Row(label, method, controller, "not run", math.nan, None, needs, f"{note}; {run}")
     extra = ""
     if method == "anc-signal":
         extra = f"; N + SNS {run.metrics()['cancellation_residual']:.2g} m"
@@ -139,7 +146,10 @@ def comparison(
     variants=VARIANTS,
     output_step=0.005,
 ) -> list[Row]:
-    """Run every variant on every controller (in parallel processes when ``jobs != 1``)."""
+    """Run every variant on every controller (a :class:`sim.study.Study` of the listed
+    tasks, in parallel processes when ``jobs != 1``)."""
+    from sim.study import Listed, Study, run_study
+
     common = dict(
         friction=friction,
         x0=tuple(x0),
@@ -152,14 +162,9 @@ def comparison(
 
     for c in controllers:  # bad inputs fail here, once, before any run (ValueError)
         prepare(c, **common)
-    tasks = [(*v, c, common) for c in controllers for v in variants]
+    tasks = tuple((*v, c, common) for c in controllers for v in variants)
     jobs = min(8, len(tasks), os.cpu_count() or 1) if jobs == 0 else int(jobs)
-    if jobs <= 1:
-        return [_one(t) for t in tasks]
-    from sim.parallel import process_pool
-
-    with process_pool(jobs) as pool:
-        return list(pool.map(_one, tasks))
+    return run_study(Study(Listed(tasks), _compensate, _row), workers=jobs, chunk=1)
 
 
 def _m(v) -> str:

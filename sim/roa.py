@@ -82,6 +82,7 @@ __all__ = [
     "axis_edge",
     "axis_samples",
     "bisect_edge",
+    "check_axes",
     "estimate",
     "grid_hole_below_edge",
     "growth_window",
@@ -445,6 +446,20 @@ def grid_hole_below_edge(result: ROAResult, c) -> float | None:
     return float(samples[inside[0]]) if inside.size else None
 
 
+def check_axes(names, axes) -> None:
+    """Raise ValueError unless ``axes`` are one or two different states of the plant
+    ``names`` (:class:`sim.sweep.PlantNames`)."""
+    axes = tuple(axes)
+    if not 1 <= len(axes) <= 2 or len(set(axes)) != len(axes):
+        raise ValueError(f"axes: one or two different states, got {', '.join(axes) or 'none'}")
+    unknown = [a for a in axes if a not in names.states]
+    if unknown:
+        raise ValueError(
+            f"axes: {names.name} has no state {', '.join(unknown)} "
+            f"(states: {', '.join(names.states)})"
+        )
+
+
 def _bounds(states: tuple, axes: tuple) -> tuple:
     """``((column, bound), ...)`` of the stabilised test: the SIPC's ``|theta| <= THETA_BOUND``
     and ``|X| <= X_BOUND``; for another plant ``|first axis| <= THETA_BOUND``."""
@@ -539,12 +554,7 @@ def estimate(
         t0 = time.perf_counter()
         artifact = load_controller(controller, q, r, generated=generated)
         names = plant_names(artifact.folder)
-        unknown = [a for a in axes if a not in names.states]
-        if unknown:
-            raise ValueError(
-                f"axes: {names.name} has no state {', '.join(unknown)} "
-                f"(states: {', '.join(names.states)})"
-            )
+        check_axes(names, axes)
         unit_of = _state_units(artifact.folder, names.name)
         units = tuple(unit_of[a] for a in axes)
         load_kernel(artifact.name, artifact.folder, max_steps)

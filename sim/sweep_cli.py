@@ -146,8 +146,10 @@ def _roa(args) -> int:
     check_folder(args.out)  # before computing: a folder hjb-synth did not write is refused
     controllers = names(args.controller, "--controller")
     axes = names(args.axes, "--axes")
-    if not 1 <= len(axes) <= 2 or len(set(axes)) != len(axes):
-        raise UsageError(f"--axes: one or two different states, got {args.axes!r}")
+    from sim.roa import check_axes
+    from sim.sweep import plant_names
+
+    check_axes(plant_names(args.generated), axes)  # before any synthesis
     counts = [41] * len(axes)
     if args.grid is not None:
         counts = integers(args.grid, "--grid", len(axes), minimum=2)

@@ -119,6 +119,7 @@ def _holed(theta0: float) -> bool:
 @pytest.fixture
 def holed_predicate(monkeypatch):
     """Every run 'stabilised' exactly when its theta0 lies in :func:`_holed`'s set."""
+
     def run(job, point):
         return SimpleNamespace(theta0=point["theta"], status="ok")
 
@@ -301,3 +302,59 @@ def test_lugre_stick_slip_cycle_counts_along_the_axis_whatever_its_phase():
         period = sim.roa.oscillation_period(run.t, run.x[:, 1], 20.0)
         assert 6.2 < period < 6.6
         assert sim.roa.stabilised(run, 20.0) and not _old_rule(run, 20.0)
+
+
+# ------------------------------------------------------------------ axes by the plant's names
+
+
+def test_roa_over_the_cart_position_matches_the_reference_engine(tmp_path):
+    """One axis, another state (X): the edge along it is where the reference engine's runs
+    from (X0, 0, 0, 0) turn from stabilised to not, and the files name the axis."""
+    result = estimate(
+        ["lqr"], "none", axes=("X",), ranges=[(-4.0, 4.0)], counts=[5], t_final=10.0,
+        theta_hi=40.0, scan_step=0.5, bisection_tol=1e-3, workers=1,
+    )  # fmt: skip
+    c = result.controllers["lqr"]
+    assert result.units == ("m",) and len(c.stable) == 1 and len(c.stable[0]) == 5
+    edge = c.theta_max
+    assert 1.0 < edge < 40.0, edge
+    bounds = ((0, sim.roa.THETA_BOUND),)  # X's own bound: the first axis
+    inside = simulate("lqr", "none", (edge - 0.05, 0, 0, 0), 10.0, engine="reference")
+    outside = simulate("lqr", "none", (edge + 0.05, 0, 0, 0), 10.0, engine="reference")
+    assert sim.roa.stabilised(inside, 10.0, 0, bounds)
+    assert not sim.roa.stabilised(outside, 10.0, 0, bounds)
+    sim.roa.write_outputs(result, tmp_path / "roa")
+    doc = json.loads((tmp_path / "roa" / "roa.json").read_text())
+    assert doc["axes"] == ["X"] and len(doc["X0"]) == 5 and "theta0" not in doc
+    assert doc["controllers"]["lqr"]["X_max"] == pytest.approx(edge)
+    header = (tmp_path / "roa" / "roa_grid.csv").read_text().splitlines()[0]
+    assert header == "controller,X0,stabilised"
+    assert "x0 = (X0, 0, 0, 0)" in (tmp_path / "roa" / "roa.md").read_text()
+
+
+def test_the_default_axes_are_the_sipcs_and_name_the_files_as_before(frictionless, tmp_path):
+    sim.roa.write_outputs(frictionless, tmp_path / "roa")
+    doc = json.loads((tmp_path / "roa" / "roa.json").read_text())
+    assert "axes" not in doc and {"theta0", "thetadot0", "theta_hi"} <= set(doc)
+    assert "theta_max" in doc["controllers"]["lqr"]
+
+
+@pytest.mark.parametrize(
+    "argv, message",
+    [
+        (["--axes", "phi"], "has no state phi"),
+        (["--axes", "X,Xdot"], "--range: give X=LOW,HIGH"),
+        (["--axes", "theta,theta"], "one or two different states"),
+        (["--axes", "theta", "--range", "X=0,1"], "X is not an axis"),
+        (["--axes", "theta", "--grid", "5,5"], "--grid: expected 1 integer"),
+    ],
+)
+def test_bad_axes_are_one_line_and_nothing_written(tmp_path, capsys, argv, message):
+    from sim.cli import main
+
+    out = tmp_path / "out"
+    code = main(["roa", "--controller", "lqr", "--friction", "none", "--t-final", "1",
+                 *argv, "--out", str(out)])  # fmt: skip
+    err = capsys.readouterr().err
+    assert code == 2 and err.count("\n") == 1 and message in err, err
+    assert not out.exists()

@@ -262,3 +262,101 @@ def test_rejected_parameters_are_a_status_not_an_exception():
     assert {r["status"] for r in rows} == {"rejected"}
     with pytest.raises(SweepError, match="outside"):
         sample(sweep, 2)
+
+
+# ------------------------------------------------------------------ the plant's own names
+
+NAMED = {
+    "sweep": CONFIG["sweep"],
+    "parameters": {
+        "controller": {"choice": ["lqr", "noc3"]},
+        "friction": {"choice": ["lugre", "classic", "none"]},
+        "scale": {"M1": {"uniform": [0.8, 1.2]}},  # TOML: scale.M1 = {uniform = [0.8, 1.2]}
+        "x0": {"theta": {"uniform": [-1.2, 1.2]}, "thetadot": {"normal": [0.0, 0.3]}},
+        "Fc": {"uniform": [0.3, 0.5]},
+        "sigma0": {"loguniform": [60.0, 240.0]},
+    },
+}
+
+
+def test_parameters_by_the_plants_names_are_the_older_sipc_names():
+    """x0.theta and scale.M1 (TOML dotted keys) are what theta0 and cart_mass_scale were:
+    the same sweep (digest) and the same draws."""
+    import tomllib
+
+    text = toml({"sweep": CONFIG["sweep"]}) + (
+        "[parameters]\n"
+        'controller = {choice = ["lqr", "noc3"]}\n'
+        'friction = {choice = ["lugre", "classic", "none"]}\n'
+        "scale.M1 = {uniform = [0.8, 1.2]}\n"
+        "x0.theta = {uniform = [-1.2, 1.2]}\n"
+        "x0.thetadot = {normal = [0.0, 0.3]}\n"
+        "Fc = {uniform = [0.3, 0.5]}\n"
+        "sigma0 = {loguniform = [60.0, 240.0]}\n"
+    )
+    named, legacy = parse_config(tomllib.loads(text)), parse_config(CONFIG)
+    assert parse_config(NAMED).digest == named.digest == legacy.digest
+    assert all(sample(named, i) == sample(legacy, i) for i in range(24))
+    assert {"x0.theta", "scale.M1"} <= set(sample(named, 3))
+
+
+def test_a_row_is_the_kernel_run_of_its_named_parameters(local):
+    """The row's x0.* and scale.* reach the kernel as the state and the plant parameters in
+    the manifest's order: an independent call of the kernel with x0 = [X, theta, Xdot,
+    thetadot] and M1 scaled by hand ends where the row says."""
+    from sim.compiled import load_kernel, run_compiled
+
+    rows, _ = local
+    row = next(r for r in rows if r["status"] == "ok" and r["friction"] == "none")
+    name = f"sipc_{row['controller']}"
+    m1, m2, length, g = load_kernel(name).design_parameters
+    run = run_compiled(
+        name, "none", [0.0, row["x0.theta"], 0.0, row["x0.thetadot"]], 12.0,
+        plant_params=(m1 * row["scale.M1"], m2, length, g), rtol=1e-8, atol=1e-10,
+        out_step=0.01, max_steps=50_000,
+    )  # fmt: skip
+    assert run.status == "ok"
+    assert run.x_end[1] == pytest.approx(row["final.theta"], abs=1e-9)
+    assert run.x_end[0] == pytest.approx(row["final.X"], abs=1e-9)
+
+
+@pytest.mark.parametrize(
+    "parameters, message",
+    [
+        ({"x0": {"phi": 0.1}}, "unknown x0.phi"),
+        ({"scale": {"mass": 1.1}}, "unknown scale.mass"),
+        ({"q": [1, 1, 1]}, "4 diagonal entries of Q"),
+        ({"theta0": 0.1, "x0": {"theta": 0.2}}, "x0.theta is given twice"),
+    ],
+)
+def test_unknown_plant_names_are_one_line(parameters, message):
+    with pytest.raises(SweepError, match=message):
+        parse_config({"sweep": {"runs": 2}, "parameters": parameters})
+
+
+def test_a_furuta_sweep_draws_by_the_furutas_names(tmp_path):
+    """Another plant's manifest (synth design --plant furuta): its states and parameters are
+    the sweep's names, drawn in the manifest's order, and the SIPC's are unknown."""
+    from synth.cli import main as synth
+
+    folder = tmp_path / "furuta"
+    assert synth(["design", "--plant", "furuta", "--degree", "1", "--out", str(folder)]) == 0
+    manifest = json.loads((folder / "manifest.json").read_text())["plants"]["furuta"]
+    config = {
+        "sweep": {"runs": 3, "seed": 1},
+        "parameters": {
+            "controller": "furuta_lqr", "q": [1, 2, 1, 1],
+            "x0": {"alphadot": {"uniform": [-1, 1]}, "alpha": {"uniform": [-0.2, 0.2]}},
+            "scale": {"mp": {"uniform": [0.9, 1.1]}},
+        },
+    }  # fmt: skip
+    sweep = parse_config(config, folder)
+    states = [s["name"] for s in manifest["states"]]
+    drawn = [k for k in sample(sweep, 0) if k.startswith("x0.")]
+    assert drawn == [f"x0.{s}" for s in states]  # every state, in the manifest's order
+    assert sweep.parameters["x0.theta"] == 0.0  # not sampled: the equilibrium (no initial)
+    rng = np.random.default_rng(np.random.SeedSequence(1, spawn_key=(2,)))
+    first = float(rng.uniform(0.9, 1.1))  # scale.mp is the first continuous draw
+    assert sample(sweep, 2)["scale.mp"] == first
+    with pytest.raises(SweepError, match="unknown x0.X"):
+        parse_config({**config, "parameters": {"x0": {"X": 0.1}}}, folder)

@@ -108,8 +108,10 @@ __all__ = [
     "study",
 ]
 
-#: Bad sweep input (config, results folder, scheduler address): one line for the user.
-SweepError = StudyError
+
+class SweepError(StudyError):
+    """Bad sweep input (config, results folder, scheduler address): one line for the user."""
+
 
 #: Discrete parameters (one kernel per combination), drawn first, in this order.
 _DISCRETE = ("controller", "friction", "q", "r")
@@ -653,7 +655,10 @@ def replay(sweep, index: int, generated=None):
     if not isinstance(sweep, Sweep):
         path = Path(sweep)
         if path.is_dir():
-            meta = read_meta(path, "sweep")
+            try:
+                meta = read_meta(path, "sweep")
+            except StudyError as exc:
+                raise SweepError(str(exc)) from None
             if meta is None:
                 raise SweepError(f"{path} holds no sweep (sweep.json is missing)")
             sweep = parse_config(meta["config"], generated)
@@ -743,14 +748,19 @@ def run_sweep(
     def bar(done):
         return Progress(sweep.runs, "sweep", done=done, enabled=progress)
 
-    return run_into(
-        out,
-        _table(sweep),
-        make,
-        workers=workers,
-        scheduler=scheduler,
-        connect_timeout=connect_timeout,
-        chunk=sweep.chunk,
-        progress=bar,
-        max_chunks=max_chunks,
-    )
+    try:
+        return run_into(
+            out,
+            _table(sweep),
+            make,
+            workers=workers,
+            scheduler=scheduler,
+            connect_timeout=connect_timeout,
+            chunk=sweep.chunk,
+            progress=bar,
+            max_chunks=max_chunks,
+        )
+    except SweepError:
+        raise
+    except StudyError as exc:  # the results folder's or the scheduler's: the sweep's error
+        raise SweepError(str(exc)) from None

@@ -19,8 +19,8 @@ test: venv
 	$(BIN)/python -m pytest
 
 lint: venv
-	$(BIN)/ruff check synth sim tests bench
-	$(BIN)/ruff format --check synth sim tests bench
+	$(BIN)/ruff check synth sim hjb_paper tests bench
+	$(BIN)/ruff format --check synth sim hjb_paper tests bench
 
 bench: venv
 	for f in bench/*_bench.py; do [ -e "$$f" ] || continue; $(BIN)/python "$$f" || exit 1; done

@@ -45,7 +45,9 @@ def ensure_venv() -> None:
 def main_job() -> None:
     run(BIN / "synth", "generate", "--out", "generated")
     run(BIN / "synth", "verify", "--out", "docs/verification.md")
-    # the paper's figures 3-8: weight sweep, scenarios (PNGs), report with the claims table
+    # the paper's figures 3-8: weight sweep, scenarios (PNGs), report with the claims table;
+    # these sim commands are the hjb_paper package's, a plugin of sim (its entry point is
+    # installed by ensure_venv, which reinstalls whenever pyproject.toml changes)
     run(BIN / "sim", "weight-sweep", "--out", "docs/weight_sweep.json")
     run(BIN / "sim", "figures", "--out", "docs/figures")
     # region of attraction (issue 4) and friction compensation, sections 4-5 (issue 5)

@@ -10,7 +10,7 @@ from __future__ import annotations
 
 import importlib
 
-__all__ = ["SimulationResult", "load_scenario", "prepare", "run", "simulate", "versions"]
+__all__ = ["SimulationResult", "prepare", "run", "simulate", "versions"]
 
 #: Public name -> (module, attribute or None for the module itself).
 _LAZY = {
@@ -18,7 +18,6 @@ _LAZY = {
     "prepare": ("sim.simulate", "prepare"),
     "run": ("sim.simulate", "run"),
     "SimulationResult": ("sim.simulate", "SimulationResult"),
-    "load_scenario": ("sim.scenarios", "load_scenario"),
     "versions": ("sim.provenance", "versions"),
 }
 

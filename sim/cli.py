@@ -25,12 +25,15 @@ from __future__ import annotations
 import argparse
 import sys
 
-from sim._args import Parser as _Parser
-from sim._args import UsageError, join_negative_values, number, numbers
+from sim.args import Parser as _Parser
+from sim.args import UsageError, join_negative_values, number, numbers
 from sim.defaults import PAPER_X0_TEXT
 from synth._version import __version__
 
-__all__ = ["UsageError", "main"]
+__all__ = ["PLUGIN_GROUP", "UsageError", "find_plugins", "main"]
+
+#: Entry point group of the packages that add ``sim`` subcommands (the paper's, hjb_paper).
+PLUGIN_GROUP = "sim.commands"
 
 
 def _friction_params(items: list[str]) -> dict:
@@ -86,7 +89,25 @@ def _assignments(items: list[str], option: str, positive: bool = False) -> dict:
     return out
 
 
-def _parser() -> argparse.ArgumentParser:
+def find_plugins(extra=()) -> list:
+    """Modules adding ``sim`` subcommands: ``extra`` and those installed packages register
+    under the entry point group :data:`PLUGIN_GROUP`, each with ``COMMANDS``,
+    ``add_commands(subparsers)`` and ``run_command(args)``. An entry point whose package is
+    gone (a stale install) is skipped."""
+    from importlib.metadata import entry_points
+
+    found = list(extra)
+    for point in entry_points(group=PLUGIN_GROUP):
+        try:
+            module = point.load()
+        except ModuleNotFoundError:
+            continue
+        if module not in found:
+            found.append(module)
+    return found
+
+
+def _parser(extra=()) -> argparse.ArgumentParser:
     parser = _Parser(
         prog="sim",
         description="Closed-loop simulation of generated controllers on their plants with "
@@ -155,9 +176,8 @@ def _parser() -> argparse.ArgumentParser:
     )
     run.add_argument("--generated", metavar="DIR", help="generated artefacts (generated/)")
     run.add_argument("--out", required=True, metavar="DIR", help="output folder (replaced)")
-    from sim.reproduction_cli import add_commands as add_reproduction_commands
-
-    add_reproduction_commands(commands)
+    for plugin in extra:
+        plugin.add_commands(commands)
     from sim.sweep_cli import add_commands as add_batch_commands
 
     add_batch_commands(commands)  # sim roa; sim sweep CONFIG (Monte Carlo)
@@ -244,24 +264,27 @@ def _is_bad_input(exc: BaseException) -> bool:
     return False
 
 
-def _dispatch(args) -> int:
+def _dispatch(args, extra=()) -> int:
     if args.command is None:
         raise UsageError("no command given (try 'sim run --help')")
-    from sim import reproduction_cli, sweep_cli
+    from sim import sweep_cli
 
     if args.command in sweep_cli.COMMANDS:
         return sweep_cli.run_command(args)
-    if args.command in reproduction_cli.COMMANDS:
-        return reproduction_cli.run_command(args)
-    if args.command in ("compensate", "compensate-report"):
+    for plugin in extra:
+        if args.command in plugin.COMMANDS:
+            return plugin.run_command(args)
+    if args.command == "compensate":
         from sim.compensators.cli import run_command
 
         return run_command(args, _options)
     return _cmd_run(args)
 
 
-def main(argv: list[str] | None = None) -> int:
+def main(argv: list[str] | None = None, plugins=None) -> int:
     """Run the ``sim`` command on ``argv``; return the exit code (2 for bad input).
+
+    ``plugins``: modules adding subcommands (:func:`find_plugins`), besides the installed ones.
 
     Bad input (:class:`UsageError`, ``ValueError``, ``OSError``, missing artefacts, a failing
     C compiler, a malformed scenario) is one line ``sim: error: ...`` on stderr, never a
@@ -271,7 +294,8 @@ def main(argv: list[str] | None = None) -> int:
     """
     argv = join_negative_values(sys.argv[1:] if argv is None else list(argv))
     try:
-        return _dispatch(_parser().parse_args(argv))
+        extra = find_plugins(plugins or ())
+        return _dispatch(_parser(extra).parse_args(argv), extra)
     except KeyboardInterrupt:
         print("sim: interrupted", file=sys.stderr)
         return 130

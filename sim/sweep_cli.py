@@ -6,7 +6,7 @@
     sim roa --controller lqr,noc3,noc5 --friction lugre [--q 100,1,1,1 --r 1] --out DIR
             [--axes theta,thetadot] [--range theta=-1.2,1.2 ...] [--grid 41,41]
 
-The weight sweep of the paper's figures is ``sim weight-sweep`` (:mod:`sim.reproduction_cli`).
+The weight sweep of the paper's figures is ``sim weight-sweep`` (:mod:`hjb_paper.cli`).
 Bad input is one line and exit code 2 (:func:`sim.cli.main`), with nothing overwritten. Heavy
 modules are imported only when a command runs.
 """
@@ -16,7 +16,7 @@ from __future__ import annotations
 import math
 import sys
 
-from sim._args import UsageError, integer, integers, names, number, numbers, workers
+from sim.args import UsageError, integer, integers, names, number, numbers, workers
 
 __all__ = ["COMMANDS", "add_commands", "run_command"]
 

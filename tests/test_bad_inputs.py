@@ -14,7 +14,7 @@ import pytest
 import sympy as sp
 
 import synth
-from sim.cli import main as sim_main
+from hjb_paper.cli import main as sim_main
 from synth.cli import main as synth_main
 
 DEEP_TOML = "a = " + "[" * 5000 + "]" * 5000 + '\nout = "x"\n'

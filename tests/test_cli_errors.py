@@ -1,7 +1,7 @@
 """Bad input to every ``sim`` command: one line ``sim: error: ...``, exit 2, nothing written.
 
 Missing generated artefacts, a C compiler that fails, negative numbers as option values, and
-the shared number parsing of :mod:`sim._args` (one rule for every option of every command).
+the shared number parsing of :mod:`sim.args` (one rule for every option of every command).
 """
 
 import json
@@ -11,8 +11,8 @@ import sys
 
 import pytest
 
-from sim import _args
-from sim.cli import main
+from hjb_paper.cli import main
+from sim import args as _args
 
 
 def _one_line_error(capsys, *needles) -> str:
@@ -50,7 +50,7 @@ def test_missing_generated_files_is_one_line_exit_2(tmp_path, monkeypatch, capsy
 def test_missing_generated_files_prints_no_traceback_from_the_entry_point(tmp_path):
     env = {**os.environ, "HJB_GENERATED": str(tmp_path / "nonexistent")}
     proc = subprocess.run(
-        [sys.executable, "-m", "sim", "figures", "--out", str(tmp_path / "f")],
+        [sys.executable, "-m", "hjb_paper", "figures", "--out", str(tmp_path / "f")],
         capture_output=True,
         text=True,
         env=env,

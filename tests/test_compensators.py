@@ -9,7 +9,7 @@ import math
 import numpy as np
 import pytest
 
-from sim.cli import main
+from hjb_paper.cli import main
 from sim.compensators.anc import (
     NormalizedGradientEstimator,
     amplitudes_phases,
@@ -203,7 +203,7 @@ def test_config_paths_inside_the_root_become_relative_and_outside_stay_absolute(
 
 
 def _rows(controller, base, sig_phys, sig_signal, *, fed=None, force=None, obs=None, dob=None):
-    from sim.compensators.report import Row
+    from hjb_paper.compensation_report import Row
 
     def row(label, method, phys, signal=None, status="ok"):
         return Row(label, method, controller, status, phys, signal, "-", "")
@@ -224,7 +224,7 @@ def _rows(controller, base, sig_phys, sig_signal, *, fed=None, force=None, obs=N
 
 
 def test_compensation_verdict_signal_only_is_computed_from_the_rows():
-    from sim.compensators.report import assess, comparison_markdown
+    from hjb_paper.compensation_report import assess, comparison_markdown
 
     rows = _rows("lqr", 0.16, 0.16, 1e-3, fed=0.3, force=0.15, obs=1e-6, dob=2e-5)
     rows += _rows("noc3", 0.16, 0.17, 1.2e-3)
@@ -243,7 +243,7 @@ def test_compensation_verdict_signal_only_is_computed_from_the_rows():
 def test_compensation_verdict_physical_reduction_and_50_percent_improvement():
     """The physical reading rests on the rows whose SNS acts on the loop (fed, force): the
     signal-only row leaves the cart as it is by construction, whatever the estimator does."""
-    from sim.compensators.report import assess, comparison_markdown
+    from hjb_paper.compensation_report import assess, comparison_markdown
 
     rows = _rows("lqr", 0.16, 0.16, 1e-3, fed=1e-5, force=2e-3)
     rows += _rows("noc3", 0.16, 0.16, 4e-4, fed=3e-3, force=4e-6)
@@ -259,7 +259,7 @@ def test_compensation_verdict_physical_reduction_and_50_percent_improvement():
 
 
 def test_compensation_verdict_is_signal_only_when_the_acting_rows_do_not_reduce_the_cart():
-    from sim.compensators.report import Row, assess, comparison_markdown
+    from hjb_paper.compensation_report import Row, assess, comparison_markdown
 
     rows = _rows("lqr", 0.16, 0.16, 1e-3, fed=0.15, force=0.02)  # force: a factor 8 only
     a = assess(rows)
@@ -273,7 +273,7 @@ def test_compensation_verdict_is_signal_only_when_the_acting_rows_do_not_reduce_
 
 
 def test_compensation_report_survives_missing_rows_zero_and_nan_amplitudes():
-    from sim.compensators.report import Row, assess, comparison_markdown
+    from hjb_paper.compensation_report import Row, assess, comparison_markdown
 
     rows = [
         Row("anc-signal (signal only)", "anc-signal", "lqr", "ok", 0.1, 0.0, "-", ""),
@@ -288,7 +288,7 @@ def test_compensation_report_survives_missing_rows_zero_and_nan_amplitudes():
 
 
 def test_compensation_header_states_the_actual_x0_and_friction():
-    from sim.compensators.report import comparison_markdown
+    from hjb_paper.compensation_report import comparison_markdown
 
     rows = _rows("lqr", 0.02, 0.02, 1e-4)
     text = comparison_markdown(rows, x0=(0.0, 0.2, 0.0, 0.0), friction="classic", t_final=60)
@@ -318,8 +318,8 @@ def test_comparison_row_of_a_variant_that_cannot_run_says_why_and_is_strict_json
     import json
     from dataclasses import asdict
 
+    from hjb_paper.compensation_report import VARIANTS, comparison
     from sim.atomic import json_text
-    from sim.compensators.report import VARIANTS, comparison
 
     variants = [v for v in VARIANTS if v[0] in ("lugre-observer", "coulomb-ff +20 %")]
     rows = comparison(("lqr",), friction="classic", t_final=4.0, jobs=1, variants=variants,

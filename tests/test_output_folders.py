@@ -7,6 +7,7 @@ import shutil
 
 import pytest
 
+from hjb_paper import cli as paper_cli
 from sim import cli as sim_cli
 from synth import cli as synth_cli
 from synth.files import MARKER, FolderError, check_folder, replace_folder
@@ -50,7 +51,7 @@ def _commands(tmp_path, out):
             ],
         ),  # fmt: skip
         "sim figures": (
-            sim_cli.main,
+            paper_cli.main,
             ["figures", "--scenario", "eq19_controller", "--out", str(out)],
         ),  # fmt: skip
         "sim sweep": (

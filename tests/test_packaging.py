@@ -18,7 +18,7 @@ def test_every_package_folder_is_listed_in_pyproject():
     listed = set(config["packages"])
     found = {
         ".".join(p.parent.relative_to(ROOT).parts)
-        for top in ("synth", "sim")
+        for top in ("synth", "sim", "hjb_paper")
         for p in (ROOT / top).rglob("__init__.py")
     }
     assert found <= listed, f"add to [tool.setuptools] packages: {sorted(found - listed)}"
@@ -34,7 +34,7 @@ def test_installed_package_runs_sim_from_any_folder_without_the_repository(tmp_p
     source.mkdir()
     for name in ("pyproject.toml", "README.md"):
         shutil.copy(ROOT / name, source / name)
-    for name in ("synth", "sim", "generated"):
+    for name in ("synth", "sim", "hjb_paper", "generated"):
         shutil.copytree(ROOT / name, source / name, ignore=shutil.ignore_patterns("__pycache__"))
     target = tmp_path / "site"
     install = subprocess.run(
@@ -60,6 +60,18 @@ def test_installed_package_runs_sim_from_any_folder_without_the_repository(tmp_p
     assert (elsewhere / "run").is_dir()
     cache = tmp_path / "home" / ".cache" / "hjb-synth"
     assert cache.is_dir() and any(cache.rglob("*.so")), "kernel not built in the user cache"
+    # the paper's commands come from the installed entry point (sim imports nothing of them)
+    paper = subprocess.run(
+        [sys.executable, "-m", "sim", "weight-sweep", "--out", "."],
+        cwd=elsewhere, capture_output=True, text=True, env=env,
+    )  # fmt: skip
+    assert paper.returncode == 2 and "is a folder" in paper.stderr, paper.stderr[-2000:]
+    scenarios = subprocess.run(
+        [sys.executable, "-c", "import hjb_paper; print(len(hjb_paper.load_scenario("
+         "'fig7_noc_friction').runs()))"],
+        cwd=elsewhere, capture_output=True, text=True, env=env,
+    )  # fmt: skip
+    assert scenarios.returncode == 0 and int(scenarios.stdout) > 0, scenarios.stderr[-2000:]
     located = subprocess.run(
         [sys.executable, "-c", "import sim.artifacts as a; print(a.generated_dir())"],
         cwd=elsewhere, capture_output=True, text=True, env=env,

@@ -1,4 +1,4 @@
-"""The claims table (sim.report) on synthetic inputs, and sim figures / sim report end to end."""
+"""The claims table (hjb_paper.report) on synthetic inputs, and sim figures / sim report end to end."""
 
 from __future__ import annotations
 
@@ -6,9 +6,9 @@ import json
 
 import pytest
 
-from sim import cli
-from sim import report as rp
-from sim import weight_sweep as ws
+from hjb_paper import cli
+from hjb_paper import report as rp
+from hjb_paper import weight_sweep as ws
 
 VERIFY_TEXT = """# Verification summary (SIPC)
 
@@ -220,7 +220,7 @@ def test_sim_figures_refuses_an_output_that_is_a_file(tmp_path, capsys):
 
 
 def test_report_appendices_include_roa_and_compensation_or_say_they_are_missing(tmp_path):
-    from sim.report import appendix_sections
+    from hjb_paper.report import appendix_sections
 
     roa = tmp_path / "roa" / "none"
     roa.mkdir(parents=True)
@@ -281,8 +281,8 @@ def test_report_uses_the_sweep_initial_angles():
 
 
 def test_sim_figures_writes_nothing_when_drawing_fails(tmp_path, monkeypatch):
-    from sim import figures
-    from sim.scenarios import load_scenario
+    from hjb_paper import figures
+    from hjb_paper.scenarios import load_scenario
 
     scenario = tmp_path / "tiny.toml"
     scenario.write_text(TINY)
@@ -298,8 +298,8 @@ def test_sim_figures_writes_nothing_when_drawing_fails(tmp_path, monkeypatch):
 
 
 def test_report_appendix_links_the_compensation_figures_and_names_missing_ones(tmp_path):
+    from hjb_paper.report import appendix_sections
     from sim.compensators import FIGURES as COMPENSATION_FIGURES
-    from sim.report import appendix_sections
 
     run = tmp_path / "compensation_run"
     run.mkdir()

@@ -1,4 +1,4 @@
-"""Scenario files (sim.scenarios) and the weight-sweep classifier (sim.weight_sweep)."""
+"""Scenario files (hjb_paper.scenarios) and the weight-sweep classifier (hjb_paper.weight_sweep)."""
 
 from __future__ import annotations
 
@@ -8,9 +8,9 @@ import math
 import numpy as np
 import pytest
 
-from sim import cli
-from sim import weight_sweep as ws
-from sim.scenarios import PANELS, ScenarioError, load_scenario, load_scenarios, scenario_paths
+from hjb_paper import cli
+from hjb_paper import weight_sweep as ws
+from hjb_paper.scenarios import PANELS, ScenarioError, load_scenario, load_scenarios, scenario_paths
 
 GOOD = """
 title = "tiny"
@@ -285,7 +285,7 @@ def test_import_sim_is_lazy_and_sim_simulate_runs():
 
 
 def test_sim_figures_refuses_scenarios_whose_figures_are_the_same_file(tmp_path, capsys):
-    from sim.cli import main
+    from hjb_paper.cli import main
 
     shipped = load_scenario("fig3_4_lqr_friction")
     twin = tmp_path / "twin.toml"
@@ -300,7 +300,7 @@ def test_sim_figures_refuses_scenarios_whose_figures_are_the_same_file(tmp_path,
 def test_sim_figures_refuses_two_scenario_files_with_one_stem(tmp_path, capsys):
     """a/s.toml and b/s.toml: their results are keyed by the stem, so the second would
     silently replace the first's data in the first's figure."""
-    from sim.cli import main
+    from hjb_paper.cli import main
 
     text = load_scenario("fig3_4_lqr_friction").path.read_text()
     paths = []

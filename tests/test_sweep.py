@@ -8,8 +8,8 @@ import time
 import numpy as np
 import pytest
 
+from hjb_paper.cli import main
 from sim.artifacts import generated_dir
-from sim.cli import main
 from sim.sweep import (
     SweepError,
     parse_config,

@@ -14,7 +14,7 @@ from pathlib import Path
 
 import pytest
 
-from sim.cli import main
+from hjb_paper.cli import main
 from sim.lock import LOCK, LockedError, folder_lock
 from sim.sweep import load_results, parse_config, run_sweep
 

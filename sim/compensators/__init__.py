@@ -5,7 +5,7 @@
 - :mod:`sim.compensators.baselines`: Coulomb + viscous feed-forward, LuGre observer
   (Canudas de Wit et al. 1995), model-free disturbance observer (``dob``).
 - :mod:`sim.compensators.experiment`: identification experiment and compensated runs.
-- :mod:`sim.compensators.report`: the section-4/5 comparison table.
+- the section-4/5 comparison table is the paper's: :mod:`hjb_paper.compensation_report`.
 
 Each compensator plugs into :func:`sim.simulate.simulate` through its ``compensator`` hook.
 """

@@ -1,11 +1,11 @@
-"""``sim compensate`` and ``sim compensate-report`` (registered by :mod:`sim.cli`).
+"""``sim compensate`` (registered by :mod:`sim.cli`).
 
     sim compensate --method anc-signal --controller lqr --friction lugre \
         --x0 0,0.3488,0,0 --t-final 120 --out DIR [--count 4 --gamma 50 --signal-only]
         [--parameter-error 0.2] [--dob-bandwidth 100] [all options of sim run]
-    sim compensate-report --out docs/compensation.md [--q 100,1,1,1 --r 1 --t-final 120]
 
-Without ``--q``/``--r``, both use ``Q = diag(100, 1, 1, 1), R = 1``: the weights where LQR and
+(The paper's comparison table, ``sim compensate-report``, is :mod:`hjb_paper.cli`'s.) Without
+``--q``/``--r``, it uses ``Q = diag(100, 1, 1, 1), R = 1``: the weights where LQR and
 NOC3 show a LuGre limit cycle (the generated set's ``Q = I, R = 1`` loop falls under LuGre).
 Outputs are built in a temporary folder (file) beside the destination and renamed into place.
 Only the standard library is imported at module level; bad input is one line and exit code 2
@@ -14,18 +14,15 @@ Only the standard library is imported at module level; bad input is one line and
 
 from __future__ import annotations
 
-from sim._args import MAX_WORKERS, UsageError, integer, names, number, numbers
+from sim.args import UsageError, integer, number
 from sim.compensators import METHODS
-from sim.defaults import COMPENSATION_Q, COMPENSATION_R, MAX_FREQUENCIES, PAPER_X0, PAPER_X0_TEXT
+from sim.defaults import COMPENSATION_Q, COMPENSATION_R, MAX_FREQUENCIES, PAPER_X0
 
-__all__ = ["DEFAULT_Q", "DEFAULT_R", "add_commands", "run_command"]
-
-DEFAULT_Q = ",".join(f"{v:g}" for v in COMPENSATION_Q)  # "100,1,1,1"
-DEFAULT_R = f"{COMPENSATION_R:g}"
+__all__ = ["add_commands", "run_command"]
 
 
 def add_commands(commands, run_parser) -> None:
-    """Add ``compensate`` (all options of ``run``) and ``compensate-report``."""
+    """Add ``compensate`` (all options of ``run``)."""
     comp = commands.add_parser(
         "compensate",
         parents=[run_parser],
@@ -45,23 +42,11 @@ def add_commands(commands, run_parser) -> None:
     )
     comp.add_argument("--dob-bandwidth", default="100", help="DOB bandwidth in rad/s (100)")
     comp.add_argument("--transient", help="start of the amplitude window in s (t_final / 2)")
-    rep = commands.add_parser(
-        "compensate-report", help="write the section-4/5 comparison table (markdown)"
-    )
-    rep.add_argument("--out", required=True, metavar="FILE", help="markdown file (replaced)")
-    rep.add_argument("--q", default=DEFAULT_Q, help=f"diagonal of Q ({DEFAULT_Q})")
-    rep.add_argument("--r", default=DEFAULT_R, help=f"R ({DEFAULT_R})")
-    rep.add_argument("--t-final", default="120", help="end time in s (120)")
-    rep.add_argument("--x0", default=PAPER_X0_TEXT, help=f"initial state ({PAPER_X0_TEXT})")
-    rep.add_argument("--controllers", default="lqr,noc3", help="controllers (lqr,noc3)")
-    rep.add_argument("--jobs", default="0", help="worker processes (0: one per run, max 8)")
 
 
 def run_command(args, options) -> int:
-    """Dispatch ``args.command``; ``options`` is :func:`sim.cli._options`."""
-    if args.command == "compensate":
-        return _compensate(args, options)
-    return _report(args)
+    """Run ``sim compensate``; ``options`` is :func:`sim.cli._options`."""
+    return _compensate(args, options)
 
 
 def _compensate(args, options) -> int:
@@ -104,23 +89,4 @@ def _compensate(args, options) -> int:
     if run.signal_amplitude is not None:
         line += f", signal amplitude {run.signal_amplitude:.3g} m"
     print(f"{line}; wrote {out}")
-    return 0
-
-
-def _report(args) -> int:
-    from pathlib import Path
-
-    q = numbers(args.q, "--q", 4)
-    r = number(args.r, "--r", positive=True)
-    t_final = number(args.t_final, "--t-final", positive=True)
-    x0 = numbers(args.x0, "--x0", 4)
-    jobs = integer(args.jobs, "--jobs", minimum=0, maximum=MAX_WORKERS)
-    controllers = tuple(names(args.controllers, "--controllers"))
-    out = Path(args.out)
-    if out.is_dir():
-        raise UsageError(f"--out: {out} is a folder")
-    from sim.compensators.report import write_report
-
-    write_report(out, controllers=controllers, q=q, r=r, t_final=t_final, x0=x0, jobs=jobs)
-    print(f"sim: wrote {out}")
     return 0

@@ -1,27 +1,35 @@
-"""The ``sim weight-sweep``, ``sim figures`` and ``sim report`` subcommands (the paper's figures).
+"""The paper's commands, added to ``sim`` as a plugin: ``sim weight-sweep``, ``sim figures``,
+``sim report`` and ``sim compensate-report``.
 
     sim weight-sweep [--out docs/weight_sweep.json] [--q I,diag(100,1,1,1)] [--r 1,0.1]
                      [--t-final 240] [--workers N]
     sim figures      [--scenario FILE.toml ...] [--out docs/figures]
     sim report       [--results docs/figures/results.json] [--sweep docs/weight_sweep.json]
                      [--out docs/report.md] [--no-verify]
+    sim compensate-report --out docs/compensation.md [--q 100,1,1,1 --r 1 --t-final 120]
 
-(``sim sweep CONFIG``, the Monte Carlo sweep, is :mod:`sim.sweep_cli`.) Hooked into
-:mod:`sim.cli` by :func:`add_commands` / :func:`run_command`; imports stay lazy so
-``sim --help`` is instant. Bad input: one line, exit code 2 (:func:`sim.cli.main`), nothing
-written. Progress is shown on stderr only when it is a terminal.
+The generic simulator imports nothing of this package: the package registers this module
+under the entry point group ``sim.commands`` (pyproject.toml), and ``sim`` adds the commands
+of every module registered there (:func:`sim.cli.find_plugins`). Without an installed entry point
+(a source checkout on ``PYTHONPATH``), ``python -m hjb_paper COMMAND ...`` is the same
+command line (:func:`main`). A plugin module has :data:`COMMANDS`, :func:`add_commands` and
+:func:`run_command`; imports stay lazy so ``sim --help`` is instant. Bad input: one line, exit
+code 2 (:func:`sim.cli.main`), nothing written. Progress is shown on stderr only when it is a
+terminal.
 """
 
 from __future__ import annotations
 
-import sys
 from pathlib import Path
 
-from sim._args import UsageError, number, numbers, workers
+from sim.args import MAX_WORKERS, UsageError, integer, names, number, numbers, workers
+from sim.defaults import COMPENSATION_Q, COMPENSATION_R, PAPER_X0_TEXT
 
-__all__ = ["COMMANDS", "add_commands", "run_command"]
+__all__ = ["COMMANDS", "add_commands", "main", "run_command"]
 
-COMMANDS = ("weight-sweep", "figures", "report")
+COMMANDS = ("weight-sweep", "figures", "report", "compensate-report")
+DEFAULT_Q = ",".join(f"{v:g}" for v in COMPENSATION_Q)  # "100,1,1,1"
+DEFAULT_R = f"{COMPENSATION_R:g}"
 
 
 def add_commands(commands) -> None:
@@ -37,7 +45,7 @@ def add_commands(commands) -> None:
     figures = commands.add_parser("figures", help="run the paper scenarios and draw their PNGs")
     figures.add_argument(
         "--scenario", action="append", default=[], metavar="FILE.toml",
-        help="scenario file or shipped name; repeatable (all of sim/scenarios)",
+        help="scenario file or shipped name; repeatable (all of hjb_paper/scenarios)",
     )  # fmt: skip
     figures.add_argument("--out", default="docs/figures", help="output folder (docs/figures)")
     report = commands.add_parser("report", help="write docs/report.md (figures, sweep, claims)")
@@ -54,10 +62,20 @@ def add_commands(commands) -> None:
     report.add_argument(
         "--compensation-run", metavar="DIR", help="include the figures of a 'sim compensate' run"
     )
+    rep = commands.add_parser(
+        "compensate-report", help="write the section-4/5 comparison table (markdown)"
+    )
+    rep.add_argument("--out", required=True, metavar="FILE", help="markdown file (replaced)")
+    rep.add_argument("--q", default=DEFAULT_Q, help=f"diagonal of Q ({DEFAULT_Q})")
+    rep.add_argument("--r", default=DEFAULT_R, help=f"R ({DEFAULT_R})")
+    rep.add_argument("--t-final", default="120", help="end time in s (120)")
+    rep.add_argument("--x0", default=PAPER_X0_TEXT, help=f"initial state ({PAPER_X0_TEXT})")
+    rep.add_argument("--controllers", default="lqr,noc3", help="controllers (lqr,noc3)")
+    rep.add_argument("--jobs", default="0", help="worker processes (0: one per run, max 8)")
 
 
 def _weight_sweep(args) -> int:
-    from sim import weight_sweep as ws
+    from hjb_paper import weight_sweep as ws
 
     out = Path(args.out)
     if out.is_dir():
@@ -117,9 +135,9 @@ def _split_labels(text: str) -> list[str]:
 
 
 def _figures(args) -> int:
+    from hjb_paper.figures import write_figures
+    from hjb_paper.scenarios import check_figure_names, load_scenario, load_scenarios
     from sim.atomic import check_folder
-    from sim.figures import write_figures
-    from sim.scenarios import check_figure_names, load_scenario, load_scenarios
 
     out = Path(args.out)
     check_folder(out)  # before computing: a folder hjb-synth did not write is refused
@@ -138,7 +156,7 @@ def _figures(args) -> int:
 
 
 def _report(args) -> int:
-    from sim.report import write_report
+    from hjb_paper.report import write_report
 
     out = Path(args.out)
     if out.is_dir():
@@ -159,11 +177,39 @@ def _report(args) -> int:
     return 0
 
 
+def _compensation_report(args) -> int:
+    q = numbers(args.q, "--q", 4)
+    r = number(args.r, "--r", positive=True)
+    t_final = number(args.t_final, "--t-final", positive=True)
+    x0 = numbers(args.x0, "--x0", 4)
+    jobs = integer(args.jobs, "--jobs", minimum=0, maximum=MAX_WORKERS)
+    controllers = tuple(names(args.controllers, "--controllers"))
+    out = Path(args.out)
+    if out.is_dir():
+        raise UsageError(f"--out: {out} is a folder")
+    from hjb_paper.compensation_report import write_report
+
+    write_report(out, controllers=controllers, q=q, r=r, t_final=t_final, x0=x0, jobs=jobs)
+    print(f"sim: wrote {out}")
+    return 0
+
+
 def run_command(args) -> int:
     """Run ``args.command`` (one of :data:`COMMANDS`)."""
-    handler = {"weight-sweep": _weight_sweep, "figures": _figures, "report": _report}
+    handler = {
+        "weight-sweep": _weight_sweep,
+        "figures": _figures,
+        "report": _report,
+        "compensate-report": _compensation_report,
+    }
     return handler[args.command](args)
 
 
-if __name__ == "__main__":  # pragma: no cover
-    sys.exit("use: sim weight-sweep | sim figures | sim report")
+def main(argv: list[str] | None = None) -> int:
+    """``sim`` with this module's commands, whether or not its entry point is installed
+    (``python -m hjb_paper figures ...`` is ``sim figures ...``)."""
+    import sys
+
+    from sim.cli import main as sim_main
+
+    return sim_main(sys.argv[1:] if argv is None else argv, plugins=[sys.modules[__name__]])

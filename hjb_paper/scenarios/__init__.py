@@ -16,7 +16,7 @@ Each file in this folder reads like a do-mpc example, in four parts:
 A scenario runs every controller under every friction model (:meth:`Scenario.runs`). Top-level
 keys: ``title``, ``paper_figures``, optional ``solver`` (``rtol``, ``atol``, ``engine``).
 
-    from sim.scenarios import load_scenario, scenario_paths
+    from hjb_paper.scenarios import load_scenario, scenario_paths
     sc = load_scenario("fig3_4_lqr_friction")
     [run.label for run in sc.runs()]
 

@@ -1,6 +1,6 @@
 """The section-4/5 comparison: method x controller -> physical and signal amplitude.
 
-    from sim.compensators.report import comparison, comparison_markdown, write_report
+    from hjb_paper.compensation_report import comparison, comparison_markdown, write_report
     rows = comparison(controllers=("lqr", "noc3"), q=(100, 1, 1, 1), r=1.0, t_final=120)
     text = comparison_markdown(rows)          # markdown section, for docs/report.md
     write_report("docs/compensation.md")      # runs and writes it (sim compensate-report)

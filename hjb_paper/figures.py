@@ -1,10 +1,10 @@
-"""Run the scenarios of :mod:`sim.scenarios` and render their figures (``sim figures``).
+"""Run the scenarios of :mod:`hjb_paper.scenarios` and render their figures (``sim figures``).
 
 For every scenario: every run (controller x friction model) is simulated with
 :func:`sim.simulate.simulate`, each ``[[figure]]`` is drawn with matplotlib (Agg backend) as
 one PNG whose panels share the time axis, and the runs' metrics are collected into
 ``results.json`` (the input of ``sim report``): the resolved configuration of each run, its
-status, :func:`sim.metrics.summary` and its class (:func:`sim.weight_sweep.classify`).
+status, :func:`sim.metrics.summary` and its class (:func:`hjb_paper.weight_sweep.classify`).
 
 Everything is drawn in memory first; only then is each file written with
 :func:`sim.atomic.write_bytes` (a temporary file renamed over the destination), ``results.json``
@@ -129,8 +129,8 @@ def run_scenario(scenario, progress: Progress | None = None) -> dict:
 
 
 def _record(scenario, runs, results) -> dict:
-    from sim.scenarios import FOLDER
-    from sim.weight_sweep import classify
+    from hjb_paper.scenarios import FOLDER
+    from hjb_paper.weight_sweep import classify
 
     out = {
         "title": scenario.title,

@@ -1,8 +1,8 @@
 """The reproduction report ``docs/report.md`` (``sim report``): figures, weight sweep, claims.
 
 Inputs, all produced earlier by the main job: the scenario results ``results.json`` written
-by ``sim figures`` (:mod:`sim.figures`), the weight sweep written by ``sim weight-sweep``
-(:mod:`sim.weight_sweep`), and the HJB residual slopes of the Al'brekht NOC3 and of the
+by ``sim figures`` (:mod:`hjb_paper.figures`), the weight sweep written by ``sim weight-sweep``
+(:mod:`hjb_paper.weight_sweep`), and the HJB residual slopes of the Al'brekht NOC3 and of the
 paper's eq. (19) at the scenarios' weights (``synth verify``, run as a separate process).
 
 Each claim of sections 2C and 3C gets a row (:func:`claims`): the paper's figure, what the
@@ -28,11 +28,11 @@ import sys
 from dataclasses import dataclass, replace
 from pathlib import Path
 
+from hjb_paper.weight_sweep import THETA0, THETA0_ENERGY
 from sim.atomic import write_text
-from sim.weight_sweep import THETA0, THETA0_ENERGY
 from synth.datafile import json_loads
 
-#: Initial angles of the sweep the claims read (:mod:`sim.weight_sweep`): Figs. 3-4 (LQR limit
+#: Initial angles of the sweep the claims read (:mod:`hjb_paper.weight_sweep`): Figs. 3-4 (LQR limit
 #: cycles), Figs. 7-8 (NOC under friction), Figs. 5-6 (error energies, no friction).
 THETA0_LQR, THETA0_NOC = THETA0
 
@@ -400,7 +400,7 @@ def _in_grid_order(labels, grid) -> list[str]:
 
 
 def _sweep_section(sweep_runs, meta) -> list[str]:
-    from sim import weight_sweep as ws
+    from hjb_paper import weight_sweep as ws
 
     lines = [
         "## Weight sweep",
@@ -421,7 +421,7 @@ def _sweep_section(sweep_runs, meta) -> list[str]:
     if premise:
         label, q, r = premise
         lines += [
-            f"**Premise weights** (`sim.weight_sweep.premise_weights`): {label}, R = {r:g}: the "
+            f"**Premise weights** (`hjb_paper.weight_sweep.premise_weights`): {label}, R = {r:g}: the "
             f"frictionless-designed LQR from theta0 = {THETA0_LQR:g} settles without friction and shows "
             "a limit cycle under every friction model; of all such weights the closest to "
             "Q = I, R = 1 (sum of |log10| of the entries). The scenarios use these weights.",
@@ -549,7 +549,12 @@ def render_report(
         )  # fmt: skip
     lines += ["", "## Scenarios and figures", ""]
     for name, rec in records.items():
-        lines += [f"### {rec['title']} (`sim/scenarios/{name}.toml`)", "", rec["description"], ""]
+        lines += [
+            f"### {rec['title']} (`hjb_paper/scenarios/{name}.toml`)",
+            "",
+            rec["description"],
+            "",
+        ]
         lines += ["| run | outcome | error energy | settling time (s) |", "|---|---|---|---|"]
         for label, run in rec["runs"].items():
             m = run["metrics"]
@@ -560,7 +565,7 @@ def render_report(
             alt = fig.get("paper") or rec["title"]  # a figure of no paper figure: its title
             lines += [f"![{alt}]({figures_rel}/{fig['file']})", ""]
     if sweep_runs:
-        from sim.weight_sweep import premise_weights
+        from hjb_paper.weight_sweep import premise_weights
 
         premise = premise_weights(sweep_runs)
         used = sorted({(tuple(rec["q"]), rec["r"]) for rec in records.values()})
@@ -617,9 +622,9 @@ def verification_slopes(q, r) -> dict:
 def engine_cross_check(records: dict, scenario: str = "fig3_4_lqr_friction") -> dict | None:
     """Re-run the LQR/classic run of ``scenario`` on both engines and compare their outcomes
     (the scenarios and the sweep use ``engine="auto"``, i.e. the compiled kernel)."""
-    from sim.scenarios import ScenarioError, load_scenario
+    from hjb_paper.scenarios import ScenarioError, load_scenario
+    from hjb_paper.weight_sweep import classify
     from sim.simulate import simulate
-    from sim.weight_sweep import classify
 
     if scenario not in records:
         return None
@@ -722,7 +727,7 @@ def write_report(
     ValueError
         Missing or malformed inputs (nothing is written).
     """
-    from sim.weight_sweep import load_sweep
+    from hjb_paper.weight_sweep import load_sweep
 
     results_path = Path(results_path)
     try:

@@ -1,7 +1,4 @@
-"""Local worker processes for the batch commands (sweeps, ROA, weight sweep, compensation).
-
-with process_pool(2) as pool:
-    results = list(pool.map(task, items))
+"""Local worker processes of the batch commands end with them (:mod:`sim.study` runs them).
 
 Every worker ends with the process that started it (:func:`exit_with_parent`): a batch
 command killed with SIGKILL leaves no worker computing on.
@@ -9,13 +6,11 @@ command killed with SIGKILL leaves no worker computing on.
 
 from __future__ import annotations
 
-import multiprocessing
 import os
 import threading
 import time
-from concurrent.futures import ProcessPoolExecutor
 
-__all__ = ["PARENT_POLL", "exit_with_parent", "process_pool"]
+__all__ = ["PARENT_POLL", "exit_with_parent"]
 
 #: Seconds between a worker's checks that its parent is alive.
 PARENT_POLL = 0.2
@@ -37,16 +32,3 @@ def exit_with_parent(parent: int) -> bool:
 
     threading.Thread(target=watch, name="exit-with-parent", daemon=True).start()
     return True
-
-
-def process_pool(workers: int) -> ProcessPoolExecutor:
-    """A pool of ``workers`` processes, forked where the platform can (no re-import of the
-    package and of loaded kernels in each worker), else the platform's default start; each
-    worker exits with this process (:func:`exit_with_parent`)."""
-    method = "fork" if "fork" in multiprocessing.get_all_start_methods() else None
-    return ProcessPoolExecutor(
-        max_workers=workers,
-        mp_context=multiprocessing.get_context(method),
-        initializer=exit_with_parent,
-        initargs=(os.getpid(),),
-    )

@@ -272,29 +272,32 @@ def test_a_stale_lock_of_a_dead_process_on_this_host_is_taken_over(tmp_path, mon
                 pass
 
 
-POOL = """
-import os, time
-from sim.parallel import process_pool
-pool = process_pool(1)
-print(pool.submit(os.getpid).result(), flush=True)
-pool.submit(time.sleep, 300)
-time.sleep(300)
+STUDY = """
+import time
+from sim.study import Listed, Study, run_study
+
+def nap(point):
+    time.sleep(300)
+
+run_study(Study(Listed((1, 2, 3, 4)), nap, lambda i, p, r: r), workers=2, chunk=1)
 """
 
 
 @needs_proc
 def test_the_workers_of_a_killed_batch_command_exit_with_it(tmp_path):
-    """sim roa, weight-sweep and compensate-report run on sim.parallel.process_pool."""
+    """Every batch command (sweep, ROA, weight sweep, compensation table) runs on the study
+    runner's local workers (sim.study): SIGKILL its process and they end too."""
     env = {**os.environ, "PYTHONPATH": str(ROOT)}
-    proc = subprocess.Popen([sys.executable, "-c", POOL], env=env, stdout=subprocess.PIPE,
-                            text=True, start_new_session=True)  # fmt: skip
-    worker = int(proc.stdout.readline())
+    proc = subprocess.Popen([sys.executable, "-c", STUDY], env=env, start_new_session=True)
+    workers = []
     try:
-        assert _alive(worker)
+        _wait_for(lambda: len(_children(proc.pid)) >= 2, what="the workers to start")
+        workers = _children(proc.pid)
+        assert any(map(_alive, workers))
         proc.kill()
         proc.wait(timeout=30)
-        _wait_for(lambda: not _alive(worker), timeout=15, what="the worker to end")
+        _wait_for(lambda: not any(map(_alive, workers)), timeout=15, what="the workers to end")
     finally:
         _stop(proc)
-        if _alive(worker):
-            os.kill(worker, signal.SIGKILL)
+        for pid in filter(_alive, workers):
+            os.kill(pid, signal.SIGKILL)

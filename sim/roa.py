@@ -206,17 +206,33 @@ class _Job:
     axes: tuple = DEFAULT_AXES
     watch: int = 1
     bounds: tuple = ((1, THETA_BOUND), (0, X_BOUND))
+    #: "compiled" (the controller's closed-loop kernel) or "reference" (sim.simulate's
+    #: engine, for a controller whose folder holds no kernel), and the plant's contacts.
+    engine: str = "compiled"
+    contacts: tuple = ("cart",)
 
 
 def _run(job: _Job, point: dict):
-    """The compiled run from the state with the axes at ``point`` (``{axis: value}``), the
-    other states at 0."""
+    """The run from the state with the axes at ``point`` (``{axis: value}``), the other
+    states at 0: in the compiled kernel, or in the reference engine with the friction model
+    at every contact."""
+    x0 = [float(point.get(name, 0.0)) for name in job.states]
+    if job.engine == "reference":
+        from sim.simulate import simulate
+
+        friction = job.friction
+        if len(job.contacts) != 1:
+            friction = dict.fromkeys(job.contacts, job.friction)
+        return simulate(
+            job.name, friction, x0, job.t_final, rtol=job.rtol, atol=job.atol,
+            output_step=job.out_step, generated=job.folder, engine="reference",
+        )  # fmt: skip
     from sim.compiled import run_compiled
 
     return run_compiled(
         job.name,
         job.friction,
-        [float(point.get(name, 0.0)) for name in job.states],
+        x0,
         job.t_final,
         rtol=job.rtol,
         atol=job.atol,
@@ -555,13 +571,16 @@ def estimate(
         artifact = load_controller(controller, q, r, generated=generated)
         names = plant_names(artifact.folder)
         check_axes(names, axes)
-        unit_of = _state_units(artifact.folder, names.name)
+        unit_of = dict(zip(names.states, names.units, strict=True))
         units = tuple(unit_of[a] for a in axes)
-        load_kernel(artifact.name, artifact.folder, max_steps)
+        engine = "reference"
+        if (Path(artifact.folder) / f"{artifact.name}_closed_loop.c").is_file():
+            load_kernel(artifact.name, artifact.folder, max_steps)
+            engine = "compiled"
         job = _Job(
             artifact.name, str(artifact.folder), friction, t_final, rtol, atol, out_step,
             max_steps, names.states, axes, names.states.index(axes[0]),
-            _bounds(names.states, axes),
+            _bounds(names.states, axes), engine, names.contacts,
         )  # fmt: skip
         flags = _scan(job, samples, workers)
         axis = axis_edge(samples, flags, functools.partial(_stabilised_at, job), bisection_tol)
@@ -616,15 +635,6 @@ def estimate(
         units=units,
         states=names.states,
     )
-
-
-def _state_units(folder, plant: str) -> dict:
-    """``{state: unit}`` of ``plant`` in the manifest of ``folder`` ("" where none is given)."""
-    from synth.datafile import json_loads
-
-    path = Path(folder) / "manifest.json"
-    states = json_loads(path.read_text(), str(path))["plants"][plant]["states"]
-    return {s["name"]: s.get("unit", "") for s in states}
 
 
 def _degrees(theta: float, unit: str = "rad") -> str:

@@ -85,7 +85,7 @@ from pathlib import Path
 
 from sim.compiled import METHODS, check_output_rows, check_tolerances
 from sim.study import MonteCarlo, Study, StudyError, Table, read_meta, read_rows, run_into
-from synth.datafile import NestingError, json_loads, toml_loads
+from synth.datafile import NestingError, toml_loads
 
 __all__ = [
     "ALIASES",
@@ -147,12 +147,15 @@ _CYCLE = ("limit_cycle", "limit_cycle_amplitude", "limit_cycle_period", "n_steps
 
 @dataclass(frozen=True)
 class PlantNames:
-    """A plant's names from a generated folder's manifest (``plants.<name>``)."""
+    """A plant's names from a generated folder's manifest (:mod:`sim.facts`), as plain data
+    for the workers: its spec, states, parameters, default initial state, state units."""
 
     name: str
     states: tuple
     parameters: tuple
     initial_state: tuple
+    units: tuple = ()
+    contacts: tuple = ()
 
 
 def plant_names(generated=None, plant: str | None = None) -> PlantNames:
@@ -163,35 +166,33 @@ def plant_names(generated=None, plant: str | None = None) -> PlantNames:
     SweepError
         No manifest, no such plant, or several plants and none named.
     """
-    from sim.artifacts import generated_dir
+    from sim.artifacts import ArtifactError, generated_dir
+    from sim.facts import folder_plants
 
     folder = generated_dir(generated)
-    path = folder / "manifest.json"
     try:
-        plants = json_loads(path.read_text(), str(path)).get("plants", {})
-    except OSError as exc:
-        raise SweepError(f"{folder}: no manifest.json ({exc.strerror or exc})") from None
-    except ValueError as exc:
-        raise SweepError(f"{path} is not a manifest ({exc})") from None
+        plants = folder_plants(folder)
+    except ArtifactError as exc:
+        raise SweepError(str(exc)) from None
     if plant is None:
         if len(plants) != 1:
             raise SweepError(
-                f"{path} holds the plants {', '.join(sorted(plants)) or 'none'}: "
+                f"{folder} holds the plants {', '.join(sorted(plants)) or 'none'}: "
                 "name one ([sweep] plant)"
             )
         plant = next(iter(plants))
     if plant not in plants:
         raise SweepError(
-            f"{path} has no plant {plant!r} (it holds {', '.join(sorted(plants)) or 'none'})"
+            f"{folder} has no plant {plant!r} (it holds {', '.join(sorted(plants)) or 'none'})"
         )
     facts = plants[plant]
-    states = tuple(s["name"] for s in facts.get("states", []))
-    initial = facts.get("initial_state") or [0.0] * len(states)
     return PlantNames(
         name=plant,
-        states=states,
-        parameters=tuple(p["name"] for p in facts.get("parameters", [])),
-        initial_state=tuple(float(v) for v in initial),
+        states=facts.state_names,
+        parameters=facts.parameter_names,
+        initial_state=tuple(facts.initial_state or (0.0,) * facts.n),
+        units=tuple(q.unit or "" for q in facts.states),
+        contacts=facts.contact_names,
     )
 
 

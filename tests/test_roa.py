@@ -358,3 +358,32 @@ def test_bad_axes_are_one_line_and_nothing_written(tmp_path, capsys, argv, messa
     err = capsys.readouterr().err
     assert code == 2 and err.count("\n") == 1 and message in err, err
     assert not out.exists()
+
+
+def test_roa_of_a_furuta_by_its_own_states_in_the_reference_engine(tmp_path):
+    """Another plant (synth design --plant furuta, no closed-loop kernel): ROA over (alpha,
+    alphadot) runs in the reference engine, names the files after the Furuta's states, and
+    each cell's verdict is stabilised() of an independent sim.simulate run from that cell."""
+    from synth.cli import main as synth
+
+    folder = tmp_path / "furuta"
+    assert synth(["design", "--plant", "furuta", "--degree", "1", "--out", str(folder)]) == 0
+    result = estimate(
+        ["furuta_lqr"], "none", axes=("alpha", "alphadot"), ranges=[(-0.4, 0.4), (-1.0, 1.0)],
+        counts=[2, 2], t_final=5.0, theta_hi=0.4, scan_step=0.2, bisection_tol=0.05,
+        workers=1, generated=folder,
+    )  # fmt: skip
+    c = result.controllers["furuta_lqr"]
+    assert result.axes == ("alpha", "alphadot") and result.units == ("rad", "rad/s")
+    bounds = ((1, sim.roa.THETA_BOUND),)  # alpha is the Furuta's state 1
+    for i, alphadot in enumerate(result.thetadot0):
+        for j, alpha in enumerate(result.theta0):
+            run = simulate("furuta_lqr", {"arm": "none", "pendulum": "none"},
+                           [0.0, alpha, 0.0, alphadot], 5.0, generated=folder,
+                           engine="reference", output_step=0.01)  # fmt: skip
+            assert c.stable[i][j] == sim.roa.stabilised(run, 5.0, 1, bounds), (alpha, alphadot)
+    sim.roa.write_outputs(result, tmp_path / "roa")
+    doc = json.loads((tmp_path / "roa" / "roa.json").read_text())
+    assert doc["axes"] == ["alpha", "alphadot"] and "alpha_max" in doc["controllers"]["furuta_lqr"]
+    md = (tmp_path / "roa" / "roa.md").read_text()
+    assert "x0 = (0, alpha0, 0, alphadot0)" in md and "|alpha| <= 0.15 rad" in md

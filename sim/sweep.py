@@ -503,8 +503,11 @@ def _combinations(sweep: Sweep):
 
 
 def prepare_kernels(sweep: Sweep, generated=None) -> dict:
-    """``{key: {"name", "folder", "sha256", "design"}}`` of every controller the sweep can
-    draw, synthesised if needed and compiled once (into the shared cache) before any run.
+    """``{key: {"name", "folder", "sha256", "design", "engine"}}`` of every controller the
+    sweep can draw, synthesised if needed and compiled once (into the shared cache) before any
+    run. A controller whose folder holds no closed-loop kernel (another plant than the SIPC,
+    until the kernel is generic) runs in :func:`sim.simulate`'s reference engine (``engine``
+    ``"reference"``; its ``sha256`` covers the controller's files).
 
     Raises
     ------
@@ -518,6 +521,15 @@ def prepare_kernels(sweep: Sweep, generated=None) -> dict:
     for controller, q, r in _combinations(sweep):
         try:
             artifact = load_controller(controller, q, r, generated=generated)
+            if not (Path(artifact.folder) / f"{artifact.name}_closed_loop.c").is_file():
+                files = json.dumps(artifact.sha256, sort_keys=True).encode()
+                kernels[_kernel_key(controller, q, r)] = {
+                    "name": artifact.name,
+                    "folder": str(artifact.folder),
+                    "sha256": hashlib.sha256(files).hexdigest(),
+                    "engine": "reference",
+                }
+                continue
             kernel = load_kernel(artifact.name, artifact.folder, sweep.solver["max_steps"])
         except (ValueError, ArtifactError, CompiledError) as exc:
             raise SweepError(f"controller {controller} (q={q}, r={r}): {exc}") from None
@@ -588,6 +600,8 @@ def _factory(sweep: Sweep, kernels: dict, params: dict) -> _Run:
     friction = params["friction"]
     known = set(vars(from_name(friction)))
     fp = {k: params[k] for k in _FRICTION_PARAMS if k in params and k in known}
+    if kernel.get("engine") == "reference":
+        return _reference_run(sweep, kernel, params, fp)
     design = kernel["design"]
     plant = tuple(
         value * params[f"scale.{p}"] for p, value in zip(names.parameters, design, strict=True)
@@ -612,6 +626,63 @@ def _factory(sweep: Sweep, kernels: dict, params: dict) -> _Run:
     except ValueError as exc:
         return _Run(None, " ".join(str(exc).split()))
     return _Run(run, run.status)
+
+
+@dataclass(frozen=True)
+class _ReferenceRun:
+    """A :class:`sim.simulate.SimulationResult` read as the row reads a compiled run."""
+
+    t: object
+    x: object
+    u: object
+    status: str
+    time_of_fall: float | None
+    t_end: float
+    x_end: object
+    n_steps: int | None
+    n_rhs: int | None
+    method: str | None
+
+
+def _reference_run(sweep: Sweep, kernel: dict, params: dict, fp: dict) -> _Run:
+    """The run of ``params`` in the reference engine, the friction model at every contact."""
+    from sim.simulate import simulate
+
+    names = sweep.plant
+    friction, friction_params = params["friction"], fp
+    if len(names.contacts) != 1:
+        friction = dict.fromkeys(names.contacts, friction)
+        friction_params = dict.fromkeys(names.contacts, fp)
+    try:
+        result = simulate(
+            kernel["name"],
+            friction,
+            [params[f"x0.{s}"] for s in names.states],
+            sweep.t_final,
+            parameter_scales={p: params[f"scale.{p}"] for p in names.parameters},
+            friction_params=friction_params,
+            saturation=params.get("saturation"),
+            rtol=sweep.solver["rtol"],
+            atol=sweep.solver["atol"],
+            output_step=sweep.solver["out_step"],
+            generated=kernel["folder"],
+            engine="reference",
+        )
+    except ValueError as exc:
+        return _Run(None, " ".join(str(exc).split()))
+    run = _ReferenceRun(
+        t=result.t,
+        x=result.x,
+        u=result.u,
+        status=result.status,
+        time_of_fall=result.fall_time,
+        t_end=result.t_end,
+        x_end=result.x[-1],
+        n_steps=None,
+        n_rhs=None,
+        method=result.config["solver"].get("method"),
+    )
+    return _Run(run, result.message or result.status)
 
 
 def _metric(sweep: Sweep, keep_run: bool, index: int, params: dict, made: _Run) -> tuple:

@@ -360,3 +360,35 @@ def test_a_furuta_sweep_draws_by_the_furutas_names(tmp_path):
     assert sample(sweep, 2)["scale.mp"] == first
     with pytest.raises(SweepError, match="unknown x0.X"):
         parse_config({**config, "parameters": {"x0": {"X": 0.1}}}, folder)
+
+
+def test_a_furuta_sweep_runs_in_the_reference_engine_by_its_names(tmp_path):
+    """A plant without a closed-loop kernel: the sweep's runs are sim.simulate's, and a row's
+    final state is that of an independent run with the drawn x0.alpha and scale.mp."""
+    from sim.simulate import simulate
+    from synth.cli import main as synth
+
+    folder = tmp_path / "furuta"
+    assert synth(["design", "--plant", "furuta", "--degree", "1", "--out", str(folder)]) == 0
+    config = {
+        "sweep": {"runs": 2, "seed": 4, "t_final": 2.0},
+        "solver": {"out_step": 0.01},
+        "parameters": {
+            "controller": "furuta_lqr", "friction": "none",
+            "x0": {"alpha": {"uniform": [-0.2, 0.2]}},
+            "scale": {"mp": {"uniform": [0.9, 1.1]}},
+        },
+    }  # fmt: skip
+    sweep = parse_config(config, folder)
+    rows = run_sweep(sweep, tmp_path / "out", workers=1, progress=False, generated=folder)
+    assert [r["status"] for r in rows] == ["ok", "ok"]
+    row = rows[1]
+    again = simulate(
+        "furuta_lqr", {"arm": "none", "pendulum": "none"}, [0.0, row["x0.alpha"], 0.0, 0.0],
+        2.0, parameter_scales={"mp": row["scale.mp"]}, generated=folder, engine="reference",
+        output_step=0.01,
+    )  # fmt: skip
+    assert row["final.alpha"] == pytest.approx(float(again.x[-1, 1]), abs=1e-9)
+    assert row["final.theta"] == pytest.approx(float(again.x[-1, 0]), abs=1e-9)
+    kernels = json.loads((tmp_path / "out" / "sweep.json").read_text())["kernels"]
+    assert [k["engine"] for k in kernels.values()] == ["reference"]

@@ -49,7 +49,14 @@ def _start(config, out, workers=2):
     env = {**os.environ, "PYTHONPATH": str(ROOT)}
     with open(out.parent / "stderr.txt", "w") as err:
         return subprocess.Popen(cmd, env=env, stdout=subprocess.DEVNULL, stderr=err,
-                                start_new_session=True)  # fmt: skip
+                                start_new_session=True, preexec_fn=_default_sigint)  # fmt: skip
+
+
+def _default_sigint():
+    """In the child before exec: SIGINT to its default, whatever this process inherited (a
+    suite started in the background by a non-interactive shell ignores SIGINT, and an ignored
+    SIGINT survives exec, so the sweep would never see the Ctrl-C the tests press)."""
+    signal.signal(signal.SIGINT, signal.SIG_DFL)
 
 
 def _wait_for(predicate, timeout=60.0, what="a state"):

@@ -72,18 +72,23 @@ def _labels(runs) -> list[str]:
 
 def render_figure(scenario, figure, runs, results, path, *, format: str | None = None) -> None:
     """Draw one ``[[figure]]`` of ``scenario`` from ``results`` (label -> result) into ``path``
-    (a file name, or a binary file object with ``format``, e.g. ``"png"``)."""
-    import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
+    (a file name, or a binary file object with ``format``, e.g. ``"png"``), by
+    :func:`sim.plotting.figure` (rounded data: the same bytes on any CPU)."""
+    from sim.plotting import figure as plotted_figure
 
     n = len(figure.panels)
-    fig, axes = plt.subplots(n, 1, figsize=(7.5, 2.4 * n + 0.8), sharex=True, squeeze=False)
+    with plotted_figure(path, dpi=110, format=format, figsize=(7.5, 2.4 * n + 0.8)) as fig:
+        axes = fig.subplots(n, 1, sharex=True, squeeze=False)
+        _draw(fig, axes, scenario, figure, runs, results)
+
+
+def _draw(fig, axes, scenario, figure, runs, results) -> None:
+    import matplotlib
+
     styles = ["-", "--", ":", "-."]
     controllers = list(dict.fromkeys(r.controller for r in runs))
     frictions = list(dict.fromkeys(r.friction for r in runs))
-    colours = plt.rcParams["axes.prop_cycle"].by_key()["color"]
+    colours = matplotlib.rcParams["axes.prop_cycle"].by_key()["color"]
     for ax, panel in zip(axes[:, 0], figure.panels, strict=True):
         for run, label in zip(runs, _labels(runs), strict=True):
             result = results[run.label]
@@ -112,8 +117,6 @@ def render_figure(scenario, figure, runs, results, path, *, format: str | None =
     head = f"{figure.paper}: {scenario.title}" if figure.paper else scenario.title
     fig.suptitle(f"{head}\n{subtitle}", fontsize=9)
     fig.tight_layout()
-    fig.savefig(path, dpi=110, format=format)
-    plt.close(fig)
 
 
 def run_scenario(scenario, progress: Progress | None = None) -> dict:

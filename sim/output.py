@@ -21,7 +21,7 @@ from pathlib import Path
 import numpy as np
 
 from sim.atomic import json_text, replace_folder
-from sim.provenance import relative_paths
+from sim.provenance import portable
 
 __all__ = ["FILES", "write_columns_csv", "write_outputs"]
 
@@ -96,19 +96,21 @@ def _label(name: str, unit) -> str:
 
 
 def _plot(path: Path, result) -> None:
-    """The coordinates (or the first two states), the inputs and the contact forces."""
-    import matplotlib
-
-    matplotlib.use("Agg")
-    from matplotlib.figure import Figure
+    """The coordinates (or the first two states), the inputs and the contact forces, drawn
+    by :func:`sim.plotting.figure` (rounded data: the same bytes on any CPU)."""
+    from sim.plotting import figure
 
     c = result.config
     plant = c.get("plant", {})
     coordinates = plant.get("coordinates") or list(result.state_names[:2])
     units = plant.get("units", {})
     rows = len(coordinates) + 1 + (1 if result.contact_names else 0)
-    fig = Figure(figsize=(8, 2 * rows), layout="constrained")
-    axes = np.atleast_1d(fig.subplots(rows, 1, sharex=True))
+    with figure(path, dpi=100, figsize=(8, 2 * rows), layout="constrained") as fig:
+        axes = np.atleast_1d(fig.subplots(rows, 1, sharex=True))
+        _draw(axes, result, c, coordinates, units)
+
+
+def _draw(axes, result, c, coordinates, units) -> None:
     friction = ", ".join(f"{k}: {v['model']}" for k, v in c["friction"]["contacts"].items())
     title = (
         f"{c['controller']['name']}, friction {friction or 'none'}, x0 = {c['x0']}: {result.status}"
@@ -135,7 +137,6 @@ def _plot(path: Path, result) -> None:
     axes[-1].set_xlabel("t (s)")
     for ax in axes:
         ax.grid(True, alpha=0.3)
-    fig.savefig(path, dpi=100)
 
 
 def write_outputs(out, result) -> Path:
@@ -143,7 +144,7 @@ def write_outputs(out, result) -> Path:
     whole if hjb-synth wrote it, else refused (:func:`sim.atomic.check_folder`)."""
     out = Path(out)
     with replace_folder(out, "sim run") as tmp:
-        config = relative_paths(result.config)  # no machine paths inside the repository
+        config = portable(result.config)  # no machine or checkout paths
         write_columns_csv(tmp / "trajectory.csv", _columns(result))
         _write_npz(tmp / "trajectory.npz", result, config)
         metrics = {**result.metrics, "status": result.status, "message": result.message}

@@ -3,7 +3,9 @@ and where its inputs were, without this machine's absolute paths.
 
 ``sim.versions()`` (this module's :func:`versions`) gives the versions of hjb-synth, Python,
 numpy, scipy and casadi; simulation configs, sweeps, ``results.json`` and ``roa.json`` record it.
-:func:`relative_paths` writes paths inside the repository relative to it.
+:func:`relative_paths` writes paths inside the repository relative to it; :func:`portable` is
+the form a run's ``config.json`` is written in: no path that depends on the machine or the
+checkout, a controller synthesised into the cache named by what it is, not where it was.
 """
 
 from __future__ import annotations
@@ -12,7 +14,7 @@ import os
 import platform
 from pathlib import Path
 
-__all__ = ["REPOSITORY", "relative_paths", "versions"]
+__all__ = ["CACHED", "REPOSITORY", "portable", "relative_paths", "versions"]
 
 #: The repository this package sits in (``sim/..``).
 REPOSITORY = Path(__file__).resolve().parents[1]
@@ -31,6 +33,42 @@ def relative_paths(obj, root=REPOSITORY):
         except ValueError:  # outside root
             return obj
     return obj
+
+
+#: What a written config says in place of the folder of a controller synthesised on demand.
+CACHED = "synthesised on demand into sim's controller cache (sim.artifacts.cache_dir)"
+
+
+def portable(config: dict, root=REPOSITORY) -> dict:
+    """A simulation's ``config`` (:attr:`sim.simulate.Setup.config`) as its ``config.json``
+    records it: paths inside ``root`` relative to it (:func:`relative_paths`), and a controller
+    synthesised on demand (``controller.synthesized``) by its specification and the sha256 of
+    its coefficients file instead of its cache folder. That folder's name is a hash whose key
+    covers synth's sources (:meth:`sim.artifacts.ControllerRequest.digest`) and the cache may
+    be anywhere (``$HJB_CACHE``, ``~/.cache``): any edit of synth/ would change a committed
+    run's config although the controller, whose coefficients file is the same bytes on any
+    machine (issue 10), did not change. Its C and CasADi files' digests follow the emitters'
+    formatting, so they are left out too."""
+    out = relative_paths(config, root)
+    controller = out.get("controller")
+    if not (isinstance(controller, dict) and controller.get("synthesized")):
+        return out
+    name = controller.get("name", "")
+    controller["folder"] = CACHED
+    artifacts = out.get("artifacts", {}).get("controller")
+    if isinstance(artifacts, dict):
+        coefficients = f"{name}.coefficients.json"
+        artifacts.pop("folder", None)
+        artifacts["cache"] = CACHED
+        artifacts["spec"] = {
+            key: controller[key]
+            for key in ("name", "degree", "method", "Q", "R")
+            if key in controller
+        }
+        artifacts["sha256"] = {
+            k: v for k, v in artifacts.get("sha256", {}).items() if k == coefficients
+        }
+    return out
 
 
 def versions() -> dict[str, str]:

@@ -772,11 +772,7 @@ def _document(result: ROAResult) -> dict:
 
 
 def _write_files(result: ROAResult, out: Path) -> list[Path]:
-    import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
-
+    from sim.plotting import figure
     from sim.provenance import versions
 
     first = result.axes[0]
@@ -791,28 +787,27 @@ def _write_files(result: ROAResult, out: Path) -> list[Path]:
     paths[1].write_text(_markdown(result))
     (out / TIMINGS).write_text(json_text(timings, indent=1) + "\n")
     n = len(result.controllers)
-    fig, axes = plt.subplots(1, n, figsize=(4.2 * n, 3.8), squeeze=False, sharey=True)
-    th = np.array(result.theta0)
-    thd = np.array(result.thetadot0) if len(result.axes) == 2 else np.array([-0.5, 0.5])
-    for ax, c in zip(axes[0], result.controllers.values(), strict=True):
-        cells = np.array(c.stable, dtype=float)
-        if len(result.axes) == 1:
-            cells = np.repeat(cells, 2, axis=0)  # one row, drawn as a band
-        ax.pcolormesh(th, thd, cells, cmap="Greens", vmin=0, vmax=1.4, shading="nearest")
-        if math.isfinite(c.theta_max):
-            ax.plot([-c.theta_max, c.theta_max], [0, 0], "k|-", lw=1.2,
-                    label=f"contiguous {first}_max ±{c.theta_max:.3f} {result.units[0]}")  # fmt: skip
-            ax.legend(loc="upper right", fontsize=8)
-        ax.set_title(f"{c.controller}: {c.fraction:.0%} of grid")
-        ax.set_xlabel(f"{first}0 ({result.units[0]})")
-    if len(result.axes) == 2:
-        axes[0][0].set_ylabel(f"{result.axes[1]}0 ({result.units[1]})")
-    else:
-        axes[0][0].set_yticks([])
-    fig.suptitle(f"Stabilised initial states (green), friction {result.friction}")
-    fig.tight_layout()
-    fig.savefig(paths[2], dpi=110)
-    plt.close(fig)
+    with figure(paths[2], dpi=110, figsize=(4.2 * n, 3.8)) as fig:
+        axes = fig.subplots(1, n, squeeze=False, sharey=True)
+        th = np.array(result.theta0)
+        thd = np.array(result.thetadot0) if len(result.axes) == 2 else np.array([-0.5, 0.5])
+        for ax, c in zip(axes[0], result.controllers.values(), strict=True):
+            cells = np.array(c.stable, dtype=float)
+            if len(result.axes) == 1:
+                cells = np.repeat(cells, 2, axis=0)  # one row, drawn as a band
+            ax.pcolormesh(th, thd, cells, cmap="Greens", vmin=0, vmax=1.4, shading="nearest")
+            if math.isfinite(c.theta_max):
+                ax.plot([-c.theta_max, c.theta_max], [0, 0], "k|-", lw=1.2,
+                        label=f"contiguous {first}_max ±{c.theta_max:.3f} {result.units[0]}")  # fmt: skip
+                ax.legend(loc="upper right", fontsize=8)
+            ax.set_title(f"{c.controller}: {c.fraction:.0%} of grid")
+            ax.set_xlabel(f"{first}0 ({result.units[0]})")
+        if len(result.axes) == 2:
+            axes[0][0].set_ylabel(f"{result.axes[1]}0 ({result.units[1]})")
+        else:
+            axes[0][0].set_yticks([])
+        fig.suptitle(f"Stabilised initial states (green), friction {result.friction}")
+        fig.tight_layout()
     names = [f"{a}0" for a in result.axes]
     with open(paths[3], "w") as fh:
         fh.write(f"controller,{','.join(names)},stabilised\n")

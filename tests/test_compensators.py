@@ -168,9 +168,18 @@ def test_compensate_writes_metrics_and_figures(tmp_path):
     metrics = json.loads((out / "metrics.json").read_text())
     assert math.isfinite(metrics["physical_amplitude"])
     assert (out / "fig13_position.png").stat().st_size > 0
-    # the artefact folders (inside the repository) are recorded relative to its root
-    artifacts = json.loads((out / "config.json").read_text())["artifacts"]
-    for folder in (artifacts["controller"]["folder"], artifacts["dynamics"]["folder"]):
+    # the artefact folders (inside the repository) are recorded relative to its root; a
+    # controller synthesised into the cache by its spec and coefficients digest, no folder
+    config = json.loads((out / "config.json").read_text())
+    artifacts = config["artifacts"]
+    folder = artifacts["dynamics"]["folder"]
+    assert not folder.startswith("/") and (REPOSITORY / folder).is_dir()
+    if config["controller"]["synthesized"]:
+        assert "controllers/" not in json.dumps(config) and "folder" not in artifacts["controller"]
+        assert artifacts["controller"]["spec"]["degree"] == 1
+        assert list(artifacts["controller"]["sha256"]) == ["sipc_lqr.coefficients.json"]
+    else:
+        folder = artifacts["controller"]["folder"]
         assert not folder.startswith("/") and (REPOSITORY / folder).is_dir()
     # the trajectory table is the run's npz columns, at full precision (sim.output's writer)
     header = (out / "trajectory.csv").read_text().split("\n", 1)[0].split(",")
@@ -178,6 +187,34 @@ def test_compensate_writes_metrics_and_figures(tmp_path):
     with np.load(out / "trajectory.npz") as npz:
         for name in ("t", "X", "compensator_force"):
             assert np.array_equal(table[:, header.index(name)], npz[name])
+
+
+def test_a_cached_controller_is_recorded_by_spec_and_coefficients_digest(tmp_path):
+    from sim.provenance import CACHED, portable
+
+    root = tmp_path / "repo"
+    folder = str(root / ".cache" / "controllers" / "54facfeef622f288")
+    spec = {"name": "sipc_noc3", "degree": 3, "method": "albrekht", "Q": [[100.0]], "R": [[1.0]]}
+    digests = {f"sipc_noc3{ext}": "ab" for ext in (".c", ".h", ".casadi", ".coefficients.json")}
+    config = {
+        "controller": {**spec, "folder": folder, "synthesized": True, "K": [1.0]},
+        "artifacts": {
+            "controller": {"folder": folder, "sha256": digests},
+            "dynamics": {"folder": str(root / "generated"), "sha256": {"d.c": "cd"}},
+        },
+    }
+    out = portable(config, root)
+    assert out["controller"] == {**config["controller"], "folder": CACHED}
+    assert out["artifacts"]["controller"] == {
+        "cache": CACHED,
+        "spec": spec,
+        "sha256": {"sipc_noc3.coefficients.json": "ab"},
+    }
+    assert out["artifacts"]["dynamics"]["folder"] == "generated"
+    assert config["artifacts"]["controller"]["folder"] == folder  # the input is left alone
+    # a controller of the generated folder keeps its folder and every digest
+    config["controller"]["synthesized"] = False
+    assert portable(config, root)["artifacts"]["controller"]["sha256"] == digests
 
 
 def test_config_paths_inside_the_root_become_relative_and_outside_stay_absolute(tmp_path):

@@ -3,7 +3,7 @@
 :func:`write_run` builds everything in a temporary folder beside the destination and renames
 it into place (as :func:`sim.output.write_outputs`), so the destination is never half-written.
 
-Figures (matplotlib, Agg backend, imported only here):
+Figures (drawn by :func:`sim.plotting.figure`: rounded data, the same bytes on any CPU):
 
 - ``fig11_noise.png``: noise signal ``N`` and its Hann-windowed spectrum, picked frequencies.
 - ``fig12_sns.png``: SNS against ``N`` and their sum (``anc-signal``).
@@ -11,9 +11,10 @@ Figures (matplotlib, Agg backend, imported only here):
   position) and the cumulative error energy ``int X^2 dt`` of each.
 - ``fig14_15_parameters.png``: estimated amplitude and phase of the first two sinusoids.
 
-``config.json`` records the artefact folders (and any other absolute path) relative to the
-repository root when they lie inside it (``generated``, ``.cache/controllers/...``), so a
-committed run folder does not carry one machine's paths; paths outside it stay absolute.
+``config.json`` is written by :func:`sim.provenance.portable`: artefact folders inside the
+repository relative to it (``generated``), a controller synthesised into the cache by its
+specification and coefficients digest (not the cache folder, whose name moves with synth's
+sources), so a committed run folder carries neither one machine's paths nor one checkout's.
 """
 
 from __future__ import annotations
@@ -27,7 +28,8 @@ from sim.compensators import FIGURES
 from sim.compensators.anc import amplitudes_phases
 from sim.output import write_columns_csv
 from sim.plant import STATE_NAMES
-from sim.provenance import relative_paths
+from sim.plotting import figure
+from sim.provenance import portable
 
 __all__ = ["write_run"]
 
@@ -46,75 +48,70 @@ def _columns(run) -> dict:
 
 
 def _figures(folder: Path, run) -> None:
-    import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
-
     from sim.metrics import cumulative_signal_energy
 
     t, x = run.result.t, run.result.x[:, 0]
     ident = run.identification
     if ident is not None:
-        fig, (a, b) = plt.subplots(2, 1, figsize=(8, 6))
-        a.plot(ident.t, ident.noise)
-        a.set(xlabel="t (s)", ylabel="N (m)", title="Noise signal N = X(friction) - X(no friction)")
-        keep = ident.t >= ident.pick.window[0]
-        y = ident.noise[keep] - ident.noise[keep].mean()
-        w = np.hanning(y.size)
-        mag = np.abs(np.fft.rfft(y * w)) * 2 / w.sum()
-        f = np.fft.rfftfreq(y.size, ident.t[1] - ident.t[0])
-        b.semilogy(f, np.maximum(mag, 1e-12))
-        for fr in ident.pick.frequencies:
-            b.axvline(fr, color="r", lw=0.8, ls="--")
-        b.set(
-            xlim=(0, 3),
-            xlabel="f (Hz)",
-            ylabel="|N| (m)",
-            title=f"Hann spectrum after {ident.pick.window[0]:g} s, resolution "
-            f"{ident.pick.resolution:.3g} Hz",
-        )
-        fig.tight_layout()
-        fig.savefig(folder / FIGURES[0][0], dpi=100)
-        plt.close(fig)
+        with figure(folder / FIGURES[0][0], dpi=100, figsize=(8, 6)) as fig:
+            a, b = fig.subplots(2, 1)
+            a.plot(ident.t, ident.noise)
+            a.set(
+                xlabel="t (s)",
+                ylabel="N (m)",
+                title="Noise signal N = X(friction) - X(no friction)",
+            )
+            keep = ident.t >= ident.pick.window[0]
+            y = ident.noise[keep] - ident.noise[keep].mean()
+            w = np.hanning(y.size)
+            mag = np.abs(np.fft.rfft(y * w)) * 2 / w.sum()
+            f = np.fft.rfftfreq(y.size, ident.t[1] - ident.t[0])
+            b.semilogy(f, np.maximum(mag, 1e-12))
+            for fr in ident.pick.frequencies:
+                b.axvline(fr, color="r", lw=0.8, ls="--")
+            b.set(
+                xlim=(0, 3),
+                xlabel="f (Hz)",
+                ylabel="|N| (m)",
+                title=f"Hann spectrum after {ident.pick.window[0]:g} s, resolution "
+                f"{ident.pick.resolution:.3g} Hz",
+            )
+            fig.tight_layout()
     if "sns" in run.signals:
-        fig, ax = plt.subplots(figsize=(8, 4))
-        ax.plot(t, run.signals["noise"], label="N")
-        ax.plot(t, run.signals["sns"], label="SNS", ls="--")
-        ax.plot(t, run.signals["residual"], label="N + SNS")
-        ax.set(xlabel="t (s)", ylabel="m", title="SNS against the noise signal")
-        ax.legend()
+        with figure(folder / FIGURES[1][0], dpi=100, figsize=(8, 4)) as fig:
+            ax = fig.subplots()
+            ax.plot(t, run.signals["noise"], label="N")
+            ax.plot(t, run.signals["sns"], label="SNS", ls="--")
+            ax.plot(t, run.signals["residual"], label="N + SNS")
+            ax.set(xlabel="t (s)", ylabel="m", title="SNS against the noise signal")
+            ax.legend()
+            fig.tight_layout()
+    with figure(folder / FIGURES[2][0], dpi=100, figsize=(8, 6)) as fig:
+        a, b = fig.subplots(2, 1)
+        a.plot(t, x, label="physical X")
+        b.plot(t, cumulative_signal_energy(t, x), label="physical X")
+        if "modified_position" in run.signals:
+            xm = run.signals["modified_position"]
+            a.plot(t, xm, label="modified position X + SNS")
+            b.plot(t, cumulative_signal_energy(t, xm), label="modified position")
+        a.set(xlabel="t (s)", ylabel="m", title=f"Cart position, {run.method}, {run.controller}")
+        b.set(xlabel="t (s)", ylabel="m^2 s", title="Error energy")
+        a.legend()
+        b.legend()
         fig.tight_layout()
-        fig.savefig(folder / FIGURES[1][0], dpi=100)
-        plt.close(fig)
-    fig, (a, b) = plt.subplots(2, 1, figsize=(8, 6))
-    a.plot(t, x, label="physical X")
-    b.plot(t, cumulative_signal_energy(t, x), label="physical X")
-    if "modified_position" in run.signals:
-        xm = run.signals["modified_position"]
-        a.plot(t, xm, label="modified position X + SNS")
-        b.plot(t, cumulative_signal_energy(t, xm), label="modified position")
-    a.set(xlabel="t (s)", ylabel="m", title=f"Cart position, {run.method}, {run.controller}")
-    b.set(xlabel="t (s)", ylabel="m^2 s", title="Error energy")
-    a.legend()
-    b.legend()
-    fig.tight_layout()
-    fig.savefig(folder / FIGURES[2][0], dpi=100)
-    plt.close(fig)
     if "theta" in run.signals:
         amp, phase = amplitudes_phases(run.signals["theta"])
         k = min(2, amp.shape[1])
-        fig, axes = plt.subplots(2, k, figsize=(8, 6), squeeze=False)
-        freqs = list(run.options.get("frequencies") or [])
-        for i in range(k):
-            hz = f" ({freqs[i]:.3g} Hz)" if i < len(freqs) and freqs[i] is not None else ""
-            axes[0, i].plot(t, amp[:, i])
-            axes[0, i].set(title=f"A{i + 1}{hz}", xlabel="t (s)", ylabel="m")
-            axes[1, i].plot(t, phase[:, i])
-            axes[1, i].set(title=f"phi{i + 1}", xlabel="t (s)", ylabel="rad")
-        fig.tight_layout()
-        fig.savefig(folder / FIGURES[3][0], dpi=100)
-        plt.close(fig)
+        with figure(folder / FIGURES[3][0], dpi=100, figsize=(8, 6)) as fig:
+            axes = fig.subplots(2, k, squeeze=False)
+            freqs = list(run.options.get("frequencies") or [])
+            for i in range(k):
+                hz = f" ({freqs[i]:.3g} Hz)" if i < len(freqs) and freqs[i] is not None else ""
+                axes[0, i].plot(t, amp[:, i])
+                axes[0, i].set(title=f"A{i + 1}{hz}", xlabel="t (s)", ylabel="m")
+                axes[1, i].plot(t, phase[:, i])
+                axes[1, i].set(title=f"phi{i + 1}", xlabel="t (s)", ylabel="rad")
+            fig.tight_layout()
 
 
 def write_run(out, run) -> None:
@@ -130,7 +127,7 @@ def write_run(out, run) -> None:
             arrays["identification_noise"] = run.identification.noise
         with open(tmp / "trajectory.npz", "wb") as fh:
             np.savez_compressed(fh, **arrays)
-        config = relative_paths(dict(run.result.config, compensator=run.options, method=run.method))
+        config = portable(dict(run.result.config, compensator=run.options, method=run.method))
         (tmp / "config.json").write_text(json_text(config, indent=2, sort_keys=True) + "\n")
         metrics = json_text(run.metrics(), SIMULATION, indent=2, sort_keys=True)
         (tmp / "metrics.json").write_text(metrics + "\n")

@@ -65,9 +65,12 @@ def synthesis_rows(repeats: int) -> list[str]:
     plant = load_plant("sipc")
     rows = []
     for d in (1, 3, 5, 7):
-        fast = median_time(lambda d=d: synthesize(plant, np.eye(4), [[1.0]], d), repeats)
+        fast = median_time(
+            lambda d=d: synthesize(plant, np.eye(4), [[1.0]], d, validity=False), repeats
+        )
         exact = median_time(
-            lambda d=d: synthesize(plant, np.eye(4), [[1.0]], d, precision="exact"), repeats
+            lambda d=d: synthesize(plant, np.eye(4), [[1.0]], d, precision="exact", validity=False),
+            repeats,
         )
         rows.append(f"| SIPC degree {d} | {fast:.3f} | {exact:.3f} | {exact / fast:.1f}x |")
     return rows

@@ -56,7 +56,7 @@ def rows(repeats: int) -> list[str]:
             taylor = median_time(lambda d=d, p=plant: p.taylor_terms(d), repeats)
             n = plant.n
             total = median_time(
-                lambda d=d, n=n: synthesize(build(), np.eye(n), [[1.0]], d), repeats
+                lambda d=d, n=n: synthesize(build(), np.eye(n), [[1.0]], d, validity=False), repeats
             )
             short = label.split(" ")[0]
             target = TARGET_SECONDS.get((short, d))

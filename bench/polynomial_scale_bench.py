@@ -87,7 +87,8 @@ def _random_plant_data(path: str) -> dict:
     synth.albrekht.MAX_TERMS = 10**6
     for d in (3, 4):
         ctrl, times = _timed(
-            lambda d=d: synthesize(sym, np.eye(n), np.eye(m), d, solver="schur"), TODAY_REPEATS
+            lambda d=d: synthesize(sym, np.eye(n), np.eye(m), d, solver="schur", validity=False),
+            TODAY_REPEATS,
         )
         results[d] = times
         for k, c in ctrl.value_terms.items():
@@ -224,7 +225,7 @@ def _run_case(name: str, data: str) -> list[dict]:
         d = int(name[-1])
         plant = burgers(n)
         Q, R = np.eye(n) / (n + 1), 0.1 * np.eye(plant.m)
-        ctrl, times = _timed(lambda: synthesize(plant, Q, R, d))
+        ctrl, times = _timed(lambda: synthesize(plant, Q, R, d, validity=False))
         row = _row(name, n, d, times, load0)
         from synth.verify import residual_slope
 
@@ -245,7 +246,7 @@ def _run_case(name: str, data: str) -> list[dict]:
     drift = {k: arrays[f"drift{k}"] for k in range(1, 4)}
     inputs = {a: arrays[f"input{a}"] for a in range(0, 2)}
     plant = Plant.from_polynomial(drift, inputs, name="random_n32_m2_seed1")
-    ctrl, times = _timed(lambda: synthesize(plant, np.eye(32), np.eye(2), d))
+    ctrl, times = _timed(lambda: synthesize(plant, np.eye(32), np.eye(2), d, validity=False))
     worst = 0.0
     for kind, terms in (("value", ctrl.value_terms), ("feedback", ctrl.feedback_terms)):
         for k, c in terms.items():

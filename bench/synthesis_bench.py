@@ -46,7 +46,9 @@ def sipc_rows(repeats: int) -> list[str]:
         _, taylor = timed(
             lambda d=d: taylor_terms(plant.rhs, variables, d, plant.parameters), repeats
         )
-        first, total = timed(lambda d=d: synthesize(plant, np.eye(4), [[1.0]], d), repeats)
+        first, total = timed(
+            lambda d=d: synthesize(plant, np.eye(4), [[1.0]], d, validity=False), repeats
+        )
         rows.append(f"| SIPC | 4 | 1 | {d} | – | {taylor:.4f} | {first:.3f} | {total:.3f} | | |")
     return rows
 
@@ -68,7 +70,10 @@ def random_rows(max_n: int, repeats: int) -> list[str]:
                     lambda d=d, p=plant, v=variables: taylor_terms(p.rhs, v, d, {}), reps
                 )
                 first, total = timed(
-                    lambda d=d, p=plant, n=n: synthesize(p, np.eye(n), np.eye(2), d), reps
+                    lambda d=d, p=plant, n=n: synthesize(
+                        p, np.eye(n), np.eye(2), d, validity=False
+                    ),
+                    reps,
                 )
                 key = (n, d)
                 extra = ""

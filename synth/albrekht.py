@@ -20,13 +20,15 @@ The paper's eq. (19) replaces ``L^{-1}`` by ``-identity`` (``v_k = -r_k``); it i
 
 from __future__ import annotations
 
+import dataclasses
+import warnings
 from collections.abc import Mapping
 
 import numpy as np
 
 from synth import polynomials as poly
 from synth.controller import Controller
-from synth.errors import SynthesisError
+from synth.errors import SynthesisError, ValidityWarning
 from synth.hjb_operator import SOLVERS, solve_operator
 from synth.plant import Plant
 from synth.riccati import check_weights, lqr
@@ -229,6 +231,7 @@ def synthesize(
     method: str = "albrekht",
     solver: str = "auto",
     precision: str = "double",
+    validity: bool | None = None,
 ) -> Controller:
     """Nonlinear optimal feedback of degree ``degree`` (value to ``degree + 1``).
 
@@ -251,6 +254,14 @@ def synthesize(
         rounded double of the exact solution for the plant, ``Q`` and ``R`` as given (their
         doubles taken as exact rationals), found by ball arithmetic (:mod:`synth.exact`);
         exact zeros are 0. What ``synth`` writes uses ``"exact"``.
+    validity : bool, optional
+        Estimate where the series can be trusted (:func:`synth.validity.estimate`, stored as
+        ``ctrl.validity``; a :class:`~synth.errors.ValidityWarning` when it is below
+        :data:`synth.validity.WARN_FRACTION` of the plant's typical magnitude of a state).
+        Default (None): estimated unless the scan exceeds :data:`synth.validity.MAX_SCAN`
+        monomial values (PDE-sized plants, where it would cost more than the synthesis):
+        every controller of a plant of robot size carries its radius, for 0.02-0.07 s.
+        ``False`` skips it (weight sweeps, benchmarks); ``True`` estimates it at any size.
     """
     if solver not in SOLVERS:
         raise SynthesisError(f"unknown solver {solver!r} (choose from {', '.join(SOLVERS)})")
@@ -264,10 +275,35 @@ def synthesize(
         raise SynthesisError(f"plant must be a synth.Plant, got {type(plant).__name__}")
     polynomial = getattr(plant, "taylor", None) is not None  # coefficients given, no sympy
     check_degree(degree, plant.n, MAX_POLYNOMIAL_TERMS if polynomial else MAX_TERMS)
+    if validity is not None and not isinstance(validity, bool):
+        raise SynthesisError(f"validity must be None, True or False, got {validity!r}")
     if polynomial and precision == "double":
         from synth.polynomial_albrekht import synthesize_polynomial
 
-        return synthesize_polynomial(plant, Q, R, degree, method, solver, precision, parameters)
+        ctrl = synthesize_polynomial(plant, Q, R, degree, method, solver, precision, parameters)
+    else:
+        ctrl = _synthesize(plant, Q, R, degree, parameters, method, solver, precision)
+    return with_validity(ctrl, plant, validity)
+
+
+def with_validity(ctrl: Controller, plant: Plant, validity: bool | None = None) -> Controller:
+    """``ctrl`` with its :class:`~synth.validity.Validity` (``synthesize``'s ``validity``
+    argument says when), warning (:class:`~synth.errors.ValidityWarning`) when it is small."""
+    from synth import validity as trust
+
+    if validity is False or (
+        validity is None and trust.scan_size(ctrl.n, ctrl.degree) > trust.MAX_SCAN
+    ):
+        return ctrl
+    estimate = trust.estimate(ctrl, plant)
+    if estimate.warning:
+        warnings.warn(f"{ctrl.plant_name}: {estimate.warning}", ValidityWarning, stacklevel=3)
+    return dataclasses.replace(ctrl, validity=estimate)
+
+
+def _synthesize(plant, Q, R, degree, parameters, method, solver, precision) -> Controller:
+    """:func:`synthesize` of a sympy plant, or of a coefficient plant in exact precision."""
+    polynomial = getattr(plant, "taylor", None) is not None
     n, m = plant.n, plant.m
     Q, R = check_weights(Q, R, n, m)
     values = plant.resolve_parameters(parameters)

@@ -15,6 +15,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from synth import polynomials as poly
+from synth.validity import Validity
 
 __all__ = ["Controller"]
 
@@ -34,6 +35,10 @@ class Controller:
     series the correctly rounded double of the exact solution). error_bound : for "exact",
     the largest relative radius of the enclosures the roundings were decided from (a
     decimal string such as "3.2e-365": below the range of doubles).
+    validity : :class:`synth.validity.Validity`, where the series can be trusted (the HJB
+    residual along rays), estimated by :func:`synth.synthesize` unless skipped
+    (``validity=False``, or the scan beyond :data:`synth.validity.MAX_SCAN` by default); None
+    then, and for :meth:`truncated` series (the estimate is of the series it was made for).
     """
 
     plant_name: str
@@ -50,6 +55,7 @@ class Controller:
     feedback_terms: dict = field(repr=False)
     precision: str = "double"
     error_bound: str | None = None
+    validity: Validity | None = field(default=None, repr=False)
 
     @property
     def n(self) -> int:
@@ -86,6 +92,7 @@ class Controller:
             **{
                 **self.__dict__,
                 "degree": degree,
+                "validity": None,  # estimated for the full series, not this one
                 "value_terms": {k: c for k, c in self.value_terms.items() if k <= degree + 1},
                 "feedback_terms": {k: c for k, c in self.feedback_terms.items() if k <= degree},
             }

@@ -1,6 +1,6 @@
 """Errors raised by synthesis; the CLI maps each to one ``synth: error: ...`` line, exit 2."""
 
-__all__ = ["SynthesisError", "StabilizabilityError", "WeightError"]
+__all__ = ["SynthesisError", "StabilizabilityError", "ValidityWarning", "WeightError"]
 
 
 class SynthesisError(ValueError):
@@ -13,3 +13,8 @@ class StabilizabilityError(SynthesisError):
 
 class WeightError(SynthesisError):
     """Q is not symmetric positive semidefinite or R is not symmetric positive definite."""
+
+
+class ValidityWarning(UserWarning):
+    """A synthesised series is trusted over less than :data:`synth.validity.WARN_FRACTION` of
+    the plant's typical magnitude of a state (:attr:`synth.controller.Controller.validity`)."""

@@ -30,6 +30,7 @@ import math
 import os
 import re
 import tempfile
+import warnings
 from pathlib import Path
 
 import numpy as np
@@ -46,7 +47,6 @@ from synth.files import (
 )
 from synth.specs import MAX_DEGREE, ControllerSpec, DynamicsSpec, check, load_plant
 from synth.validity import describe as describe_validity
-from synth.validity import estimate as estimate_validity
 
 __all__ = [
     "OutputError",
@@ -73,22 +73,28 @@ COMMAND = "synth"
 def synthesize_spec(spec: ControllerSpec, precision: str | None = None):
     """The :class:`~synth.controller.Controller` of a checked specification. What is written
     uses ``precision="exact"`` (correctly rounded coefficients, the same bytes on any CPU)
-    where :func:`synth.exact.exact_feasible`, else ``"double"`` (recorded in the file)."""
+    where :func:`synth.exact.exact_feasible`, else ``"double"`` (recorded in the file), and
+    carries its validity radius whatever the plant's size (the file records it; the CLI
+    prints its warning, so the :class:`~synth.errors.ValidityWarning` is not raised here)."""
     from synth import synthesize
+    from synth.errors import ValidityWarning
     from synth.exact import exact_feasible
 
     plant = load_plant(spec.plant)
     if precision is None:
         precision = "exact" if exact_feasible(plant.n, spec.degree) else "double"
-    return synthesize(
-        plant,
-        np.array(spec.Q, dtype=float),
-        np.array(spec.R, dtype=float),
-        spec.degree,
-        parameters=dict(spec.parameters) or None,
-        method=spec.method,
-        precision=precision,
-    )
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", ValidityWarning)
+        return synthesize(
+            plant,
+            np.array(spec.Q, dtype=float),
+            np.array(spec.R, dtype=float),
+            spec.degree,
+            parameters=dict(spec.parameters) or None,
+            method=spec.method,
+            precision=precision,
+            validity=True,
+        )
 
 
 def _json(data) -> bytes:
@@ -114,7 +120,8 @@ def coefficients_document(controller, name: str) -> dict:
     written as Python ``repr``, which reads back to the same double. ``precision`` says how
     the coefficients were found (``"exact"``: each the correctly rounded double of the exact
     solution) and ``error_bound`` the largest relative radius of the enclosures they were
-    rounded from (None for ``"double"``).
+    rounded from (None for ``"double"``). ``validity``: the controller's
+    :class:`~synth.validity.Validity` (absent if it was not estimated).
     """
     data = controller.coefficients()  # {exponent tuple: coefficient}, zeros omitted
 
@@ -144,6 +151,7 @@ def coefficients_document(controller, name: str) -> dict:
         "feedback": feedback,
         "value": value,
         "versions": versions(),
+        **({"validity": controller.validity.as_dict()} if controller.validity else {}),
     }
 
 
@@ -340,7 +348,6 @@ def build_files(specs) -> dict[str, bytes]:
             controller = synthesize_spec(spec)
             c, h = controller_c(controller, name)
             doc = coefficients_document(controller, name)
-            doc["validity"] = estimate_validity(controller, load_plant(spec.plant)).as_dict()
             put(f"{name}.casadi", _casadi_bytes(controller_function(controller, name)))
             put(f"{name}_value.casadi", _casadi_bytes(value_function(controller, f"{name}_value")))
             put(f"{name}.coefficients.json", _json(doc))

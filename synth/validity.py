@@ -20,6 +20,14 @@ optimal (or stabilising). The estimate here measures that directly, with the pla
 - **Warning.** When some extent is below :data:`WARN_FRACTION` (0.1) of the plant's typical
   magnitude of that state (:attr:`synth.plant.Plant.typical`, 1 in the state's units unless
   the plant says otherwise; for the SIPC the paper's ``theta0 = 0.35 rad``).
+- **When.** :func:`synth.synthesize` estimates it for every controller (``ctrl.validity``,
+  0.02-0.07 s for the SIPC at degrees 1-7) unless told not to (``validity=False``: weight
+  sweeps, benchmarks) or, by default, when the scan would evaluate more than
+  :data:`MAX_SCAN` monomial values (:func:`scan_size`: points times the value's monomials;
+  measured: Burgers n = 20, degree 3, 3.9e7 values in 0.33 s CPU, 225 MB peak): the PDE-sized
+  plants of ``Plant.from_polynomial`` (Burgers n = 128: 1.8e11), where the scan would cost
+  more than the synthesis. ``validity=True`` estimates it whatever the size; the writers
+  (``synth generate``/``sipc``/``design``) do.
 
 SIPC, ``Q = I, R = 1``: trusted to ``|theta| <= 0.29, 0.58, 0.74 rad`` at degrees 1, 3, 5 (no
 warning); ``Q = diag(1e8, 1, 1, 1), R = 1e-8`` only to ``1.9e-3 rad`` at degree 3 (warning;
@@ -34,6 +42,7 @@ from dataclasses import dataclass
 import numpy as np
 
 __all__ = [
+    "MAX_SCAN",
     "RADII",
     "RANDOM_RAYS",
     "RESIDUAL_FRACTION",
@@ -42,6 +51,7 @@ __all__ = [
     "describe",
     "estimate",
     "residual_ratio",
+    "scan_size",
 ]
 
 #: The HJB residual, as a fraction of the magnitude of its terms, that ends the trusted region.
@@ -54,6 +64,8 @@ RADII = np.logspace(-3.0, 2.0, 51)
 #: Rays beyond the ``2n`` axis directions (drawn once from a fixed seed).
 RANDOM_RAYS = 32
 _SEED = 20261217
+#: Default limit of :func:`scan_size` for :func:`synth.synthesize` (module docstring, When).
+MAX_SCAN = 50_000_000
 
 
 @dataclass(frozen=True)
@@ -126,6 +138,16 @@ def _rays(n: int) -> np.ndarray:
     rng = np.random.default_rng(_SEED)
     rays = np.vstack([np.eye(n), rng.standard_normal((RANDOM_RAYS, n))])
     return rays / np.linalg.norm(rays, axis=1)[:, None]
+
+
+def scan_size(n: int, degree: int) -> int:
+    """Monomial values the scan of a degree-``degree`` controller of ``n`` states evaluates:
+    its ``(2n + RANDOM_RAYS) * len(RADII)`` points times the monomials of the value's degrees
+    2 to ``degree + 1`` (the value's gradient is evaluated on them; the law is smaller)."""
+    from math import comb
+
+    monomials = comb(n + degree + 1, n) - 1 - n  # degrees 2..degree+1
+    return (2 * n + RANDOM_RAYS) * RADII.size * monomials
 
 
 def estimate(controller, plant) -> Validity:

@@ -106,3 +106,58 @@ def test_synth_generate_writes_identical_bytes_under_every_blas_kernel_and_simd_
     assert not differing, "bytes differ from the default environment's: " + "; ".join(
         f"{name} ({envs[name]}): {', '.join(files)}" for name, files in differing.items()
     )
+
+
+#: The documents the main job writes from simulations (issue 10), at a small size: the
+#: compensation run's figures 11-15 (30 s instead of 120 s), a LuGre ROA grid and a weight
+#: sweep cell. Their floats and pixels follow the CPU's libm and SIMD paths unless written
+#: to the digits that carry meaning (sim.atomic.SIMULATION, sim.plotting.DIGITS).
+SIM_COMMANDS = {
+    "compensation_run": ["compensate", "--method", "anc-signal", "--signal-only",
+                         "--controller", "noc3", "--friction", "lugre", "--q", "100,1,1,1",
+                         "--t-final", "30", "--output-step", "0.01"],
+    "roa": ["roa", "--controller", "noc3", "--friction", "lugre", "--r", "0.1", "--grid", "5,5",
+            "--t-final", "10", "--workers", "1"],
+    "weight_sweep.json": ["weight-sweep", "--q", "I", "--r", "1", "--t-final", "20",
+                          "--workers", "1"],
+}  # fmt: skip
+#: Files that change on every run or are not committed (trajectory.* is git-ignored).
+UNCOMMITTED = ("trajectory.csv", "trajectory.npz", "timings.json")
+
+
+def other_machine() -> dict[str, str]:
+    """The environment furthest from the default one: an older OpenBLAS kernel (Sandybridge,
+    else Nehalem or Prescott) with numpy's baseline SIMD and glibc's libm without FMA/AVX2."""
+    envs = environments()
+    kernel = next((envs[k] for k in ("Sandybridge", "Nehalem", "Prescott") if k in envs), {})
+    return {**kernel, **envs.get("baseline SIMD", {})}
+
+
+def sim_documents(out: Path, overrides: dict[str, str]) -> dict[str, bytes]:
+    env = {**os.environ, **overrides}
+    out.mkdir()
+    for name, args in SIM_COMMANDS.items():
+        cmd = [sys.executable, "-m", "sim", *args, "--out", str(out / name)]
+        proc = subprocess.run(cmd, env=env, capture_output=True, text=True)
+        assert proc.returncode == 0, f"{overrides} {name}: {proc.stderr}"
+    return {
+        p.relative_to(out).as_posix(): p.read_bytes()
+        for p in sorted(out.rglob("*"))
+        if p.is_file() and p.name not in UNCOMMITTED
+    }
+
+
+def test_sim_writes_identical_documents_and_figures_on_another_machines_paths(tmp_path):
+    envs = {"default": {}, "other machine": other_machine()}
+    assert envs["other machine"], "no other SIMD or BLAS path to try on this machine"
+    with ThreadPoolExecutor(PARALLEL) as pool:
+        futures = {
+            name: pool.submit(sim_documents, tmp_path / f"sim{i}", overrides)
+            for i, (name, overrides) in enumerate(envs.items())
+        }
+        written = {name: future.result() for name, future in futures.items()}
+    reference, other = written["default"], written["other machine"]
+    assert any(f.endswith(".png") for f in reference) and "roa/roa.json" in reference
+    assert sorted(other) == sorted(reference)
+    differing = sorted(f for f in reference if other[f] != reference[f])
+    assert not differing, f"differ under {envs['other machine']}: {', '.join(differing)}"

@@ -19,9 +19,11 @@ Why :data:`DIGITS` = 5: the quantum it leaves is 1e-5 to 1e-4 of the series' ext
 measured in a plotted series: the 120 s compensation run (docs/compensation_run) under
 ``OPENBLAS_CORETYPE=Sandybridge`` with the non-FMA libm and numpy's baseline SIMD differs
 from the default run by up to 1.9e-7 of the extent (the ``N + SNS`` residual; 1.6e-8 for the
-cart position). Rounded to 5 digits the figures of that run were byte-identical; to 7
-(1e-7 to 1e-6 of the extent) fig12 was not. A series whose values sit close to a rounding
-boundary can still flip, so tests/test_generated_on_any_cpu.py reruns the figure-writing
+cart position). Rounded to 5 digits, fig12 and fig13 of that run and every figure of
+``sim figures`` and ``sim roa`` were byte-identical; to 7 (1e-7 to 1e-6 of the extent) fig12
+was not. A value close to a rounding boundary can still flip: fig14_15's ANC phase estimates
+(differences of 1.9e-7 rad) flip 8 of their values and change that PNG (docs/benchmarks.md,
+"The same bytes on any CPU"). tests/test_generated_on_any_cpu.py reruns the figure-writing
 commands under those environments and compares bytes.
 """
 

@@ -62,7 +62,7 @@ def portable(config: dict, root=REPOSITORY) -> dict:
         artifacts["cache"] = CACHED
         artifacts["spec"] = {
             key: controller[key]
-            for key in ("name", "degree", "method", "Q", "R")
+            for key in ("plant", "name", "degree", "method", "Q", "R")
             if key in controller
         }
         artifacts["sha256"] = {

@@ -194,7 +194,8 @@ def test_a_cached_controller_is_recorded_by_spec_and_coefficients_digest(tmp_pat
 
     root = tmp_path / "repo"
     folder = str(root / ".cache" / "controllers" / "54facfeef622f288")
-    spec = {"name": "sipc_noc3", "degree": 3, "method": "albrekht", "Q": [[100.0]], "R": [[1.0]]}
+    spec = {"plant": "sipc", "name": "sipc_noc3", "degree": 3, "method": "albrekht", "Q": [[100.0]]}
+    spec["R"] = [[1.0]]
     digests = {f"sipc_noc3{ext}": "ab" for ext in (".c", ".h", ".casadi", ".coefficients.json")}
     config = {
         "controller": {**spec, "folder": folder, "synthesized": True, "K": [1.0]},

@@ -1,20 +1,27 @@
 """The compiled closed-loop engine: the generated C kernel, built once and called via ctypes.
 
-``synth generate`` writes ``generated/NAME_closed_loop.c`` for each controller ``NAME``: plant
-dynamics, friction (none, classic, exponential, LuGre), controller, disturbance pulse, actuator
-limit, fixed-step RK4 and adaptive Dormand-Prince 5(4) and 8(5,3), true stick-slip at step level
-(methods in the header). This module compiles it with :data:`CFLAGS` into a shared library
-cached under ``$HJB_CACHE/compiled`` (default ``<repo>/.cache/compiled``), keyed by the sha256
-of the source, header, compiler and flags (:func:`sim.cbuild.build_library`); then one call
-runs a whole simulation in C:
+``synth generate`` writes ``generated/NAME_closed_loop.c`` for each controller ``NAME`` whose
+plant the kernel accepts: the fixed C of ``synth/kernel/`` (integrators RK4, DOPRI5, DOP853,
+RODAS4; events; stick-slip per contact; the friction models; output) amalgamated with the plant
+part (dynamics, Jacobians, law, failure predicate, contact table). This module compiles it with
+:data:`CFLAGS` into a shared library cached under ``$HJB_CACHE/compiled`` (keyed by the sha256 of
+the source, header, compiler and flags, :func:`sim.cbuild.build_library`) and reads the plant's
+facts and the kernel's tables (friction models, methods) from the library itself: nothing here
+keeps a copy of them. Then one call runs a whole simulation in C:
 
-    from sim.compiled import run_compiled
-    run = run_compiled("noc3", "lugre", (0, 0.3488, 0, 0), 30.0)
-    run.status, run.t, run.x, run.u, run.F, run.time_of_fall, run.n_steps
+    from sim.compiled import load_kernel, run_compiled
+    kernel = load_kernel("noc3")
+    run = run_compiled(kernel, (0, 0.3488, 0, 0), t_final=30.0, friction={"cart": "lugre"})
+    run.status, run.t, run.x, run.u, run.F, run.mode, run.time_of_fall
 
-The kernel's conventions are those of :mod:`sim.stick_slip` and :mod:`sim.plant`: the cart
-feels ``sat(u) + d(t) - F``, a pulse acts for ``start <= t < end``, the static models stick
-on a strict inequality and break away at ``Fc`` (classic) or ``Fs`` (exponential).
+Contract A of issue 13: the state is the plant's states, then one internal state per contact
+(``z``, used by LuGre and Dahl); the inputs are ``sat(law(x)) + d(t)`` on one input; each contact
+has its own friction model and parameters by name (defaults: the model's, overridden by those
+the plant declares for the contact); parameters by name (defaults: the controller's design).
+
+The form of before issue 13, ``run_compiled(controller, friction, x0, t_final, ...)`` for a
+plant with one contact and one input (the SIPC), still works and returns 1-D ``u``, ``F``,
+``z``.
 """
 
 from __future__ import annotations
@@ -24,6 +31,7 @@ import functools
 import json
 import math
 import os
+from collections.abc import Mapping
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -31,7 +39,6 @@ import numpy as np
 
 from sim.artifacts import cache_dir, generated_dir, verify_files
 from sim.cbuild import FP_FLAGS, BuildError, build_library, file_stamp
-from sim.plant import PARAMETER_NAMES
 
 __all__ = [
     "CFLAGS",
@@ -45,6 +52,7 @@ __all__ = [
     "STIFF_BRISTLE_RATE",
     "CompiledError",
     "CompiledRun",
+    "FrictionModel",
     "Kernel",
     "auto_method",
     "check_output_rows",
@@ -58,12 +66,21 @@ __all__ = [
 #: Flags of the cached build (-O3: ~6% faster than -O2; -fno-math-errno: libm calls need not
 #: set errno, so the compiler may schedule them freely, a few % faster, values unchanged;
 #: FP_FLAGS: no fused multiply-add, the same bits on any CPU; the kernel also compiles with
-#: -Wall -Wextra -Werror).
+#: -Wall -Wextra -Werror -Wconversion).
 CFLAGS = ("-std=c99", "-O3", "-fno-math-errno", *FP_FLAGS, "-fPIC", "-shared")
-#: friction_model codes of the kernel.
-FRICTION_MODELS = {"none": 0, "classic": 1, "exponential": 2, "lugre": 3}
-#: method codes of the kernel.
-METHODS = {"rk4": 0, "dopri5": 1, "dop853": 2, "rodas4": 3}
+
+
+def _friction_names() -> tuple[str, ...]:
+    from sim.friction import MODEL_NAMES
+
+    return MODEL_NAMES
+
+
+#: Friction models the kernel runs: every model of :mod:`sim.friction` (the kernel's C table
+#: has the same names; ``tests/test_compiled_kernel.py`` checks both registries agree).
+FRICTION_MODELS = _friction_names()
+#: Integrators by name (the codes are the kernel's: :attr:`Kernel.methods`).
+METHODS = ("rk4", "dopri5", "dop853", "rodas4")
 #: Largest output grid of one run (the kernel counts rows in an int; 1e8 rows of t, y, u and
 #: F are 6.4 GB).
 MAX_OUTPUT_ROWS = 100_000_000
@@ -83,16 +100,53 @@ _NOT_FINITE = -2
 #: atol 0.1, and atol 1e300 gives a false "diverged"); tighter ones are below rounding.
 RTOL_RANGE = (1e-14, 1e-2)
 ATOL_RANGE = (1e-16, 1e-2)
-_NY = 5
 _N_COUNTS = 5
-_FP_NAMES = ("Fc", "Fs", "vs", "Fv", "sigma0", "sigma1")
-_DP = ctypes.POINTER(ctypes.c_double)
-_IP = ctypes.POINTER(ctypes.c_int)
-_LP = ctypes.POINTER(ctypes.c_long)
+#: Contact modes by name (the kernel's FORWARD, BACKWARD, STUCK).
+MODES = {"forward": 1, "backward": -1, "stuck": 0}
+_KIND_NAMES = {0: "free", 1: "sticking", 2: "dynamic", 3: "band"}
 
 
 class CompiledError(RuntimeError):
     """The kernel cannot be built or loaded (no C compiler, missing source, compile error)."""
+
+
+@dataclass(frozen=True)
+class FrictionModel:
+    """A friction model of the kernel's table, as the library reports it.
+
+    Attributes
+    ----------
+    name : as :func:`sim.friction.from_name`. code : its index in the table.
+    parameters : the parameter names it reads. n_states : 0, or 1 (the bristle state z).
+    kind : ``"free"`` (no force), ``"sticking"`` (stick-slip automaton), ``"dynamic"`` (z),
+        ``"band"`` (Karnopp's stick band).
+    """
+
+    name: str
+    code: int
+    parameters: tuple[str, ...]
+    n_states: int
+    kind: str
+
+
+class _CFriction(ctypes.Structure):
+    _fields_ = [
+        ("name", ctypes.c_char_p),
+        ("parameters", ctypes.c_char_p),
+        ("n_states", ctypes.c_int),
+        ("kind", ctypes.c_int),
+        *((f, ctypes.c_void_p) for f in ("force", "derivatives", "sliding", "breakaway", "rate")),
+        ("valid", ctypes.c_void_p),
+    ]
+
+
+class _CContact(ctypes.Structure):
+    _fields_ = [
+        ("name", ctypes.c_char_p),
+        ("velocity", ctypes.c_int),
+        ("position", ctypes.c_int),
+        ("parameters", ctypes.c_char_p),
+    ]
 
 
 @dataclass(frozen=True)
@@ -103,16 +157,20 @@ class CompiledRun:
     ----------
     t : (N,) output times (s): the grid ``k * out_step`` up to ``t_end``, plus ``t_end``
         when the run stopped between grid times; every step end when ``out_step <= 0``.
-    x : (N, 4) state ``[X, theta, Xdot, thetadot]``. z : (N,) LuGre bristle state, or None.
-    u : (N,) actuator force ``sat(u(x))`` (N). F : (N,) friction force (N).
-    status : ``"ok"``, ``"fell"``, ``"diverged"``, ``"chattering"``, ``"max_steps"`` or
-        ``"step_too_small"``. time_of_fall : time ``|theta|`` reached ``pi/2``, or None.
-    t_end : last time reached. x_end : (5,) state there (``z`` last).
+    x : (N, n) plant states. z : (N, k) the contacts' internal states (0 for a model without
+        one), or None when no contact has one (the form before issue 13: (N,) or None).
+    u : (N, m) actuator command ``sat(law(x))``. F : (N, k) contact forces. mode : (N, k)
+        contact modes as :mod:`sim.stick_slip` reports them (FORWARD 1, STUCK 0, BACKWARD -1
+        for static models, CONTINUOUS 2 otherwise). The form before issue 13: u, F (N,).
+    status : ``"ok"``, ``"fell"`` (the failure predicate fired), ``"diverged"``,
+        ``"chattering"``, ``"max_steps"`` or ``"step_too_small"``. time_of_fall : time the
+        failure predicate fired, or None.
+    t_end : last time reached. x_end : (n + k,) the state there (the z last).
     n_steps, n_rejected, n_rhs, n_switches : accepted steps, rejected steps, right-hand-side
-        evaluations (integration only; DOP853's dense-output stages included), stick-slip mode
-        switches (LuGre: velocity reversals).
+        evaluations (integration only; DOP853's dense-output stages included), mode switches
+        (dynamic models: velocity reversals).
     n_dense : DOP853 steps whose 7th-order dense output was built (3 right-hand sides each).
-    method : the integrator that ran (``"rk4"``, ``"dopri5"``, ``"dop853"`` or ``"rodas4"``).
+    method : the integrator that ran. state_names, input_names, contact_names : the plant's.
     """
 
     t: np.ndarray
@@ -130,6 +188,10 @@ class CompiledRun:
     n_switches: int
     n_dense: int = 0
     method: str = "dopri5"
+    mode: np.ndarray | None = None
+    state_names: tuple = ()
+    input_names: tuple = ()
+    contact_names: tuple = ()
 
     @property
     def fell(self) -> bool:
@@ -150,96 +212,289 @@ def kernel_source(controller: str, generated=None) -> Path:
             return path
     raise CompiledError(
         f"no closed-loop kernel for controller {controller!r} in {folder} "
-        "(run `make synth`, or `synth sipc ... --out DIR`)"
+        "(run `make synth`, or `synth design ... --out DIR`)"
     )
 
 
+def _names(lib, symbol: str, count: int) -> tuple[str, ...]:
+    if count == 0:
+        return ()
+    array = (ctypes.c_char_p * count).in_dll(lib, symbol)
+    return tuple(v.decode() for v in array)
+
+
+def _declared(text: str) -> dict[str, float]:
+    """``"Fc=0.431 Fs=0.844"`` as a mapping."""
+    pairs = (item.split("=", 1) for item in text.split())
+    return {k: float(v) for k, v in pairs}
+
+
 class Kernel:
-    """A loaded kernel: :meth:`simulate` is the C ``NAME_closed_loop_simulate``."""
+    """A loaded kernel: the plant's facts and the kernel's tables, read from the library;
+    :meth:`simulate` is the C ``NAME_closed_loop_simulate``.
+
+    Attributes
+    ----------
+    state_names, input_names, parameter_names, contact_names : the plant's, in its order.
+    parameter_defaults : the plant's declared values. design : the controller's design values
+        by name (the default plant); design_parameters : the same in parameter order.
+    contact_velocity : index of each contact's velocity in x. contact_parameters : the
+        friction parameters the plant declares per contact.
+    friction_models : name -> :class:`FrictionModel`. friction_parameter_names : the order of
+        a contact's parameter block. methods : name -> code. has_failure : the plant has a
+        failure predicate.
+    """
 
     def __init__(self, source: Path, library: Path):
         self.source = source
         self.name = source.stem
         self.library = library
-        self._lib = ctypes.CDLL(str(library))
+        lib = self._lib = ctypes.CDLL(str(library))
+        prefix = self.name
         try:
-            fn = getattr(self._lib, f"{self.name}_simulate")
-        except AttributeError:
+            fn = getattr(lib, f"{prefix}_simulate")
+            dims = (ctypes.c_int * 9).in_dll(lib, f"{prefix}_dimensions")
+        except (AttributeError, ValueError):
             raise CompiledError(
-                f"{source} defines no {self.name}_simulate: not a closed-loop kernel"
+                f"{source} defines no {prefix}_simulate or {prefix}_dimensions: not a "
+                "closed-loop kernel of this version (regenerate it)"
             ) from None
+        self.nx, self.nu, self.n_parameters, self.nk, self.ny, failure = list(dims)[:6]
+        n_friction, n_fp, n_methods = list(dims)[6:]
+        self.has_failure = bool(failure)
+        self.state_names = _names(lib, f"{prefix}_state_names", self.nx)
+        self.input_names = _names(lib, f"{prefix}_input_names", self.nu)
+        self.parameter_names = _names(lib, f"{prefix}_parameter_names", self.n_parameters)
+        defaults = (ctypes.c_double * max(self.n_parameters, 1)).in_dll(
+            lib, f"{prefix}_parameter_defaults"
+        )
+        self.parameter_defaults = dict(zip(self.parameter_names, defaults, strict=False))
+        contacts = (_CContact * max(self.nk, 1)).in_dll(lib, f"{prefix}_contacts")
+        contacts = list(contacts)[: self.nk]
+        self.contact_names = tuple(c.name.decode() for c in contacts)
+        self.contact_velocity = tuple(c.velocity for c in contacts)
+        self.contact_parameters = {
+            c.name.decode(): _declared(c.parameters.decode()) for c in contacts
+        }
+        table = (_CFriction * n_friction).in_dll(lib, f"{prefix}_friction_models")
+        self.friction_models = {
+            m.name.decode(): FrictionModel(
+                m.name.decode(), code, tuple(m.parameters.decode().split()), m.n_states,
+                _KIND_NAMES[m.kind],
+            )
+            for code, m in enumerate(table)
+        }  # fmt: skip
+        #: internal states of each model, by code
+        self.n_states = tuple(m.n_states for m in table)
+        self.friction_parameter_names = _names(lib, f"{prefix}_friction_parameter_names", n_fp)
+        methods = _names(lib, f"{prefix}_method_names", n_methods)
+        self.methods = {m: code for code, m in enumerate(methods)}
         fn.restype = ctypes.c_int
         vp, c_int, c_double = ctypes.c_void_p, ctypes.c_int, ctypes.c_double
         fn.argtypes = [
-            vp, vp, c_int, vp, vp, c_double,  # model
+            vp, vp, vp, vp, vp, c_int, c_double,  # model
             c_double, c_int, c_double, c_double, c_double, c_double, c_double,  # run
-            vp, vp, vp, vp, c_int, vp, vp, vp, ctypes.POINTER(ctypes.c_long),  # output
+            vp, vp, vp, vp, vp, c_int, vp, vp, vp, vp,  # output
         ]  # fmt: skip
         self._simulate = fn
-        header = source.with_suffix(".h").read_text()
-        self._linearize = None
-        if f"int {self.name}_linearize(" in header:  # kernels of this session on
-            lin = getattr(self._lib, f"{self.name}_linearize")
-            lin.restype = ctypes.c_int
-            lin.argtypes = [
-                _DP, _DP, ctypes.c_int, _DP, ctypes.c_double, ctypes.c_int, ctypes.c_double,
-                _DP, _DP,
-            ]  # fmt: skip
-            self._linearize = lin
-        #: Methods this kernel has (kernels emitted before DOP853 lack it).
-        self.methods = tuple(
-            m for m in METHODS if f"#define {self.name.upper()}_{m.upper()} " in header
-        )
-        params = json.loads(_coefficients_path(source).read_text())["parameters"]
-        #: Design parameters of the controller: the default plant.
-        self.design_parameters = tuple(float(params[k]) for k in PARAMETER_NAMES)
+        self._friction_cache: dict = {}  # a sweep repeats a few friction settings
+        lin = getattr(lib, f"{prefix}_linearize")
+        lin.restype = ctypes.c_int
+        lin.argtypes = [vp, vp, vp, vp, c_double, vp, c_double, c_int, vp, vp]
+        self._linearize = lin
+        design = json.loads(_coefficients_path(source).read_text())["parameters"]
+        #: Design parameters of the controller (the default plant): by name, and in order.
+        self.design = {k: float(design[k]) for k in self.parameter_names}
+        self.design_parameters = tuple(self.design.values())
 
     def simulate(
-        self, y0, plant_p, friction_model, friction_p, disturbance, saturation, t_final,
-        method, rtol, atol, h, out_step, max_out, bound=1e6,
+        self, y0, plant_p, models, friction_p, disturbance, disturbance_input, saturation,
+        t_final, method, rtol, atol, h, out_step, max_out, bound=1e6,
     ):  # fmt: skip
-        """Raw call: arrays in, ``(status, t, y, u, F, n_out, t_end, y_end, counts)`` out.
+        """Raw call: arrays in, ``(status, t, y, u, F, mode, n_out, t_end, y_end, counts)``.
 
         One input block (y0, plant, friction, pulse) and one output block (t, y, u, F, y_end,
-        t_end): two allocations and two address lookups a call.
+        t_end): a few allocations and address lookups a call.
         """
-        n_fp = len(friction_p)
-        inputs = np.empty(_NY + 4 + n_fp + 3)
-        inputs[:_NY] = y0
-        inputs[_NY : _NY + 4] = plant_p
-        inputs[_NY + 4 : _NY + 4 + n_fp] = friction_p
+        ny, nu, nk, n_fp = self.ny, self.nu, self.nk, len(self.friction_parameter_names)
+        n_p = max(self.n_parameters, 1)
+        inputs = np.zeros(ny + n_p + nk * n_fp + 3)
+        inputs[:ny] = y0
+        inputs[ny : ny + self.n_parameters] = plant_p
+        inputs[ny + n_p : ny + n_p + nk * n_fp] = np.ravel(friction_p)
         if disturbance is not None:
-            inputs[_NY + 4 + n_fp :] = disturbance
-        rows = (_NY + 3) * max_out  # t, y, u, F
-        out = np.empty(rows + _NY + 1)  # then y_end, t_end
+            inputs[ny + n_p + nk * n_fp :] = disturbance
+        codes = np.ascontiguousarray(np.asarray(models, dtype=np.intc).reshape(max(nk, 1))[:nk]
+                                     if nk else np.zeros(1, dtype=np.intc))  # fmt: skip
+        rows = (1 + ny + nu + nk) * max_out  # t, y, u, F
+        out = np.empty(rows + ny + 1)  # then y_end, t_end
+        mode = np.empty(max(nk * max_out, 1), dtype=np.intc)
         counts = (ctypes.c_long * _N_COUNTS)()
         n_out = ctypes.c_int(0)
         at, o = inputs.ctypes.data, out.ctypes.data
+        f_at = at + 8 * (ny + n_p)
         status = self._simulate(
-            at, at + 8 * _NY, int(friction_model), at + 8 * (_NY + 4),
-            None if disturbance is None else at + 8 * (_NY + 4 + n_fp), float(saturation),
-            float(t_final), int(method), float(rtol), float(atol), float(h), float(bound),
-            float(out_step), o, o + 8 * max_out, o + 8 * (_NY + 1) * max_out,
-            o + 8 * (_NY + 2) * max_out, int(max_out), ctypes.byref(n_out), o + 8 * (rows + _NY),
-            o + 8 * rows, counts,
+            at, at + 8 * ny, codes.ctypes.data, f_at,
+            None if disturbance is None else f_at + 8 * nk * n_fp, int(disturbance_input),
+            float(saturation), float(t_final), int(method), float(rtol), float(atol), float(h),
+            float(bound), float(out_step), o, o + 8 * max_out, o + 8 * (1 + ny) * max_out,
+            o + 8 * (1 + ny + nu) * max_out, mode.ctypes.data, int(max_out), ctypes.byref(n_out),
+            o + 8 * (rows + ny), o + 8 * rows, counts,
         )  # fmt: skip
         t = out[:max_out]
-        y = out[max_out : (_NY + 1) * max_out].reshape(max_out, _NY)
-        u = out[(_NY + 1) * max_out : (_NY + 2) * max_out]
-        F = out[(_NY + 2) * max_out : rows]
-        y_end = out[rows : rows + _NY]
-        return status, t, y, u, F, n_out.value, float(out[rows + _NY]), y_end, list(counts)
+        y = out[max_out : (1 + ny) * max_out].reshape(max_out, ny)
+        u = out[(1 + ny) * max_out : (1 + ny + nu) * max_out].reshape(max_out, nu)
+        F = out[(1 + ny + nu) * max_out : rows].reshape(max_out, nk)
+        y_end = out[rows : rows + ny]
+        modes = mode[: nk * max_out].reshape(max_out, nk)
+        return (status, t, y, u, F, modes, n_out.value, float(out[rows + ny]), y_end,
+                list(counts))  # fmt: skip
+
+    # ------------------------------------------------------------------------- arguments
+
+    def parameter_vector(self, parameters=None, scales=None) -> tuple[float, ...]:
+        """The plant parameters in order: the design values, overridden by ``parameters``
+        (a mapping by name, an object with ``as_dict``, or a sequence in order), times
+        ``scales`` (by name).
+
+        Raises
+        ------
+        ValueError
+            An unknown name, or a sequence of the wrong length.
+        """
+        values = dict(self.design)
+        if parameters is not None:
+            if hasattr(parameters, "as_dict"):
+                parameters = parameters.as_dict()
+            if isinstance(parameters, Mapping):
+                self._check_names(parameters, self.parameter_names, "parameter")
+                values.update({k: float(v) for k, v in parameters.items()})
+            else:
+                seq = [float(v) for v in parameters]
+                if len(seq) != self.n_parameters:
+                    raise ValueError(
+                        f"{len(seq)} plant parameters for {self.n_parameters} "
+                        f"({', '.join(self.parameter_names)})"
+                    )
+                values = dict(zip(self.parameter_names, seq, strict=True))
+        for name, scale in dict(scales or {}).items():
+            self._check_names({name: 0}, self.parameter_names, "parameter")
+            values[name] *= float(scale)
+        return tuple(values[k] for k in self.parameter_names)
+
+    @staticmethod
+    def _check_names(given, known, what):
+        unknown = sorted(set(given) - set(known))
+        if unknown:
+            raise ValueError(
+                f"unknown {what} {', '.join(unknown)}; expected {', '.join(known) or 'none'}"
+            )
+
+    def friction_arrays(self, friction=None) -> tuple[tuple[int, ...], tuple[tuple, ...]]:
+        """``(codes, parameter blocks)`` per contact from ``friction``: None (no friction), a
+        model name or :mod:`sim.friction` model (a plant with one contact), or a mapping
+        ``{contact: name | model | (name, {parameter: value})}`` (contacts left out: none).
+
+        Raises
+        ------
+        ValueError
+            An unknown contact or model, a parameter the model has not, or a smoothed model.
+        """
+        key = _hashable(friction)
+        if key is not None:
+            cached = self._friction_cache.get(key)
+            if cached is None:
+                cached = self._friction_cache[key] = self._friction_arrays(friction)
+            return cached
+        return self._friction_arrays(friction)
+
+    def _friction_arrays(self, friction):
+        if friction is None:
+            friction = {}
+        elif not isinstance(friction, Mapping):
+            if self.nk != 1:
+                raise ValueError(
+                    f"the plant has {self.nk} contacts ({', '.join(self.contact_names) or 'none'})"
+                    ": give friction as {contact: model}"
+                )
+            friction = {self.contact_names[0]: friction}
+        self._check_names(friction, self.contact_names, "contact")
+        codes, blocks = [], []
+        for contact in self.contact_names:
+            spec = friction.get(contact, "none")
+            params = None
+            if isinstance(spec, tuple):
+                spec, params = spec
+            model = self._model(contact, spec, params)
+            codes.append(self.friction_models[_model_name(model)].code)
+            blocks.append(_parameter_block(model, self.friction_parameter_names))
+        return tuple(codes), tuple(blocks)
+
+    def _model(self, contact: str, spec, params):
+        import dataclasses
+
+        from sim.friction import from_name, resolve
+
+        if isinstance(spec, str):
+            fields = {f.name for f in dataclasses.fields(from_name(spec))}
+            declared = {
+                k: v for k, v in self.contact_parameters.get(contact, {}).items() if k in fields
+            }
+            try:
+                return from_name(spec, **{**declared, **dict(params or {})})
+            except ValueError as exc:
+                raise ValueError(f"contact {contact}: {exc}") from None
+        return resolve(spec, params)
 
 
-#: Contact modes of :func:`linearize` (the kernel's FORWARD, BACKWARD, STUCK).
-MODES = {"forward": 1, "backward": -1, "stuck": 0}
+def _hashable(friction):
+    """A cache key of a friction setting, or None (a model instance, unhashable parameters)."""
+    if friction is None or isinstance(friction, str):
+        return friction
+    if not isinstance(friction, Mapping):
+        return None
+    items = []
+    for contact, spec in friction.items():
+        if isinstance(spec, tuple) and len(spec) == 2 and isinstance(spec[0], str):
+            try:
+                params = tuple(sorted(dict(spec[1] or {}).items()))
+                hash(params)
+            except TypeError:
+                return None
+            items.append((contact, spec[0], params))
+        elif isinstance(spec, str):
+            items.append((contact, spec, ()))
+        else:
+            return None
+    return ("mapping", tuple(sorted(items)))
+
+
+@functools.cache
+def _class_names() -> dict[type, str]:
+    from sim.friction import MODEL_NAMES, from_name
+
+    return {type(from_name(name)): name for name in MODEL_NAMES}
+
+
+def _model_name(model) -> str:
+    if getattr(model, "is_smoothed", False):
+        raise ValueError("the compiled engine has no smoothed (tanh) friction; use the reference")
+    name = _class_names().get(type(model))
+    if name is None:
+        raise ValueError(f"the compiled engine has no {type(model).__name__} friction")
+    return name
+
+
+def _parameter_block(model, names) -> tuple[float, ...]:
+    """A model's parameters in the kernel's order (0 for those it does not read)."""
+    return tuple(float(getattr(model, name, 0.0)) for name in names)
 
 
 def linearize(
-    controller_name: str,
+    controller_name,
     friction,
     y,
-    mode: str = "forward",
+    mode="forward",
     *,
     d: float = 0.0,
     plant_params=None,
@@ -247,36 +502,47 @@ def linearize(
     saturation: float | None = None,
     generated=None,
 ) -> tuple[np.ndarray, np.ndarray]:
-    """The closed loop's right-hand side and Jacobian at ``y = [X, theta, Xdot, thetadot, z]``.
+    """The closed loop's right-hand side and Jacobian at ``y`` (plant states, then each
+    contact's z).
 
-    ``(ydot, J)`` with ``J[i, j] = d ydot_i / d y_j`` (5 x 5), from the kernel's
-    ``NAME_linearize`` (the analytic Jacobian RODAS4 uses). ``mode``: ``"forward"`` or
-    ``"backward"`` (the sign of ``|v|`` for LuGre, the slipping direction for the static
-    models) or ``"stuck"`` (static models; central differences); ignored without friction.
-    ``d``: disturbance force (N). Other arguments as for :func:`run_compiled`.
+    ``(ydot, J)`` with ``J[i, j] = d ydot_i / d y_j``, from the kernel's ``NAME_linearize`` (the
+    analytic Jacobian RODAS4 uses). ``controller_name``: a name or a :class:`Kernel`.
+    ``friction``: as :meth:`Kernel.friction_arrays` (with ``friction_params`` for a model given
+    by name on a one-contact plant). ``mode``: ``"forward"`` or ``"backward"`` (the sign of
+    ``|v|`` for the dynamic models, the slipping direction for the static ones) or ``"stuck"``
+    (static models; central differences), or a sequence of those per contact; ignored without
+    friction. ``d``: disturbance on the first input.
 
     Raises
     ------
     ValueError
-        Bad input. CompiledError: no kernel, no compiler, or a kernel without linearize.
+        Bad input. CompiledError: no kernel or no compiler.
     """
-    if mode not in MODES:
-        raise ValueError(f"unknown mode {mode!r}; expected {', '.join(MODES)}")
-    kernel = load_kernel(controller_name, generated)
-    if kernel._linearize is None:
-        raise CompiledError(f"the kernel {kernel.source} has no linearize (regenerate it)")
-    code, fp = _friction_arrays(friction, friction_params)
-    plant_p = _plant_array(kernel, plant_params)
+    kernel = _kernel_of(controller_name, generated)
+    if isinstance(friction, str) and friction_params:
+        friction = (friction, friction_params)
+    codes, fp = kernel.friction_arrays(friction)
+    modes = [mode] * kernel.nk if isinstance(mode, str) else list(mode)
+    for m in modes:
+        if m not in MODES:
+            raise ValueError(f"unknown mode {m!r}; expected {', '.join(MODES)}")
+    if len(modes) != kernel.nk:
+        raise ValueError(f"{len(modes)} modes for {kernel.nk} contacts")
+    plant_p = np.ascontiguousarray(kernel.parameter_vector(plant_params) or (0.0,), dtype=float)
     y = np.ascontiguousarray(y, dtype=float)
-    if y.shape != (_NY,):
-        raise ValueError(f"y must have {_NY} entries (X, theta, Xdot, thetadot, z), got {y.shape}")
-    fp_arr = np.ascontiguousarray(fp, dtype=float)
-    p_arr = np.ascontiguousarray(plant_p, dtype=float)
-    ydot, J = np.empty(_NY), np.empty((_NY, _NY))
+    if y.shape != (kernel.ny,):
+        raise ValueError(
+            f"y must have {kernel.ny} entries ({', '.join(kernel.state_names)} and a z per "
+            f"contact), got {y.shape}"
+        )
+    fp_arr = np.ascontiguousarray(fp or (0.0,), dtype=float)
+    code_arr = np.ascontiguousarray(codes or (0,), dtype=np.intc)
+    mode_arr = np.ascontiguousarray([MODES[m] for m in modes] or (0,), dtype=np.intc)
+    ydot, J = np.empty(kernel.ny), np.empty((kernel.ny, kernel.ny))
     sat = 0.0 if saturation is None else float(saturation)
     status = kernel._linearize(
-        y.ctypes.data_as(_DP), p_arr.ctypes.data_as(_DP), code, fp_arr.ctypes.data_as(_DP), sat,
-        MODES[mode], float(d), ydot.ctypes.data_as(_DP), J.ctypes.data_as(_DP),
+        y.ctypes.data, plant_p.ctypes.data, code_arr.ctypes.data, fp_arr.ctypes.data, sat,
+        mode_arr.ctypes.data, float(d), 0, ydot.ctypes.data, J.ctypes.data,
     )  # fmt: skip
     if status == _BAD_INPUT:
         raise ValueError(f"compiled engine rejected the input (y={y.tolist()}, mode={mode})")
@@ -329,6 +595,10 @@ def load_kernel(controller: str, generated=None, max_steps: int | None = None) -
     return kernel
 
 
+def _kernel_of(kernel, generated=None, max_steps=None) -> Kernel:
+    return kernel if isinstance(kernel, Kernel) else load_kernel(kernel, generated, max_steps)
+
+
 def _coefficients_path(source: Path) -> Path:
     """``NAME.coefficients.json`` beside ``NAME_closed_loop.c``: the design parameters."""
     return source.with_name(source.name[: -len("_closed_loop.c")] + ".coefficients.json")
@@ -375,49 +645,13 @@ def check_tolerances(rtol: float, atol: float, prefix: str = "") -> None:
             )
 
 
-def _plant_array(kernel: Kernel, plant_params) -> tuple[float, ...]:
-    """``(M1, M2, l, g)`` from a tuple, a mapping, an object with ``as_dict``, or the design."""
-    if plant_params is None:
-        return kernel.design_parameters
-    if isinstance(plant_params, dict) or hasattr(plant_params, "as_dict"):
-        mapping = plant_params.as_dict() if hasattr(plant_params, "as_dict") else plant_params
-        return tuple(float(mapping[k]) for k in PARAMETER_NAMES)
-    return tuple(float(v) for v in plant_params)
-
-
 def _friction_arrays(friction, friction_params):
-    """``(code, fp)`` of a friction model given by name (+ overrides) or as an instance."""
-    if isinstance(friction, str):
-        try:
-            key = tuple(sorted((friction_params or {}).items()))
-            hash(key)
-        except TypeError:  # unhashable overrides: resolved (and rejected) below, unmemoised
-            pass
-        else:
-            return _named_friction_arrays(friction, key)
-    return _model_arrays(friction, friction_params)
-
-
-@functools.lru_cache(maxsize=64)
-def _named_friction_arrays(name: str, params: tuple) -> tuple[int, tuple[float, ...]]:
-    """:func:`_model_arrays` of a model given by name, memoised (a sweep repeats a few)."""
-    return _model_arrays(name, dict(params))
-
-
-def _model_arrays(friction, friction_params) -> tuple[int, tuple[float, ...]]:
-    from sim.friction import Classic, Exponential, LuGre, NoFriction, resolve
+    """``(name, parameter values)`` of one friction model given by name (+ overrides) or as an
+    instance: checks that the kernel runs it (ValueError naming why not)."""
+    from sim.friction import resolve
 
     model = resolve(friction, friction_params)
-    codes = {NoFriction: "none", Classic: "classic", Exponential: "exponential", LuGre: "lugre"}
-    kind = codes.get(type(model))
-    if kind is None:
-        raise ValueError(
-            f"the compiled engine has no {type(model).__name__} friction "
-            f"(it has: {', '.join(FRICTION_MODELS)})"
-        )
-    if getattr(model, "is_smoothed", False):
-        raise ValueError("the compiled engine has no smoothed (tanh) friction; use the reference")
-    return FRICTION_MODELS[kind], tuple(float(getattr(model, name, 0.0)) for name in _FP_NAMES)
+    return _model_name(model), tuple(float(v) for v in vars(model).values() if v is not None)
 
 
 def _pulse(disturbance):
@@ -451,61 +685,55 @@ def _pulse(disturbance):
 STIFF_BRISTLE_RATE = 1e4
 
 
-def auto_method(friction_code: int, fp) -> str:
-    """The integrator ``method="auto"`` runs: ``"rodas4"`` for LuGre bristles stiffer than
-    :data:`STIFF_BRISTLE_RATE` (``sigma0 * 0.5 / Fc``), else ``"dopri5"``."""
-    if friction_code != FRICTION_MODELS["lugre"]:
-        return "dopri5"
-    fc, sigma0 = fp[_FP_NAMES.index("Fc")], fp[_FP_NAMES.index("sigma0")]
-    return "rodas4" if sigma0 * 0.5 / fc > STIFF_BRISTLE_RATE else "dopri5"
+def auto_method(kernel: Kernel, codes, blocks) -> str:
+    """The integrator ``method="auto"`` runs: ``"rodas4"`` if a contact's internal state is
+    stiffer than :data:`STIFF_BRISTLE_RATE` (``sigma0 * 0.5 / Fc``, the bound of the LuGre and
+    Dahl relaxation rates at 0.5 m/s), else ``"dopri5"``."""
+    names = kernel.friction_parameter_names
+    fc, sigma0 = names.index("Fc"), names.index("sigma0")
+    by_code = {m.code: m for m in kernel.friction_models.values()}
+    for code, fp in zip(codes, blocks, strict=True):
+        if by_code[code].n_states and fp[sigma0] * 0.5 / fp[fc] > STIFF_BRISTLE_RATE:
+            return "rodas4"
+    return "dopri5"
 
 
-def run_compiled(
-    controller_name: str,
-    friction,
-    x0,
-    t_final: float,
-    *,
-    plant_params=None,
-    friction_params: dict | None = None,
-    disturbance=None,
-    saturation: float | None = None,
-    method: str = "auto",
-    rtol: float = 1e-8,
-    atol: float = 1e-10,
-    h: float | None = None,
-    out_step: float = 1e-3,
-    z0: float = 0.0,
-    generated=None,
-    max_steps: int | None = None,
-    bound: float = 1e6,
-) -> CompiledRun:
+def _is_friction_spec(value) -> bool:
+    return isinstance(value, str) or hasattr(value, "is_dynamic")
+
+
+def run_compiled(kernel, *args, **options) -> CompiledRun:
     """One closed-loop run in the compiled kernel.
+
+    ``run_compiled(kernel, x0, *, t_final, parameters=None, parameter_scales=None,
+    friction=None, z0=None, disturbance=None, disturbance_input=None, saturation=None,
+    method="auto", rtol=1e-8, atol=1e-10, h=None, output_step=1e-3, bound=1e6,
+    generated=None, max_steps=None)``
 
     Parameters
     ----------
-    controller_name : ``"sipc_noc3"`` or ``"noc3"`` (a kernel in ``generated``).
-    friction : ``"none"``, ``"classic"``, ``"exponential"``, ``"lugre"``, or a model of
-        :mod:`sim.friction` of those kinds (not smoothed).
-    x0 : ``[X, theta, Xdot, thetadot]``. t_final : s, > 0.
-    plant_params : ``(M1, M2, l, g)`` or a mapping; default the controller's design values.
-    friction_params : overrides of the Table 2 defaults, for a model given by name.
+    kernel : :class:`Kernel` or a controller name (``"sipc_noc3"`` or ``"noc3"``, a kernel in
+        ``generated``).
+    x0 : the plant's n initial states. t_final : s, > 0.
+    parameters : plant parameters by name (others: the controller's design values), or all
+        of them in order. parameter_scales : factors by name (``{"M1": 1.2}``).
+    friction : see :meth:`Kernel.friction_arrays`: per contact a model name, a
+        :mod:`sim.friction` model or ``(name, {parameter: value})``.
+    z0 : the contacts' initial internal states (a sequence of k, or a mapping by contact).
     disturbance : None, ``(start, end, amplitude)``, ``"pulse:S:E:A"`` or an object with one
-        pulse in ``pulses``.
-    saturation : actuator limit (N), or None.
-    method : ``"auto"`` (default: :func:`auto_method`, DOPRI5 unless the LuGre bristles are
-        stiff, then RODAS4), ``"dopri5"``, ``"dop853"`` or ``"rodas4"`` (adaptive, ``rtol``,
-        ``atol``; ``h`` the largest step, default none) or ``"rk4"`` (fixed step ``h``,
-        default 1e-3 s). On a 10 ms output grid DOPRI5 is about as fast as DOP853 at 1e-8
-        (docs/benchmarks.md, "Compiled closed loop"); RODAS4 (linearly implicit) is for stiff
-        LuGre parameters (large ``sigma0``), where the explicit methods' steps are bounded by
-        stability. The run records the method it used. Kernels emitted before a method existed
-        lack it (a CompiledError).
-    out_step : output grid (s); ``<= 0`` for every step.
-    z0 : initial LuGre bristle state.
+        pulse in ``pulses``; on input ``disturbance_input`` (a name or index, default the first).
+    saturation : actuator limit on every input, or None.
+    method : ``"auto"`` (:func:`auto_method`), ``"dopri5"``, ``"dop853"``, ``"rodas4"``
+        (adaptive, ``rtol``, ``atol``; ``h`` the largest step, default none) or ``"rk4"``
+        (fixed step ``h``, default 1e-3 s).
+    output_step : output grid (s); ``<= 0`` for every step.
     max_steps : step budget of the run (:func:`load_kernel`); default 1e8.
-    bound : status ``"diverged"`` when ``max |x_i|`` (z included) exceeds it, at t = 0 too,
-        or a state is not finite; ``inf`` for no bound but the latter.
+    bound : status ``"diverged"`` when ``max |y_i|`` exceeds it, at t = 0 too, or a state is
+        not finite; ``inf`` for no bound but the latter.
+
+    The form before issue 13, ``run_compiled(controller, friction, x0, t_final, *,
+    plant_params=None, friction_params=None, z0=0.0, out_step=1e-3, ...)``, runs a plant with
+    one contact and returns (N,) ``u``, ``F`` and ``z``.
 
     Raises
     ------
@@ -514,6 +742,53 @@ def run_compiled(
     CompiledError
         No kernel or no compiler.
     """
+    if args and _is_friction_spec(args[0]):
+        return _run_legacy(kernel, *args, **options)
+    return _run(kernel, *args, **options)
+
+
+def _run_legacy(controller_name, friction, x0, t_final, *, plant_params=None,
+                friction_params=None, z0=0.0, out_step=1e-3, generated=None, max_steps=None,
+                **options) -> CompiledRun:  # fmt: skip
+    kernel = _kernel_of(controller_name, generated, max_steps)
+    if isinstance(friction, str):
+        spec = (friction, dict(friction_params or {}))
+    elif friction_params:
+        raise ValueError("friction_params apply to a friction model given by name")
+    else:
+        spec = friction
+    fr = {kernel.contact_names[0]: spec} if kernel.nk == 1 else spec
+    return _run(kernel, x0, t_final=t_final, parameters=plant_params, friction=fr,
+                z0=[float(z0)] * kernel.nk, output_step=out_step, _squeeze=True,
+                **options)  # fmt: skip
+
+
+def _initial_states(kernel: Kernel, z0) -> list[float]:
+    if z0 is None:
+        return [0.0] * kernel.nk
+    if isinstance(z0, Mapping):
+        kernel._check_names(z0, kernel.contact_names, "contact")
+        return [float(z0.get(c, 0.0)) for c in kernel.contact_names]
+    values = [float(v) for v in z0]
+    if len(values) != kernel.nk:
+        raise ValueError(f"z0 must have {kernel.nk} entries (one per contact), got {len(values)}")
+    return values
+
+
+def _input_index(kernel: Kernel, name) -> int:
+    if name is None:
+        return 0
+    if isinstance(name, int) and 0 <= name < kernel.nu:
+        return name
+    if name in kernel.input_names:
+        return kernel.input_names.index(name)
+    raise ValueError(f"unknown input {name!r}; expected {', '.join(kernel.input_names)}")
+
+
+def _run(kernel, x0, *, t_final, parameters=None, parameter_scales=None, friction=None,
+         z0=None, disturbance=None, disturbance_input=None, saturation=None, method="auto",
+         rtol=1e-8, atol=1e-10, h=None, output_step=1e-3, bound=1e6, generated=None,
+         max_steps=None, _squeeze=False) -> CompiledRun:  # fmt: skip
     if method != "auto" and method not in METHODS:
         raise ValueError(f"unknown method {method!r}; expected auto, {', '.join(METHODS)}")
     if method != "rk4":
@@ -521,23 +796,22 @@ def run_compiled(
     bound = float(bound)
     if not bound > 0.0:
         raise ValueError(f"bound must be > 0, got {bound!r}")
-    code, fp = _friction_arrays(friction, friction_params)
-    if method == "auto":
-        method = auto_method(code, fp)
-    kernel = load_kernel(controller_name, generated, max_steps)
-    if method not in kernel.methods:
-        raise CompiledError(
-            f"the kernel {kernel.source} has no {method} (emitted by an older synth: "
-            "regenerate it, or use another method)"
-        )
-    plant_p = _plant_array(kernel, plant_params)
-    x0 = [float(v) for v in x0]
-    if len(x0) != 4:
-        raise ValueError(f"x0 must have 4 entries (X, theta, Xdot, thetadot), got {len(x0)}")
     t_final = float(t_final)
     if not (math.isfinite(t_final) and t_final > 0.0):
         raise ValueError(f"t_final must be finite and > 0, got {t_final!r}")
-    out_step = float(out_step)
+    kernel = _kernel_of(kernel, generated, max_steps)
+    codes, blocks = kernel.friction_arrays(friction)
+    if method == "auto":
+        method = auto_method(kernel, codes, blocks)
+    if method not in kernel.methods:
+        raise CompiledError(f"the kernel {kernel.source} has no {method} (regenerate it)")
+    plant_p = kernel.parameter_vector(parameters, parameter_scales)
+    x0 = [float(v) for v in x0]
+    if len(x0) != kernel.nx:
+        raise ValueError(
+            f"x0 must have {kernel.nx} entries ({', '.join(kernel.state_names)}), got {len(x0)}"
+        )
+    out_step = float(output_step)
     if not math.isfinite(out_step):
         raise ValueError(f"out_step must be finite, got {out_step!r}")
     if h is None:
@@ -551,27 +825,37 @@ def run_compiled(
     else:
         max_out = 1 << 16
     pulse = _pulse(disturbance)
+    d_input = _input_index(kernel, disturbance_input)
+    y0 = x0 + _initial_states(kernel, z0)
     while True:
-        status, t, y, u, F, n_out, t_end, y_end, counts = kernel.simulate(
-            x0 + [float(z0)], plant_p, code, fp, pulse, sat, t_final, METHODS[method],
-            rtol, atol, h, out_step, max_out, bound,
+        status, t, y, u, F, mode, n_out, t_end, y_end, counts = kernel.simulate(
+            y0, plant_p, codes, blocks, pulse, d_input, sat, t_final,
+            kernel.methods[method], rtol, atol, h, out_step, max_out, bound,
         )  # fmt: skip
         if status == _BAD_INPUT:
             raise ValueError(
-                f"compiled engine rejected the input (x0={x0}, plant={plant_p}, friction={fp}, "
-                f"disturbance={pulse}, t_final={t_final}, method={method}, rtol={rtol}, "
-                f"atol={atol}, h={h}, out_step={out_step})"
+                f"compiled engine rejected the input (x0={x0}, plant={plant_p}, "
+                f"friction={blocks}, disturbance={pulse}, t_final={t_final}, method={method}, "
+                f"rtol={rtol}, atol={atol}, h={h}, out_step={out_step})"
             )
         if n_out <= max_out:
             break
         max_out = n_out + 1
-    n = n_out
+    n, nx = n_out, kernel.nx
+    dynamic = any(kernel.n_states[c] for c in codes)
+    z = y[:n, nx:].copy() if dynamic else None
+    u, F = u[:n].copy(), F[:n].copy()
+    if _squeeze:  # the form before issue 13: (N,) arrays for one input and one contact
+        u = u[:, 0] if kernel.nu == 1 else u
+        if kernel.nk == 1:
+            F, z = F[:, 0], None if z is None else z[:, 0]
     return CompiledRun(
         t=t[:n].copy(),
-        x=y[:n, :4].copy(),
-        z=y[:n, 4].copy() if code == FRICTION_MODELS["lugre"] else None,
-        u=u[:n].copy(),
-        F=F[:n].copy(),
+        x=y[:n, :nx].copy(),
+        z=z,
+        u=u,
+        F=F,
+        mode=mode[:n].copy(),
         status=STATUSES.get(status, f"status {status}"),
         time_of_fall=t_end if status == 1 else None,
         t_end=t_end,
@@ -582,4 +866,7 @@ def run_compiled(
         n_switches=counts[3],
         n_dense=counts[4],
         method=method,
+        state_names=kernel.state_names,
+        input_names=kernel.input_names,
+        contact_names=kernel.contact_names,
     )

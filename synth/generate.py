@@ -5,9 +5,10 @@ For a :class:`~synth.specs.ControllerSpec` called ``NAME``:
 - ``NAME.c``, ``NAME.h``: ``void NAME(const double *x, double *u)`` (:mod:`synth.emit.c`);
 - ``NAME.casadi``: CasADi Function ``NAME(x) -> u``; ``NAME_value.casadi``: ``(x) -> V``;
 - ``NAME.coefficients.json``: the series as data (see :func:`coefficients_document`);
-- ``NAME_closed_loop.c``, ``NAME_closed_loop.h``, for a plant with a cart-ground contact: the
-  closed-loop simulation kernel (plant, friction, controller, integrators;
-  :mod:`synth.emit.closed_loop`).
+- ``NAME_closed_loop.c``, ``NAME_closed_loop.h``, for every plant the kernel accepts (forces
+  affine in the dynamics, at most 8 contacts, a failure predicate of relations): the closed-loop
+  simulation kernel (plant, friction per contact, controller, integrators; the fixed C of
+  ``synth/kernel/`` amalgamated with the plant part, :mod:`synth.emit.closed_loop`).
 
 For a :class:`~synth.specs.DynamicsSpec` called ``NAME``: ``NAME.c``, ``NAME.h`` and
 ``NAME.casadi`` with ``(x, u, p) -> xdot``. Every folder also gets ``README.md`` (the laws as
@@ -288,17 +289,6 @@ def _no_kernel_note(name: str, reason: str | None) -> list[str]:
     return [f"- {lines[0]}", *(f"  {line}" for line in lines[1:])]
 
 
-def _kernel_refusal(plant) -> str:
-    """Why the kernel emitter does not support ``plant`` (the message of its ValueError)."""
-    from synth.emit.closed_loop import kernel_indices, simulated_plant
-
-    try:
-        kernel_indices(simulated_plant(plant))
-    except ValueError as exc:
-        return str(exc)
-    return "the kernel emitter does not support this plant"
-
-
 def build_files(specs) -> dict[str, bytes]:
     """File name -> bytes of the whole output folder for ``specs`` (nothing is written)."""
     from synth.emit.c import contact_dynamics_c, controller_c, dynamics_c
@@ -311,7 +301,7 @@ def build_files(specs) -> dict[str, bytes]:
     from synth.emit.closed_loop import (
         closed_loop_c,
         closed_loop_name,
-        has_contact,
+        kernel_refusal,
         plant_sources,
         simulated_plant,
     )
@@ -353,7 +343,8 @@ def build_files(specs) -> dict[str, bytes]:
             put(f"{name}.coefficients.json", _json(doc))
             entries.append(("controller", name, doc))
             design = load_plant(spec.plant)
-            if has_contact(design):
+            refusal = kernel_refusal(design)
+            if refusal is None:
                 plant = simulated_plant(design)
                 if plant.name not in loop_plants:
                     loop_plants[plant.name] = plant_sources(plant)
@@ -363,7 +354,7 @@ def build_files(specs) -> dict[str, bytes]:
                 put(f"{closed_loop_name(name)}.c", loop_c.encode())
                 put(f"{closed_loop_name(name)}.h", loop_h.encode())
             else:
-                no_kernel[name] = _kernel_refusal(design)
+                no_kernel[name] = refusal
         put(f"{name}.c", c.encode())
         put(f"{name}.h", h.encode())
     names = [*sorted(files), "README.md", FOLDER_MARKER, MANIFEST]

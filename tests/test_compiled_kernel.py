@@ -274,8 +274,14 @@ def test_bad_input_is_a_clear_error():
         run_compiled("lqr", "lugre", x0, 1.0, method="dop54")
     with pytest.raises(ValueError, match=r"rtol must be in \[1e-14, 0.01\]"):
         run_compiled("lqr", "lugre", x0, 1.0, method="dop853", rtol=-1.0)
-    with pytest.raises(ValueError, match="no Dahl"):
-        run_compiled("lqr", "dahl", x0, 1.0)
+    with pytest.raises(ValueError, match="unknown contact arm; expected cart"):
+        run_compiled("lqr", x0, t_final=1.0, friction={"arm": "lugre"})
+    with pytest.raises(ValueError, match="x0 must have 4 entries"):
+        run_compiled("lqr", [0.0, 0.1], t_final=1.0)
+    with pytest.raises(ValueError, match="unknown parameter M3"):
+        run_compiled("lqr", x0, t_final=1.0, parameters={"M3": 1.0})
+    with pytest.raises(ValueError, match="contact cart: friction model 'classic' has no parameter"):
+        run_compiled("lqr", x0, t_final=1.0, friction={"cart": ("classic", {"sigma0": 1.0})})
     with pytest.raises(ValueError, match="smoothed"):
         run_compiled("lqr", from_name("classic").smoothed(1e-3), x0, 1.0)
     with pytest.raises(CompiledError, match="no closed-loop kernel"):

@@ -105,27 +105,28 @@ def _renamed(plant, name, **changes):
 
 
 def test_the_closed_loop_kernel_reads_the_contact_from_the_plant_not_its_name():
-    from synth.emit.closed_loop import has_contact, kernel_indices
+    """Any plant whose contact forces enter its dynamics affinely gets a kernel (issue 13):
+    renamed, without contacts, or with a force entering other than as u - F; a force entering
+    nonlinearly is refused with one line."""
+    from synth.emit.closed_loop import kernel_refusal
 
     own = _renamed(sipc(), "my_cart_pendulum")
-    assert has_contact(own)
-    assert kernel_indices(own) == (0, 2, 1)  # X, Xdot (the slider), theta (the failure angle)
+    assert kernel_refusal(own) is None
     (F,) = own.contact_forces
     with pytest.raises(PlantError, match="neither states"):
         _renamed(sipc(), "sipc", contacts=())  # F undeclared: an unknown symbol
     frictionless = Plant(own.states, own.inputs, own.rhs, own.parameters, name="sipc")
-    assert not has_contact(frictionless)
-    # a force that does not enter as u - F is refused by the kernel
+    assert kernel_refusal(frictionless) is None
     theta = own.states[1]
-    twisted = Plant(
-        own.states,
-        own.inputs,
-        own.full_rhs + sp.Matrix([0, 0, 0, F * theta]),
-        own.parameters,
-        contacts=own.contacts,
-        failure=own.failure,
-    )
-    assert not has_contact(twisted)
+
+    def with_extra(term):
+        return Plant(
+            own.states, own.inputs, own.full_rhs + sp.Matrix([0, 0, 0, term]), own.parameters,
+            contacts=own.contacts, failure=own.failure,
+        )  # fmt: skip
+
+    assert kernel_refusal(with_extra(F * theta)) is None  # affine in F: the kernel takes it
+    assert "do not enter affinely" in kernel_refusal(with_extra(F**2))
 
 
 def test_viscous_design_is_simulated_on_the_frictionless_plant():

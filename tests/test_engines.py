@@ -12,6 +12,7 @@ import pytest
 
 from sim import metrics
 from sim.cli import main
+from sim.friction import from_name
 from sim.simulate import simulate
 
 pytestmark = pytest.mark.skipif(shutil.which("cc") is None, reason="no C compiler (cc)")
@@ -63,8 +64,11 @@ def test_auto_picks_compiled_when_supported_and_records_fallbacks():
     zoh = simulate("lqr", "lugre", (0.0, 0.1, 0.0, 0.0), 0.2, sample_time=0.01)
     assert zoh.config["solver"]["engine"] == "reference"
     assert "sampled-data" in zoh.config["solver"]["engine_fallback"]
-    dahl = simulate("lqr", "dahl", (0.0, 0.1, 0.0, 0.0), 0.2)
-    assert dahl.config["solver"]["engine"] == "reference"
+    smoothed = simulate("lqr", from_name("classic").smoothed(1e-3), (0.0, 0.1, 0.0, 0.0), 0.2)
+    assert smoothed.config["solver"]["engine"] == "reference"
+    assert "smoothed" in smoothed.config["solver"]["engine_fallback"]
+    dahl = simulate("lqr", "dahl", (0.0, 0.1, 0.0, 0.0), 0.2)  # every model runs compiled
+    assert dahl.config["solver"]["engine"] == "compiled"
 
 
 def test_compiled_engine_refuses_what_it_cannot_run():

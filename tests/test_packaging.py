@@ -46,6 +46,8 @@ def test_installed_package_runs_sim_from_any_folder_without_the_repository(tmp_p
     shipped = {p.name for p in (target / "hjb_synth_generated").iterdir() if p.is_file()}
     assert shipped >= {p.name for p in (ROOT / "generated").iterdir() if p.is_file()}
     assert not (target / "generated").exists()
+    kernel = {p.name for p in (target / "synth" / "kernel").iterdir()}  # the fixed C
+    assert kernel >= {p.name for p in (ROOT / "synth" / "kernel").iterdir()}
     shutil.rmtree(source)  # nothing may read the sources any more
     elsewhere = tmp_path / "elsewhere"
     elsewhere.mkdir()

@@ -1,32 +1,34 @@
-"""C99 closed-loop kernel: plant + friction + controller + disturbance + integrator, one file.
+"""C99 closed-loop kernel: the plant part emitted, the fixed part amalgamated, one file.
 
-For a controller ``NAME`` on a plant with a cart-ground contact (the SIPC), emits
-``NAME_closed_loop.c`` and ``NAME_closed_loop.h``: a self-contained translation unit (it
-includes only ``<math.h>``, ``<stddef.h>``, ``<string.h>`` and its own header) holding
+The fixed part of every kernel (integrators, event location, the stick-slip automaton per
+contact, the friction models, output, the init/step/simulate/linearize interface) is real C in
+``synth/kernel/`` (:data:`KERNEL_SOURCES`): ``kernel.h``, ``kernel.c``, ``friction.h``,
+``integrators.h``. Only the plant part is generated here (:func:`plant_part`):
 
-- the plant dynamics of :func:`synth.emit.c.dynamics_c` and the feedback law of
-  :func:`synth.emit.c.controller_c`, emitted again as ``static`` functions;
-- the friction models of ``sim/friction.py`` (none, classic eq. (2), exponential eq. (3),
-  LuGre eqs. (4)-(6)) with their parameters as inputs;
-- fixed-step RK4 and adaptive Dormand-Prince 5(4) (DOPRI5) and 8(5,3) (DOP853, Hairer's
-  coefficients, :data:`_DOP853_A`) with dense output;
-- true stick-slip for the static models, with the mode rules of ``sim/stick_slip.py``;
-- a whole-run function (``NAME_closed_loop_simulate``) and an embedded stepping interface
-  (``NAME_closed_loop_init`` / ``NAME_closed_loop_step``).
+- ``kernel_dims.h``: the dimensions (states, inputs, parameters, contacts, a failure predicate);
+- ``kernel_plant.c``: the dynamics ``f(x, u, p, F)`` from the plant's ``full_rhs`` (the contact
+  forces as arguments) and its Jacobians, the feedback law and its gradient, the failure
+  predicate as an event function ``g(x)``, and the tables of names and contacts.
 
-The integration and stick-slip methods are documented in the emitted header. The text is a
-template (:data:`TEMPLATE_C`, :data:`TEMPLATE_H`) plus the two generated functions, so its bytes
-depend only on the controller, the plant and the versions.
+For a controller ``NAME``, :func:`closed_loop_c` amalgamates both into one self-contained
+translation unit ``NAME_closed_loop.c`` / ``.h`` (it includes only ``<math.h>``,
+``<stddef.h>``, ``<string.h>`` and its own header), every public ``kernel_...`` and
+``KERNEL_...`` renamed ``NAME_closed_loop_...`` and ``NAME_CLOSED_LOOP_...``. The fixed sources
+also compile as they are against a plant part written beside them (``tests/test_kernel_sources.py``).
+Its bytes depend only on the controller, the plant and the versions.
 """
 
 from __future__ import annotations
 
 import re
+from pathlib import Path
 
 import numpy as np
 import sympy as sp
+from sympy.printing.c import C99CodePrinter
 
 from synth import polynomials as poly
+from synth.emit.base import c_identifiers, float_literal
 from synth.emit.c import (
     _comment,
     _provenance_lines,
@@ -37,21 +39,35 @@ from synth.emit.c import (
     polynomial_map_body,
 )
 
-__all__ = ["closed_loop_c", "closed_loop_name", "has_contact", "kernel_indices", "simulated_plant"]
+__all__ = [
+    "KERNEL_DIR",
+    "KERNEL_SOURCES",
+    "MAX_CONTACTS",
+    "KernelError",
+    "closed_loop_c",
+    "closed_loop_name",
+    "failure_c",
+    "kernel_refusal",
+    "plant_part",
+    "simulated_plant",
+]
 
-#: Parameters of the simulated plant, in the order of the kernel's ``p[4]`` (and of
-#: ``sim.compiled``): the template is the cart-pendulum of eq. (1).
-KERNEL_PARAMETERS = ("M1", "M2", "l", "g")
+#: The fixed C of the kernel (package data).
+KERNEL_DIR = Path(__file__).resolve().parents[1] / "kernel"
+#: Its files, in the order they are amalgamated (kernel.c includes the other two).
+KERNEL_SOURCES = ("kernel.h", "kernel.c", "friction.h", "integrators.h")
+#: Most contacts of a kernel: the holding forces of the stuck contacts are a dense k x k solve
+#: in every right-hand side.
+MAX_CONTACTS = 8
 
 
-def has_contact(plant) -> bool:
-    """True if a closed-loop kernel can be emitted for controllers designed on ``plant``: it
-    declares one contact of the kernel's form (:func:`kernel_indices`)."""
-    try:
-        kernel_indices(simulated_plant(plant))
-    except ValueError:
-        return False
-    return True
+class KernelError(ValueError):
+    """A plant the kernel cannot simulate (one line saying why)."""
+
+
+def closed_loop_name(controller_name: str) -> str:
+    """File stem and C prefix of a controller's kernel: ``NAME_closed_loop``."""
+    return f"{controller_name}_closed_loop"
 
 
 def simulated_plant(plant):
@@ -80,62 +96,115 @@ def simulated_plant(plant):
     )
 
 
-def kernel_indices(plant) -> tuple[int, int, int]:
-    """``(ix, iv, ith)``: the states the kernel's template treats as the slider position, the
-    slider velocity and the failure angle, read from the plant's declared facts.
-
-    The template is that of a cart-pendulum: 4 states, 1 input ``u``, parameters
-    :data:`KERNEL_PARAMETERS`, one contact whose velocity ``v`` is the derivative of a state
-    (``x_ix' = v``) and whose force ``F`` enters as ``u - F``, and the failure predicate
-    ``|x_ith| > pi/2``. Anything else is a ValueError.
-    """
-    if plant.n != 4 or plant.m != 1 or plant.parameter_names != KERNEL_PARAMETERS:
-        raise ValueError(
-            "closed-loop kernel: expected a cart-pendulum (4 states, 1 input, M1 M2 l g)"
-        )
-    if len(plant.contacts) != 1:
-        raise ValueError(f"plant {plant.name!r} declares {len(plant.contacts)} contacts, not 1")
-    (contact,) = plant.contacts
-    iv = plant.states.index(contact.velocity)
-    positions = [i for i, e in enumerate(plant.rhs) if e == contact.velocity]
-    if len(positions) != 1:
-        raise ValueError(f"contact {contact.name}: no state has {contact.velocity} as its rate")
-    ith = [i for i, s in enumerate(plant.states) if plant.failure == (abs(s) > sp.pi / 2)]
-    if len(ith) != 1:
-        raise ValueError(f"plant {plant.name!r}: the kernel needs the failure |angle| > pi/2")
-    (u,) = plant.inputs
-    if not _enters_as_input_minus_force(plant.full_rhs, u, contact.force):
-        raise ValueError(f"contact {contact.name}: {contact.force} does not enter as {u} - F")
-    return positions[0], iv, ith[0]
+# ------------------------------------------------------------------------ failure predicate
 
 
-def _enters_as_input_minus_force(rhs, u, F) -> bool:
-    """``f(x, u, F) = f(x, u - F, 0)``, checked at a few random points (the expressions need
-    not be simplified alike)."""
-    symbols = sorted(rhs.free_symbols - {u, F}, key=str)
-    lhs = sp.lambdify([symbols, u, F], list(rhs))
+def _event_expression(condition):
+    """``g`` with ``g >= 0`` exactly where ``condition`` holds (up to its boundary): ``a > b``
+    and ``a >= b`` give ``a - b``, ``a < b`` and ``a <= b`` give ``b - a``; ``Or`` the max and
+    ``And`` the min of their parts."""
+    if isinstance(condition, sp.Or):
+        return sp.Max(*(_event_expression(a) for a in condition.args))
+    if isinstance(condition, sp.And):
+        return sp.Min(*(_event_expression(a) for a in condition.args))
+    if isinstance(condition, sp.StrictGreaterThan | sp.GreaterThan):
+        return condition.lhs - condition.rhs
+    if isinstance(condition, sp.StrictLessThan | sp.LessThan):
+        return condition.rhs - condition.lhs
+    raise KernelError(
+        f"failure predicate {condition}: the kernel takes <, <=, >, >= and their And / Or"
+    )
+
+
+def failure_c(plant) -> str:
+    """``static double failure_value(const double *x)``: the plant's failure predicate as an
+    event function (:func:`_event_expression`), or an empty string without one."""
+    if plant.failure is None:
+        return ""
+    g = _event_expression(plant.failure)
+    idents = dict(zip(plant.states, c_identifiers(plant.state_names), strict=True))
+    plain = {s: sp.Symbol(idents[s]) for s in plant.states}
+    expr = g.xreplace(plain)
+    used = [s for s in plant.states if plain[s] in expr.free_symbols]
+    lines = [
+        f"/* failure_value: g(x) >= 0 where the failure predicate {_comment(str(plant.failure))}",
+        " * holds (the event function the kernel locates). */",
+        "static double failure_value(const double *x)",
+        "{",
+        *(f"    const double {idents[s]} = x[{plant.states.index(s)}];" for s in used),
+        f"    return {C99CodePrinter().doprint(expr)};",
+        "}",
+    ]
+    if not used:
+        lines.insert(4, "    (void)x;")
+    return "\n".join(lines)
+
+
+# ------------------------------------------------------------------------------ plant part
+
+
+def _kernel_plant(plant):
+    """``plant`` with its contact forces as extra inputs: ``f(x, [u, F], p)`` is ``full_rhs``,
+    so :func:`synth.emit.c.dynamics_c` prints it with ``uf = [u, F]``."""
+    from synth.plant import Plant
+
+    forces = list(plant.contact_forces)
+    return Plant(
+        plant.states,
+        list(plant.inputs) + forces,
+        plant.full_rhs,
+        parameters=plant.parameters,
+        name=plant.name,
+        units=plant.units,
+    )
+
+
+def _check_affine(plant) -> None:
+    """KernelError unless ``full_rhs`` is affine in the contact forces (``f(x, u, F) =
+    f(x, u, 0) + C F``, checked at a few random points: the expressions need not simplify)."""
+    forces = list(plant.contact_forces)
+    if not forces:
+        return
+    symbols = sorted(plant.full_rhs.free_symbols - set(forces), key=str)
+    f = sp.lambdify([symbols, forces], list(plant.full_rhs))
     rng = np.random.default_rng(0)
+    k = len(forces)
     for _ in range(3):
         point = list(rng.uniform(0.2, 0.9, len(symbols)))
-        a, b = rng.uniform(-1.0, 1.0, 2)
-        got, want = np.array(lhs(point, a, b)), np.array(lhs(point, a - b, 0.0))
-        if not np.allclose(got, want, rtol=1e-9, atol=1e-12):
-            return False
-    return True
+        F = rng.uniform(-1.0, 1.0, k)
+        f0 = np.array(f(point, [0.0] * k), dtype=float)
+        linear = f0.copy()
+        for j in range(k):
+            unit = [0.0] * k
+            unit[j] = 1.0
+            linear += F[j] * (np.array(f(point, unit), dtype=float) - f0)
+        if not np.allclose(np.array(f(point, list(F)), dtype=float), linear, 1e-9, 1e-12):
+            raise KernelError(f"plant {plant.name}: the contact forces do not enter affinely")
 
 
-def closed_loop_name(controller_name: str) -> str:
-    """File stem and C prefix of a controller's kernel: ``NAME_closed_loop``."""
-    return f"{controller_name}_closed_loop"
+def kernel_refusal(plant) -> str | None:
+    """Why no closed-loop kernel can be emitted for controllers on ``plant``, or None."""
+    try:
+        _check_plant(simulated_plant(plant))
+    except KernelError as exc:
+        return str(exc)
+    return None
+
+
+def _check_plant(plant) -> None:
+    if len(plant.contacts) > MAX_CONTACTS:
+        raise KernelError(
+            f"plant {plant.name}: {len(plant.contacts)} contacts, the kernel takes at most "
+            f"{MAX_CONTACTS}"
+        )
+    _check_affine(plant)
+    if plant.failure is not None:
+        _event_expression(plant.failure)
 
 
 def _static_body(source: str, name: str, new_name: str) -> str:
     """A generated C file as a static function ``new_name``: includes dropped."""
-    out = []
-    for line in source.splitlines():
-        if line.startswith("#include"):
-            continue
-        out.append(line)
+    out = [line for line in source.splitlines() if not line.startswith("#include")]
     text = "\n".join(out).strip("\n")
     text = text.replace(f"\nvoid {name}(", f"\nstatic void {new_name}(")
     text = text.replace(f"/* {name}:", f"/* {new_name}, as generated for {name}:", 1)
@@ -165,1640 +234,197 @@ def _law_gradient_c(controller) -> str:
     return "\n".join(lines)
 
 
-def plant_sources(plant) -> tuple[str, str]:
-    """C of ``plant``'s dynamics and Jacobians as a closed-loop kernel embeds them (the same for
-    every controller on ``plant``: emit once per build, pass to :func:`closed_loop_c`)."""
-    return (
-        dynamics_c(plant, f"{plant.name}_dynamics")[0],
-        dynamics_jacobian_c(plant, f"{plant.name}_dynamics_jacobian")[0],
+def _c_string(text: str) -> str:
+    return '"' + text.replace("\\", "\\\\").replace('"', '\\"') + '"'
+
+
+def _string_table(name: str, size: str, values) -> str:
+    items = ", ".join(_c_string(v) for v in values) or '""'
+    return f"const char *const {name}[{size}] = {{{items}}};"
+
+
+def _sign(symbol) -> int:
+    """1 if the parameter is declared positive, 2 if nonnegative, 0 otherwise."""
+    if symbol.is_positive:
+        return 1
+    if symbol.is_nonnegative:
+        return 2
+    return 0
+
+
+def _position_index(plant, velocity) -> int:
+    """The state whose rate is the contact's velocity (a slider's position), or -1."""
+    rows = [i for i, e in enumerate(plant.rhs) if e == velocity]
+    return rows[0] if len(rows) == 1 else -1
+
+
+def _tables_c(plant) -> str:
+    params = list(plant.parameters)
+    lines = [
+        "/* The plant's facts: names in its order, parameter defaults and signs, contacts. */",
+        _string_table("kernel_state_names", "KERNEL_NX", plant.state_names),
+        _string_table("kernel_input_names", "KERNEL_NU", plant.input_names),
+        _string_table("kernel_parameter_names", "KERNEL_NP_ARRAY", plant.parameter_names),
+        "const double kernel_parameter_defaults[KERNEL_NP_ARRAY] = {"
+        + (", ".join(float_literal(plant.parameters[s]) for s in params) or "0.0")
+        + "};",
+        "/* 1: the parameter must be > 0, 2: >= 0, 0: any finite value (its sympy assumptions) */",
+        "static const int PARAMETER_SIGN[KERNEL_NP_ARRAY] = {"
+        + (", ".join(str(_sign(s)) for s in params) or "0")
+        + "};",
+        "const kernel_contact_t kernel_contacts[KERNEL_NK_ARRAY] = {",
+    ]
+    for c in plant.contacts:
+        declared = " ".join(f"{k}={float_literal(v)}" for k, v in c.parameters.items())
+        iv = plant.states.index(c.velocity)
+        ix = _position_index(plant, c.velocity)
+        lines.append(f"    {{{_c_string(c.name)}, {iv}, {ix}, {_c_string(declared)}}},")
+    if not plant.contacts:
+        lines.append('    {"", -1, -1, ""},')
+    lines.append("};")
+    return "\n".join(lines)
+
+
+def plant_part(controller, plant, controller_name: str, *, law_c: str | None = None,
+               plant_c=None) -> tuple[str, str]:  # fmt: skip
+    """``(kernel_dims.h, kernel_plant.c)``: the generated part of the kernel of ``controller``
+    on ``plant`` (the simulated plant, :func:`simulated_plant`). ``law_c``: the controller's C
+    (``controller_c(controller, controller_name)[0]``) and ``plant_c``: :func:`plant_sources`
+    of ``plant``, if the caller has them already.
+
+    Raises
+    ------
+    KernelError
+        A plant the kernel cannot simulate (:func:`kernel_refusal`), or a controller designed
+        for other states or inputs.
+    """
+    _check_plant(plant)
+    if controller.state_names != plant.state_names or controller.input_names != plant.input_names:
+        raise KernelError(
+            f"controller {controller_name} is not designed for the states and inputs of "
+            f"plant {plant.name}"
+        )
+    dyn_src, jac_src = plant_sources(plant) if plant_c is None else plant_c
+    law_src = controller_c(controller, controller_name)[0] if law_c is None else law_c
+    names = lambda items: ", ".join(items) or "none"  # noqa: E731
+    dims = "\n".join(
+        [
+            f"/* kernel_dims.h: the dimensions of plant {plant.name} (generated). */",
+            f"#define KERNEL_NX {plant.n} /* states: {names(plant.state_names)} */",
+            f"#define KERNEL_NU {plant.m} /* inputs: {names(plant.input_names)} */",
+            f"#define KERNEL_NP {len(plant.parameters)} /* parameters: "
+            f"{names(plant.parameter_names)} */",
+            f"#define KERNEL_NK {len(plant.contacts)} /* contacts: "
+            f"{names([c.name for c in plant.contacts])} */",
+            f"#define KERNEL_HAS_FAILURE {int(plant.failure is not None)} /* failure predicate: "
+            f"{_comment(str(plant.failure))} */",
+            "",
+        ]
     )
+    dynamics, jacobian = f"{plant.name}_dynamics", f"{plant.name}_dynamics_jacobian"
+    parts = [
+        f"/* kernel_plant.c: the plant part of the kernel of {controller_name} on {plant.name}"
+        " (generated):",
+        " * uf = [u, F]: the inputs, then the contact forces "
+        + "["
+        + ", ".join(str(f) for f in plant.contact_forces)
+        + "]. */",
+        "",
+        _static_body(dyn_src, dynamics, "plant_dynamics").rstrip("\n"),
+        "",
+        _static_body(jac_src, jacobian, "plant_jacobian").rstrip("\n"),
+        "",
+        _static_body(law_src, controller_name, "feedback_law").rstrip("\n"),
+        "",
+        _law_gradient_c(controller),
+        "",
+    ]
+    failure = failure_c(plant)
+    if failure:
+        parts += [failure, ""]
+    parts += [_tables_c(plant), ""]
+    return dims, "\n".join(parts)
+
+
+def plant_sources(plant) -> tuple[str, str]:
+    """C of ``plant``'s dynamics ``f(x, [u, F], p)`` and its Jacobians as a closed-loop kernel
+    embeds them (the same for every controller on ``plant``: emit once per build, pass to
+    :func:`closed_loop_c`)."""
+    kernel_plant = _kernel_plant(plant)
+    return (
+        dynamics_c(kernel_plant, f"{plant.name}_dynamics")[0],
+        dynamics_jacobian_c(kernel_plant, f"{plant.name}_dynamics_jacobian")[0],
+    )
+
+
+# ---------------------------------------------------------------------------- amalgamation
+
+
+def _fixed(name: str) -> str:
+    return (KERNEL_DIR / name).read_text()
+
+
+def _inline(text: str, files: dict[str, str]) -> str:
+    """``text`` with each ``#include "F"`` of ``files`` replaced by ``files[F]``, recursively
+    (an include named with None is dropped)."""
+
+    def include(match):
+        name = match.group(1)
+        if name not in files:
+            return match.group(0)
+        body = files[name]
+        return "" if body is None else _inline(body, files).rstrip("\n")
+
+    return re.sub(r'^#include "([^"]+)"$', include, text, flags=re.MULTILINE)
+
+
+def _rename(text: str, name: str) -> str:
+    """The public ``kernel_...`` / ``KERNEL_...`` names as ``NAME_...`` / ``UPPER_...`` (file
+    names in comments kept)."""
+    text = re.sub(r"\bkernel_(?!dims\.h|plant\.c)", f"{name}_", text)
+    return re.sub(r"\bKERNEL_", f"{name.upper()}_", text)
 
 
 def closed_loop_c(
     controller, plant, controller_name: str, *, law_c: str | None = None, plant_c=None
 ) -> tuple[str, str]:
-    """C source and header of the closed-loop kernel of ``controller`` on ``plant``.
-
-    ``plant`` is the simulated plant (:func:`simulated_plant` of the design plant), of the
-    form :func:`kernel_indices` describes; its contact force enters as ``u - F``. ``law_c``: the
-    controller's C (``controller_c(controller, controller_name)[0]``) and ``plant_c``:
-    :func:`plant_sources` of ``plant``, if the caller has them already.
-    """
-    ix, iv, ith = kernel_indices(plant)
-    if controller.state_names != plant.state_names or controller.input_names != plant.input_names:
-        raise ValueError(
-            f"controller {controller_name} is not designed for the states and inputs of "
-            f"plant {plant.name}"
-        )
+    """C source and header of the amalgamated closed-loop kernel of ``controller`` on
+    ``plant`` (:func:`plant_part` and the fixed sources, :data:`KERNEL_SOURCES`)."""
+    dims, plant_c_text = plant_part(controller, plant, controller_name, law_c=law_c,
+                                    plant_c=plant_c)  # fmt: skip
     name = closed_loop_name(controller_name)
-    dynamics_name = f"{plant.name}_dynamics"
-    jacobian_name = f"{plant.name}_dynamics_jacobian"
-    dyn_src, jac_src = plant_sources(plant) if plant_c is None else plant_c
-    law_src = controller_c(controller, controller_name)[0] if law_c is None else law_c
     params = ", ".join(f"{k} = {v!r}" for k, v in controller.parameters.items())
+    contacts = ", ".join(
+        f"{c.name} (v = {c.velocity}, force {c.force})" for c in plant.contacts
+    )  # fmt: skip
     provenance = [
-        ("generator", "synth.emit.closed_loop.closed_loop_c"),
+        ("generator", "synth.emit.closed_loop.closed_loop_c (fixed part: synth/kernel/)"),
         ("versions", _version_line()),
         ("controller", f"{controller_name} (degree {controller.degree}, {controller.method})"),
         ("design plant", f"{controller.plant_name} ({params})"),
-        ("plant", f"{plant.name}, eq. (1), friction F entering as u - F on the cart"),
-        ("states", "y = [" + ", ".join(plant.state_names) + ", z]"),
+        ("plant", f"{plant.name}: xdot = f(x, u, p, F) (its full_rhs)"),
+        ("states", "y = [" + ", ".join(plant.state_names) + "], then z per contact"),
+        ("contacts", contacts or "none"),
+        ("failure", str(plant.failure) if plant.failure is not None else "none"),
     ]
-    upper = name.upper()
-    subs = {
-        "@NAME@": name,
-        "@UPPER@": upper,
-        "@PROVENANCE@": "\n".join(_provenance_lines(provenance)),
-        "@PLANT@": _static_body(dyn_src, dynamics_name, "plant_dynamics").rstrip("\n"),
-        "@LAW@": _static_body(law_src, controller_name, "feedback_law").rstrip("\n"),
-        "@PLANT_JACOBIAN@": _static_body(jac_src, jacobian_name, "plant_jacobian").rstrip("\n"),
-        "@LAW_GRADIENT@": _law_gradient_c(controller),
-        "@IX@": str(ix),
-        "@IV@": str(iv),
-        "@ITH@": str(ith),
-        "@CONTROLLER@": _comment(controller_name),
-        "@DOP853@": _dop853_c(),
-    }
-    c, h = TEMPLATE_C, TEMPLATE_H
-    for key, value in subs.items():
-        c = c.replace(key, value)
-        h = h.replace(key, value)
-    return c, h
-
-
-# -------------------------------------------------------------------------------- DOP853
-
-#: Hairer's DOP853 coefficients (E. Hairer, G. Wanner, dop853.f / dop853.c, 2004 version; the
-#: decimal strings are those of scipy.integrate._ivp.dop853_coefficients, transcribed from it).
-#: Stages are numbered from 1 as in Hairer's code: stages 1..12 make the step, the solution is
-#: y1 = y + h sum(b_j k_j) (row 13 of A), k13 = f(y1) (FSAL), stages 14..16 serve only the
-#: dense output. _DOP853_A[i] = {j: a_ij}.
-_DOP853_A = {
-    2: {1: "5.26001519587677318785587544488e-2"},
-    3: {1: "1.97250569845378994544595329183e-2", 2: "5.91751709536136983633785987549e-2"},
-    4: {1: "2.95875854768068491816892993775e-2", 3: "8.87627564304205475450678981324e-2"},
-    5: {
-        1: "2.41365134159266685502369798665e-1",
-        3: "-8.84549479328286085344864962717e-1",
-        4: "9.24834003261792003115737966543e-1",
-    },
-    6: {
-        1: "3.7037037037037037037037037037e-2",
-        4: "1.70828608729473871279604482173e-1",
-        5: "1.25467687566822425016691814123e-1",
-    },
-    7: {
-        1: "3.7109375e-2",
-        4: "1.70252211019544039314978060272e-1",
-        5: "6.02165389804559606850219397283e-2",
-        6: "-1.7578125e-2",
-    },
-    8: {
-        1: "3.70920001185047927108779319836e-2",
-        4: "1.70383925712239993810214054705e-1",
-        5: "1.07262030446373284651809199168e-1",
-        6: "-1.53194377486244017527936158236e-2",
-        7: "8.27378916381402288758473766002e-3",
-    },
-    9: {
-        1: "6.24110958716075717114429577812e-1",
-        4: "-3.36089262944694129406857109825",
-        5: "-8.68219346841726006818189891453e-1",
-        6: "2.75920996994467083049415600797e1",
-        7: "2.01540675504778934086186788979e1",
-        8: "-4.34898841810699588477366255144e1",
-    },
-    10: {
-        1: "4.77662536438264365890433908527e-1",
-        4: "-2.48811461997166764192642586468",
-        5: "-5.90290826836842996371446475743e-1",
-        6: "2.12300514481811942347288949897e1",
-        7: "1.52792336328824235832596922938e1",
-        8: "-3.32882109689848629194453265587e1",
-        9: "-2.03312017085086261358222928593e-2",
-    },
-    11: {
-        1: "-9.3714243008598732571704021658e-1",
-        4: "5.18637242884406370830023853209",
-        5: "1.09143734899672957818500254654",
-        6: "-8.14978701074692612513997267357",
-        7: "-1.85200656599969598641566180701e1",
-        8: "2.27394870993505042818970056734e1",
-        9: "2.49360555267965238987089396762",
-        10: "-3.0467644718982195003823669022",
-    },
-    12: {
-        1: "2.27331014751653820792359768449",
-        4: "-1.05344954667372501984066689879e1",
-        5: "-2.00087205822486249909675718444",
-        6: "-1.79589318631187989172765950534e1",
-        7: "2.79488845294199600508499808837e1",
-        8: "-2.85899827713502369474065508674",
-        9: "-8.87285693353062954433549289258",
-        10: "1.23605671757943030647266201528e1",
-        11: "6.43392746015763530355970484046e-1",
-    },
-    13: {  # the weights b_j of the 8th-order solution
-        1: "5.42937341165687622380535766363e-2",
-        6: "4.45031289275240888144113950566",
-        7: "1.89151789931450038304281599044",
-        8: "-5.8012039600105847814672114227",
-        9: "3.1116436695781989440891606237e-1",
-        10: "-1.52160949662516078556178806805e-1",
-        11: "2.01365400804030348374776537501e-1",
-        12: "4.47106157277725905176885569043e-2",
-    },
-    14: {
-        1: "5.61675022830479523392909219681e-2",
-        7: "2.53500210216624811088794765333e-1",
-        8: "-2.46239037470802489917441475441e-1",
-        9: "-1.24191423263816360469010140626e-1",
-        10: "1.5329179827876569731206322685e-1",
-        11: "8.20105229563468988491666602057e-3",
-        12: "7.56789766054569976138603589584e-3",
-        13: "-8.298e-3",
-    },
-    15: {
-        1: "3.18346481635021405060768473261e-2",
-        6: "2.83009096723667755288322961402e-2",
-        7: "5.35419883074385676223797384372e-2",
-        8: "-5.49237485713909884646569340306e-2",
-        11: "-1.08347328697249322858509316994e-4",
-        12: "3.82571090835658412954920192323e-4",
-        13: "-3.40465008687404560802977114492e-4",
-        14: "1.41312443674632500278074618366e-1",
-    },
-    16: {
-        1: "-4.28896301583791923408573538692e-1",
-        6: "-4.69762141536116384314449447206",
-        7: "7.68342119606259904184240953878",
-        8: "4.06898981839711007970213554331",
-        9: "3.56727187455281109270669543021e-1",
-        13: "-1.39902416515901462129418009734e-3",
-        14: "2.9475147891527723389556272149",
-        15: "-9.15095847217987001081870187138",
-    },
-}
-#: 5th-order error estimator: h sum(e_j k_j) (Hairer's er1, er6..er12).
-_DOP853_E5 = {
-    1: "0.1312004499419488073250102996e-1",
-    6: "-0.1225156446376204440720569753e+1",
-    7: "-0.4957589496572501915214079952",
-    8: "0.1664377182454986536961530415e+1",
-    9: "-0.3503288487499736816886487290",
-    10: "0.3341791187130174790297318841",
-    11: "0.8192320648511571246570742613e-1",
-    12: "-0.2235530786388629525884427845e-1",
-}
-#: 3rd-order error estimator: h (sum(b_j k_j) - bhh1 k1 - bhh2 k9 - bhh3 k12).
-_DOP853_BHH = {
-    1: "0.244094488188976377952755905512",
-    9: "0.733846688281611857341361741547",
-    12: "0.220588235294117647058823529412e-1",
-}
-#: Dense output: the coefficients of rcont5..rcont8 (Hairer's d4j..d7j), over k1..k16.
-_DOP853_D = (
-    {
-        1: "-0.84289382761090128651353491142e+1",
-        6: "0.56671495351937776962531783590",
-        7: "-0.30689499459498916912797304727e+1",
-        8: "0.23846676565120698287728149680e+1",
-        9: "0.21170345824450282767155149946e+1",
-        10: "-0.87139158377797299206789907490",
-        11: "0.22404374302607882758541771650e+1",
-        12: "0.63157877876946881815570249290",
-        13: "-0.88990336451333310820698117400e-1",
-        14: "0.18148505520854727256656404962e+2",
-        15: "-0.91946323924783554000451984436e+1",
-        16: "-0.44360363875948939664310572000e+1",
-    },
-    {
-        1: "0.10427508642579134603413151009e+2",
-        6: "0.24228349177525818288430175319e+3",
-        7: "0.16520045171727028198505394887e+3",
-        8: "-0.37454675472269020279518312152e+3",
-        9: "-0.22113666853125306036270938578e+2",
-        10: "0.77334326684722638389603898808e+1",
-        11: "-0.30674084731089398182061213626e+2",
-        12: "-0.93321305264302278729567221706e+1",
-        13: "0.15697238121770843886131091075e+2",
-        14: "-0.31139403219565177677282850411e+2",
-        15: "-0.93529243588444783865713862664e+1",
-        16: "0.35816841486394083752465898540e+2",
-    },
-    {
-        1: "0.19985053242002433820987653617e+2",
-        6: "-0.38703730874935176555105901742e+3",
-        7: "-0.18917813819516756882830838328e+3",
-        8: "0.52780815920542364900561016686e+3",
-        9: "-0.11573902539959630126141871134e+2",
-        10: "0.68812326946963000169666922661e+1",
-        11: "-0.10006050966910838403183860980e+1",
-        12: "0.77771377980534432092869265740",
-        13: "-0.27782057523535084065932004339e+1",
-        14: "-0.60196695231264120758267380846e+2",
-        15: "0.84320405506677161018159903784e+2",
-        16: "0.11992291136182789328035130030e+2",
-    },
-    {
-        1: "-0.25693933462703749003312586129e+2",
-        6: "-0.15418974869023643374053993627e+3",
-        7: "-0.23152937917604549567536039109e+3",
-        8: "0.35763911791061412378285349910e+3",
-        9: "0.93405324183624310003907691704e+2",
-        10: "-0.37458323136451633156875139351e+2",
-        11: "0.10409964950896230045147246184e+3",
-        12: "0.29840293426660503123344363579e+2",
-        13: "-0.43533456590011143754432175058e+2",
-        14: "0.96324553959188282948394950600e+2",
-        15: "-0.39177261675615439165231486172e+2",
-        16: "-0.14972683625798562581422125276e+3",
-    },
-)
-
-
-def _c_sum(terms: list[str], indent: int, width: int = 96) -> str:
-    """``a + b + ...`` wrapped at ``width`` with continuation lines indented by ``indent``."""
-    lines, line = [], ""
-    for i, term in enumerate(terms):
-        piece = term if i == 0 else f" + {term}"
-        if line and len(line) + len(piece) > width - indent:
-            lines.append(line)
-            line = term if i == 0 else f"+ {term}"
-        else:
-            line += piece
-    lines.append(line)
-    return ("\n" + " " * indent).join(lines)
-
-
-def _dop853_terms(prefix: str, row: dict[int, str]) -> list[str]:
-    return [f"{prefix}_{j} * k[{j - 1}][i]" for j in sorted(row)]
-
-
-def _dop853_c() -> str:
-    """C of the DOP853 coefficients, step and dense output (unrolled, zeros skipped)."""
-    out = [
-        "/* DOP853: the explicit Runge-Kutta pair of order 8(5, 3) of Dormand & Prince, with the",
-        " * code and coefficients of Hairer (Hairer, Norsett & Wanner, Solving ODE I, 2nd ed.,",
-        " * sec. II.10, dop853.f): 12 stages and FSAL (12 right-hand sides per step), error",
-        " * err = |h| err5^2 / sqrt(ne (err5^2 + 0.01 err3^2)) from the 5th- and 3rd-order",
-        " * estimators (err5, err3: sums of squares of the scaled estimates), 7th-order dense",
-        " * output from 3 extra stages. The extra stages are computed only when a step's",
-        " * interior is needed (an output time inside it or an event to locate): dop853_dense. */",
-    ]
-    for i, row in _DOP853_A.items():
-        name = "DP8_B" if i == 13 else f"DP8_A_{i}"
-        for j in sorted(row):
-            out.append(f"static const double {name}_{j} = {row[j]};")
-    for j in sorted(_DOP853_E5):
-        out.append(f"static const double DP8_E5_{j} = {_DOP853_E5[j]};")
-    for j in sorted(_DOP853_BHH):
-        out.append(f"static const double DP8_BHH_{j} = {_DOP853_BHH[j]};")
-    for r, row in enumerate(_DOP853_D, start=4):
-        for j in sorted(row):
-            out.append(f"static const double DP8_D_{r}_{j} = {row[j]};")
-
-    def stage(i: int, y: str) -> list[str]:
-        terms = _dop853_terms(f"DP8_A_{i}", _DOP853_A[i])
-        head = f"        w[i] = {y}[i] + h * ("
-        return [
-            "    for (int i = 0; i < NY; ++i)",
-            head + _c_sum(terms, len(head)) + ");",
-            f"    closed_loop(s, q->mode, q->d, w, k[{i - 1}], NULL, NULL);",
+    banner = "\n".join(
+        [
+            f"/* {name}: closed-loop simulation kernel of controller {_comment(controller_name)}.",
+            " * Generated by hjb-synth (amalgamated from synth/kernel/ and the plant part); do",
+            " * not edit.",
+            " *",
+            *_provenance_lines(provenance),
+            " */",
+            "",
         ]
-
-    out += [
-        "",
-        "/* One DOP853 step of size h from (y, k1): y1 (8th order), k13 = ydot(y1), the dense",
-        " * output's Hermite part (the rest pending); returns the error norm. */",
-        "static double dop853_step(loop_t *s, int mode, double d, double t, const double *y,",
-        "                          const double *k1, double h, double *y1, double *k13,",
-        "                          dense_t *q)",
-        "{",
-        "    double(*k)[NY] = q->k, w[NY], b[NY];",
-        "    q->mode = mode;",
-        "    q->d = d;",
-        "    memcpy(k[0], k1, sizeof k[0]);",
-    ]
-    for i in range(2, 13):
-        out += [line.replace("q->mode, q->d", "mode, d") for line in stage(i, "y")]
-    head = "        b[i] = "
-    out += [
-        "    for (int i = 0; i < NY; ++i) {",
-        head + _c_sum(_dop853_terms("DP8_B", _DOP853_A[13]), len(head)) + ";",
-        "        y1[i] = y[i] + h * b[i];",
-        "    }",
-        "    closed_loop(s, mode, d, y1, k[12], NULL, NULL);",
-        "    memcpy(k13, k[12], sizeof k[12]);",
-        "    const int ne = n_error(s);",
-        "    double err5 = 0.0, err3 = 0.0;",
-        "    for (int i = 0; i < ne; ++i) {",
-        "        const double sk = s->atol + s->rtol * larger(fabs(y[i]), fabs(y1[i]));",
-    ]
-    head = "        const double e3 = b[i] - ("
-    out.append(head + _c_sum(_dop853_terms("DP8_BHH", _DOP853_BHH), len(head)) + ");")
-    head = "        const double e5 = "
-    out.append(head + _c_sum(_dop853_terms("DP8_E5", _DOP853_E5), len(head)) + ";")
-    out += [
-        "        err3 += (e3 / sk) * (e3 / sk);",
-        "        err5 += (e5 / sk) * (e5 / sk);",
-        "    }",
-        "    double deno = err5 + 0.01 * err3;",
-        "    if (deno <= 0.0) deno = 1.0;",
-        "    dense_hermite(q, t, h, y, y1, k[0], k[12]);",
-        "    q->degree = 7;",
-        "    q->pending = 1;",
-        "    return fabs(h) * err5 / sqrt(ne * deno);",
-        "}",
-        "",
-        "/* The 7th-order part r5..r8 of a DOP853 step's dense output: stages 14-16 from the",
-        " * step's start y = r1, then r_{m+1} = h sum_j d_mj k_j (m = 4..7). */",
-        "static void dop853_dense(loop_t *s, dense_t *q)",
-        "{",
-        "    double(*k)[NY] = q->k, w[NY];",
-        "    const double h = q->h, *y = q->r[0];",
-    ]
-    for i in (14, 15, 16):
-        out += stage(i, "y")
-    out.append("    for (int i = 0; i < NY; ++i) {")
-    for r, row in enumerate(_DOP853_D, start=4):
-        head = f"        q->r[{r}][i] = h * ("
-        out.append(head + _c_sum(_dop853_terms(f"DP8_D_{r}", row), len(head)) + ");")
-    out += [
-        "    }",
-        "    q->pending = 0;",
-        "    s->n_dense++;",
-        "}",
-    ]
-    return "\n".join(out)
-
-
-TEMPLATE_H = r"""/* @NAME@: closed-loop simulation kernel of controller @CONTROLLER@.
- * Generated by hjb-synth; do not edit.
- *
- * One compiled kernel serves a whole sweep: plant parameters, friction model and parameters,
- * disturbance pulse, actuator limit, integrator and tolerances are run-time inputs.
- *
- * State y = [X, theta, Xdot, thetadot, z] (@UPPER@_NY = 5); z is the LuGre bristle
- * deflection (m), unused and left unchanged by the other friction models.
- *
- * Closed loop:  u = sat(u(y)),  applied = u + d(t) - F,  ydot = f(y, applied, p), with
- *   f         the plant dynamics, eq. (1), parameters p = (M1, M2, l, g);
- *   sat       clip(u, -saturation, saturation), or the identity when saturation <= 0;
- *   d(t)      the disturbance pulse: amplitude for start <= t < end, else 0;
- *   F         the friction force on the cart (the cart feels u + d - F):
- *     NONE        F = 0;
- *     CLASSIC     F = Fc sign(v) + Fv v, eq. (2);
- *     EXPONENTIAL F = (Fc + (Fs - Fc) exp(-(v/vs)^2)) sign(v) + Fv v, eq. (3);
- *     LUGRE       F = sigma0 z + sigma1 zdot + Fv v, zdot = v - |v| z / g(v),
- *                 g(v) = (Fc + (Fs - Fc) exp(-(v/vs)^2)) / sigma0, eqs. (4)-(6).
- *
- * Static models (CLASSIC, EXPONENTIAL): true stick-slip, the hybrid automaton of
- * sim/stick_slip.py (after Modelica's friction element). Modes FORWARD / BACKWARD (slipping,
- * F = +-h(v) + Fv v, sign fixed by the mode) and STUCK (Xdot held at 0, Xddot = 0, F equal to
- * the force that holds the cart, F_req = u + d + a/b, where Xddot = a(y) + b(y) applied).
- * Switches happen at step level: after each accepted step the event functions are checked at
- * its end; a sign change is located on the step's dense output by the Illinois variant of
- * regula falsi (to ~1e-15 s), and the step is redone from its start to the located instant,
- * so no step straddles a switch. Slipping ends when v reaches 0 (a slip that starts from
- * rest: when v returns to 0 after it got under way); the slider is then at rest
- * (v := 0) and the next mode is STUCK iff |F_req| < limit (strict), else slipping in the
- * direction of F_req; limit = Fc (classic) or Fs (exponential). STUCK ends when F_req crosses
- * +limit (to FORWARD) or -limit (to BACKWARD): the event, not a re-decision, fixes the
- * direction. Steps never cross the pulse's breakpoints; at a breakpoint a STUCK cart is
- * re-decided under the new input. @UPPER@_CHATTER_EVENTS switches within
- * @UPPER@_CHATTER_WINDOW seconds end the run as CHATTERING.
- *
- * Integrators: RK4 (classical fixed step h, cubic Hermite dense output from the end slopes,
- * the last step of a segment shortened to end on the breakpoint) and DOPRI5 (Dormand-Prince
- * 5(4), FSAL, Hairer's PI step-size control with safety 0.9, error norm
- * sqrt(mean((e_i / (atol + rtol max(|y_i|, |y1_i|)))^2)) over the states that move (z only
- * with LuGre), Hairer's 4th-order dense output, h <= h_max) and DOP853 (Dormand-Prince
- * 8(5,3) with Hairer's coefficients, FSAL, 12 right-hand sides per step, error from the 5th-
- * and 3rd-order estimators as in dop853.f, step control of dop853.f's defaults (safety 0.9,
- * h_new / h in [0.333, 6], no PI term), the same norm, Hairer's 7th-order dense output; its
- * 3 extra right-hand sides are spent only on steps whose interior is evaluated: an output
- * time inside the step or an event to locate; with LuGre its steps are capped at h rate <= 2,
- * rate = sigma0 |v| / h(v) the bristle relaxation rate, because on the stiff bristle mode
- * the interpolant errs far more than the step ends) and RODAS4 (Hairer & Wanner's stiffly
- * accurate Rosenbrock method of order 4(3), linearly implicit with the analytic Jacobian
- * (@NAME@_linearize), 6 right-hand sides a step, step control of rodas.f's defaults (safety 0.9,
- * h_new / h in [0.2, 6]), cubic Hermite dense output: for stiff LuGre parameters, e.g.
- * sigma0 = 1e5 N/m, where the explicit methods' steps are bounded by stability). Events are
- * located on the dense output of
- * each method, so DOP853 locates them to the same ~1e-15 s bracket on a 7th-order
- * interpolant.
- * LuGre is smooth except for |v| in eq. (5), whose kink at v = 0 would cost a fixed-step
- * method its order and an adaptive one rejected steps: the mode (FORWARD / BACKWARD) fixes
- * the sign, |v| = mode v, and a velocity reversal is an event like the end of slipping
- * (located, the step redone up to it, v := 0, the sign flipped; a step that starts at v = 0
- * takes the sign of the cart's acceleration). Reversals are counted as switches, never as
- * chattering.
- * LuGre's bristle state is integrated explicitly with the rest: its rates (pre-sliding
- * eigenvalues about -88 and -1.7 1/s, sliding relaxation sigma0 |v| / h(v) about 140 1/s at
- * 0.5 m/s) bound the DOPRI5 step near 3.3 / rate, which is above its accuracy-limited step
- * at the tolerances this kernel is meant for (see docs/benchmarks.md); DOP853's steps would
- * reach its bound (about 6 / rate) and are capped at 2 / rate (above). At loose tolerances the
- * step-size control keeps the method stable at the cost of more steps.
- *
- * Status: OK, FELL (|theta| > pi/2: the crossing is located and the run ends there),
- * DIVERGED (a state non-finite or beyond the bound, default @UPPER@_BOUND, at t = 0 included),
- * CHATTERING, MAX_STEPS, STEP_TOO_SMALL, BAD_INPUT (invalid argument; nothing integrated);
- * linearize also NOT_FINITE (its right-hand side or Jacobian is not finite at y).
- */
-#ifndef @UPPER@_H
-#define @UPPER@_H
-
-#ifdef __cplusplus
-extern "C" {
-#endif
-
-#define @UPPER@_NY 5
-
-/* friction_model */
-#define @UPPER@_FRICTION_NONE 0
-#define @UPPER@_FRICTION_CLASSIC 1
-#define @UPPER@_FRICTION_EXPONENTIAL 2
-#define @UPPER@_FRICTION_LUGRE 3
-
-/* friction_p[]: a model reads only the entries it uses (Table 2 values in brackets). */
-#define @UPPER@_FP_FC 0     /* Coulomb level Fc (N) [0.431] */
-#define @UPPER@_FP_FS 1     /* static level Fs (N) [0.844] */
-#define @UPPER@_FP_VS 2     /* Stribeck velocity vs (m/s) [0.105] */
-#define @UPPER@_FP_FV 3     /* viscous coefficient Fv (N s/m) [3] */
-#define @UPPER@_FP_SIGMA0 4 /* bristle stiffness sigma0 (N/m) [121] */
-#define @UPPER@_FP_SIGMA1 5 /* bristle damping sigma1 (N s/m) [70] */
-#define @UPPER@_N_FP 6
-
-/* method */
-#define @UPPER@_RK4 0
-#define @UPPER@_DOPRI5 1
-#define @UPPER@_DOP853 2
-#define @UPPER@_RODAS4 3
-
-/* mode of the cart-ground contact */
-#define @UPPER@_BACKWARD (-1)
-#define @UPPER@_STUCK 0
-#define @UPPER@_FORWARD 1
-#define @UPPER@_CONTINUOUS 2 /* NONE: no switching */
-
-/* status (return value) */
-#define @UPPER@_OK 0
-#define @UPPER@_FELL 1
-#define @UPPER@_DIVERGED 2
-#define @UPPER@_CHATTERING 3
-#define @UPPER@_MAX_STEPS 4
-#define @UPPER@_STEP_TOO_SMALL 5
-#define @UPPER@_BAD_INPUT (-1)
-#define @UPPER@_NOT_FINITE (-2) /* linearize only */
-
-/* counts[] of simulate */
-#define @UPPER@_COUNT_STEPS 0    /* accepted steps (event-truncated steps included) */
-#define @UPPER@_COUNT_REJECTED 1 /* rejected adaptive (DOPRI5, DOP853) steps */
-#define @UPPER@_COUNT_RHS 2      /* closed-loop right-hand-side evaluations */
-#define @UPPER@_COUNT_SWITCHES 3 /* stick-slip mode switches */
-#define @UPPER@_COUNT_DENSE 4    /* DOP853 steps whose 7th-order dense output was built */
-#define @UPPER@_N_COUNTS 5
-
-#define @UPPER@_CHATTER_EVENTS 20
-#define @UPPER@_CHATTER_WINDOW 1e-6
-#ifndef @UPPER@_MAX_STEPS_DEFAULT /* step budget (accepted + rejected); -D to lower it */
-#define @UPPER@_MAX_STEPS_DEFAULT 100000000L
-#endif
-#define @UPPER@_BOUND 1e6 /* default divergence threshold on max |y_i| */
-/* accepted tolerances of the adaptive methods (outside: BAD_INPUT); looser than 1e-2 the run's
- * outcome changes (LuGre: the fall time moves by 0.16 s at atol 0.1, a false DIVERGED at 1e300) */
-#define @UPPER@_RTOL_MIN 1e-14
-#define @UPPER@_RTOL_MAX 1e-2
-#define @UPPER@_ATOL_MIN 1e-16
-#define @UPPER@_ATOL_MAX 1e-2
-#define @UPPER@_MAX_GRID 1e9 /* most grid rows of simulate: t_final / out_step */
-
-/* The loop: model, integrator settings and state. Fill it with @NAME@_init; read t, y,
- * mode, u, F, status, t_fall and the counters; do not write it otherwise. No allocation. */
-typedef struct {
-    /* model */
-    double p[4];                  /* M1, M2, l, g */
-    int friction;                 /* @UPPER@_FRICTION_* */
-    double fp[@UPPER@_N_FP];     /* friction parameters */
-    double pulse[3];              /* start, end, amplitude of d(t) */
-    double saturation;            /* actuator limit (N), <= 0: none */
-    /* integrator */
-    int method;                   /* @UPPER@_RK4, _DOPRI5, _DOP853 or _RODAS4 */
-    double rtol, atol;            /* adaptive methods' tolerances */
-    double h;                     /* RK4 step; adaptive: next step (0 before the first) */
-    double h_max;                 /* adaptive methods' largest step */
-    long max_steps;
-    double bound;                 /* DIVERGED beyond it (init: @UPPER@_BOUND; may be changed
-                                     before the first step) */
-    /* state */
-    double t;
-    double y[@UPPER@_NY];
-    int mode;                     /* @UPPER@_FORWARD, ... */
-    int status;                   /* @UPPER@_OK while running */
-    double u, F;                  /* actuator force sat(u(y)) and friction force at (t, y) */
-    double t_fall;                /* time |theta| reached pi/2 (status FELL), else -1 */
-    long n_steps, n_rejected, n_rhs, n_switches, n_dense;
-    /* internals */
-    double k1[@UPPER@_NY];       /* ydot at (t, y) in the current mode and segment */
-    double k1_d;                  /* the disturbance k1 was computed with */
-    int k1_valid;
-    double d;                     /* disturbance of the current segment */
-    double log_err_old;           /* DOPRI5 PI controller memory: log of the last accepted error */
-    double inv_vs;                /* 1 / vs */
-    int rejected_last;
-    double switch_times[@UPPER@_CHATTER_EVENTS]; /* ring buffer of the latest switches */
-} @NAME@_t;
-
-/* Prepare s for a run from y0 = [X, theta, Xdot, thetadot, z0] at t = 0.
- * plant_p: M1, M2, l, g (> 0). friction_model, friction_p: see above (friction_p may be NULL
- * for NONE). disturbance: start, end, amplitude, or NULL for none (0 <= start < end).
- * saturation: actuator limit (N), <= 0 for none. method: @UPPER@_RK4 (h: the step, > 0) or
- * @UPPER@_DOPRI5, @UPPER@_DOP853 or @UPPER@_RODAS4 (rtol in [@UPPER@_RTOL_MIN, _RTOL_MAX],
- * atol in [@UPPER@_ATOL_MIN, _ATOL_MAX]; h: the largest step, <= 0 for no limit).
- * Returns @UPPER@_OK, @UPPER@_DIVERGED if a state of y0 is beyond s->bound (@UPPER@_BOUND),
- * @UPPER@_FELL if |theta0| >= pi/2, or @UPPER@_BAD_INPUT. */
-int @NAME@_init(@NAME@_t *s, const double *y0, const double *plant_p, int friction_model,
-                const double *friction_p, const double *disturbance, double saturation,
-                int method, double rtol, double atol, double h);
-
-/* The embedded use case: advance the closed loop by dt > 0 (to s->t + dt exactly, in as
- * many internal steps as the method needs, with stick-slip switches and breakpoints).
- * Returns the status; once it is not @UPPER@_OK the loop stays where it stopped. */
-int @NAME@_step(@NAME@_t *s, double dt);
-
-/* A whole run from t = 0 to t_final (arguments as @NAME@_init; bound > 0, may be INFINITY:
- * the run is DIVERGED when a state is non-finite or max |y_i| exceeds it).
- * Output: out_step > 0 (t_final / out_step at most @UPPER@_MAX_GRID) writes rows at t = k out_step (k = 0, 1, ...) up to the end of the
- * run, from the dense output, plus a last row at t_end if the run ended between two grid
- * times; out_step <= 0 writes t = 0 and the end of every step. Row i: out_t[i],
- * out_x[NY i .. NY i + NY - 1], out_u[i] (actuator force), out_F[i] (friction force). At
- * most max_out rows are written; *n_out is the number of rows the run produced (more than
- * max_out: output truncated, the run itself complete). Any output pointer may be NULL.
- * t_end: the last time reached; y_end (NY): the state there; counts (@UPPER@_N_COUNTS) or
- * NULL. Returns the status. */
-int @NAME@_simulate(const double *y0, const double *plant_p, int friction_model,
-                    const double *friction_p, const double *disturbance, double saturation,
-                    double t_final, int method, double rtol, double atol, double h,
-                    double bound, double out_step, double *out_t, double *out_x,
-                    double *out_u, double *out_F, int max_out, int *n_out, double *t_end,
-                    double *y_end, long *counts);
-
-/* The closed loop's right-hand side ydot (NY) and Jacobian J = dydot/dy (NY x NY, row-major,
- * J[i NY + j] = dydot_i/dy_j; may be NULL) at y, in contact mode `mode` (LuGre: FORWARD or
- * BACKWARD, the sign of |v|; classic, exponential: FORWARD, BACKWARD or STUCK; NONE: any)
- * under disturbance force d; the other arguments as for init. J is analytic: the plant's
- * Jacobians differentiated by sympy, the law's gradient term by term, the friction model's
- * derivatives written out (a saturated actuator contributes none); in STUCK mode, where the
- * holding force is an implicit function of y, by central differences. This is the Jacobian
- * RODAS4 uses. Returns @UPPER@_OK, @UPPER@_BAD_INPUT, or @UPPER@_NOT_FINITE if an entry of
- * ydot or J is not finite (y too large for the model, e.g. X = 1e300). */
-int @NAME@_linearize(const double *y, const double *plant_p, int friction_model,
-                     const double *friction_p, double saturation, int mode, double d,
-                     double *ydot, double *J);
-
-#ifdef __cplusplus
-}
-#endif
-
-#endif /* @UPPER@_H */
-"""
-
-
-TEMPLATE_C = r"""/* @NAME@: closed-loop simulation kernel (see @NAME@.h for the model, the
- * methods and the interface).
- *
-@PROVENANCE@
- */
-#include "@NAME@.h"
-
-#include <math.h>
-#include <stddef.h>
-#include <string.h>
-
-#define NY @UPPER@_NY
-#define NX 4              /* plant states */
-#define IX @IX@              /* cart position X */
-#define ITH @ITH@             /* pendulum angle theta */
-#define IV @IV@              /* cart velocity Xdot: the slider */
-#define IZ 4              /* LuGre bristle deflection z */
-#define HALF_PI 1.5707963267948966
-#define DOP853_STIFF_CAP 2.0 /* largest h * (bristle relaxation rate) of a DOP853 step, LuGre */
-#define EPS 2.220446049250313e-16
-
-#define FRICTION_NONE @UPPER@_FRICTION_NONE
-#define FRICTION_CLASSIC @UPPER@_FRICTION_CLASSIC
-#define FRICTION_EXPONENTIAL @UPPER@_FRICTION_EXPONENTIAL
-#define FRICTION_LUGRE @UPPER@_FRICTION_LUGRE
-#define BACKWARD @UPPER@_BACKWARD
-#define STUCK @UPPER@_STUCK
-#define FORWARD @UPPER@_FORWARD
-#define CONTINUOUS @UPPER@_CONTINUOUS
-#define FC fp[@UPPER@_FP_FC]
-#define FS fp[@UPPER@_FP_FS]
-#define VS fp[@UPPER@_FP_VS]
-#define FV fp[@UPPER@_FP_FV]
-#define SIGMA0 fp[@UPPER@_FP_SIGMA0]
-#define SIGMA1 fp[@UPPER@_FP_SIGMA1]
-
-typedef @NAME@_t loop_t;
-
-/* max and min of the step control and error norms: fmax and fmin without their NaN rules, so
- * the compiler emits one instruction instead of a libm call (a NaN error norm is rejected
- * either way). */
-static double larger(double a, double b) { return a > b ? a : b; }
-static double smaller(double a, double b) { return a < b ? a : b; }
-
-/* ------------------------------------------------------------------ plant and controller */
-
-@PLANT@
-
-@PLANT_JACOBIAN@
-
-@LAW@
-
-@LAW_GRADIENT@
-
-/* ------------------------------------------------------------------------------ friction */
-
-/* Sliding magnitude of eqs. (3) and (6): Fc + (Fs - Fc) exp(-(v/vs)^2). */
-static double stribeck(const loop_t *s, double v)
-{
-    const double r = v * s->inv_vs;
-    return s->FC + (s->FS - s->FC) * exp(-r * r);
-}
-
-/* |F| - Fv |v| while slipping: Fc for classic, the Stribeck curve for exponential. */
-static double sliding_magnitude(const loop_t *s, double v)
-{
-    return s->friction == FRICTION_EXPONENTIAL ? stribeck(s, v) : s->FC;
-}
-
-/* Largest force a static contact holds at rest: Fc (classic), Fs (exponential). */
-static double breakaway_force(const loop_t *s)
-{
-    return s->friction == FRICTION_EXPONENTIAL ? s->FS : s->FC;
-}
-
-static int is_static(const loop_t *s)
-{
-    return s->friction == FRICTION_CLASSIC || s->friction == FRICTION_EXPONENTIAL;
-}
-
-/* ------------------------------------------------------------------------- closed loop */
-
-static double disturbance_at(const loop_t *s, double t)
-{
-    return (t >= s->pulse[0] && t < s->pulse[1]) ? s->pulse[2] : 0.0;
-}
-
-static double actuator(const loop_t *s, double u)
-{
-    if (s->saturation > 0.0) {
-        if (u > s->saturation) return s->saturation;
-        if (u < -s->saturation) return -s->saturation;
+    )
+    files = {
+        "kernel_dims.h": dims,
+        "kernel_plant.c": plant_c_text,
+        "friction.h": _fixed("friction.h"),
+        "integrators.h": _fixed("integrators.h"),
     }
-    return u;
-}
-
-/* The plant at applied force 0 and 1: f(y, applied) = f0 + applied (f1 - f0), eq. (1) being
- * affine in the force; the cart acceleration is a + b applied with a = f0[IV], b > 0. */
-static void affine_split(const loop_t *s, const double *y, double *f0, double *f1)
-{
-    const double zero = 0.0, one = 1.0;
-    plant_dynamics(y, &zero, s->p, f0);
-    plant_dynamics(y, &one, s->p, f1);
-}
-
-/* Force on the cart before friction: sat(u(y)) + d. */
-static double input_force(const loop_t *s, double d, const double *y, double *u_out)
-{
-    double command;
-    feedback_law(y, &command);
-    const double u = actuator(s, command);
-    if (u_out) *u_out = u;
-    return u + d;
-}
-
-/* F_req = u + d + a/b: the friction that keeps a cart at rest at y (y[IV] taken as 0). */
-static double sticking_force(loop_t *s, double d, const double *y)
-{
-    double at_rest[NY], f0[NX], f1[NX];
-    memcpy(at_rest, y, sizeof at_rest);
-    at_rest[IV] = 0.0;
-    const double uin = input_force(s, d, at_rest, NULL);
-    affine_split(s, at_rest, f0, f1);
-    return uin + f0[IV] / (f1[IV] - f0[IV]);
-}
-
-/* Mode of a cart at rest: STUCK iff |F_req| < limit (strict, sim/stick_slip.py _decide). */
-static int at_rest_mode(loop_t *s, double d, const double *y)
-{
-    const double f_req = sticking_force(s, d, y);
-    if (fabs(f_req) < breakaway_force(s)) return STUCK;
-    return f_req >= 0.0 ? FORWARD : BACKWARD;
-}
-
-/* Friction force on the cart in contact mode `mode` while it moves (slipping, or any LuGre
- * state), eqs. (2)-(6); *zdot: the LuGre bristle rate (0 for the other models). */
-static double friction_force(const loop_t *s, int mode, const double *y, double *zdot)
-{
-    const double v = y[IV];
-    *zdot = 0.0;
-    if (s->friction == FRICTION_LUGRE) {
-        /* |v| = mode v: the sign is fixed over a step, so the step never sees the kink of
-         * |v| at v = 0 (reversals are located as events, see integrate). Eqs. (5)-(6) with
-         * |v| z / g(v) = |v| sigma0 z / h(v), h the Stribeck curve: one division on the path
-         * from the state to its derivative. */
-        *zdot = v - mode * v * s->SIGMA0 * y[IZ] / stribeck(s, v);
-        return s->SIGMA0 * y[IZ] + s->SIGMA1 * *zdot + s->FV * v; /* eq. (4) */
-    }
-    /* Slipping: F = mode h(v) + Fv v, eqs. (2)-(3) with sign(v) fixed by the mode. */
-    return is_static(s) ? mode * sliding_magnitude(s, v) + s->FV * v : 0.0;
-}
-
-/* Closed-loop right-hand side ydot = F(y) in contact mode `mode` under disturbance d; the
- * actuator force and the friction force are returned through u_out and F_out (may be NULL). */
-static void closed_loop(loop_t *s, int mode, double d, const double *y, double *dy,
-                        double *u_out, double *F_out)
-{
-    double u, F;
-    const double uin = input_force(s, d, y, &u);
-    s->n_rhs++;
-    if (is_static(s) && mode == STUCK) {
-        /* Xddot = a + b applied = 0: applied = -a/b, F = uin + a/b. */
-        double f0[NX], f1[NX];
-        affine_split(s, y, f0, f1);
-        const double alpha = -f0[IV] / (f1[IV] - f0[IV]);
-        F = uin - alpha;
-        for (int i = 0; i < NX; ++i) dy[i] = f0[i] + alpha * (f1[i] - f0[i]);
-        dy[IX] = 0.0;
-        dy[IV] = 0.0;
-        dy[IZ] = 0.0;
-    } else {
-        double zdot;
-        F = friction_force(s, mode, y, &zdot);
-        const double applied = uin - F;
-        plant_dynamics(y, &applied, s->p, dy);
-        dy[IZ] = zdot;
-    }
-    if (u_out) *u_out = u;
-    if (F_out) *F_out = F;
-}
-
-/* Actuator and friction forces at y for an output row, as closed_loop returns them, without
- * the plant dynamics unless a stuck cart needs them for its holding force. */
-static void loop_forces(loop_t *s, int mode, double d, const double *y, double *u, double *F)
-{
-    if (is_static(s) && mode == STUCK) {
-        double dy[NY];
-        closed_loop(s, mode, d, y, dy, u, F);
-        s->n_rhs--; /* output, not integration */
-        return;
-    }
-    double zdot;
-    (void)input_force(s, d, y, u);
-    *F = friction_force(s, mode, y, &zdot);
-}
-
-/* ---------------------------------------------------------------------------- integrators */
-
-/* Dormand & Prince, "A family of embedded Runge-Kutta formulae", J. Comp. Appl. Math. 6
- * (1980); dense output of Hairer, Norsett & Wanner, Solving ODE I, sec. II.6 (DOPRI5). */
-/* Nodes c = (0, 1/5, 3/10, 4/5, 8/9, 1, 1) are not needed: within a step the closed loop is
- * autonomous (the disturbance is constant between breakpoints). */
-static const double A21 = 1.0 / 5.0;
-static const double A31 = 3.0 / 40.0, A32 = 9.0 / 40.0;
-static const double A41 = 44.0 / 45.0, A42 = -56.0 / 15.0, A43 = 32.0 / 9.0;
-static const double A51 = 19372.0 / 6561.0, A52 = -25360.0 / 2187.0, A53 = 64448.0 / 6561.0,
-                    A54 = -212.0 / 729.0;
-static const double A61 = 9017.0 / 3168.0, A62 = -355.0 / 33.0, A63 = 46732.0 / 5247.0,
-                    A64 = 49.0 / 176.0, A65 = -5103.0 / 18656.0;
-static const double A71 = 35.0 / 384.0, A73 = 500.0 / 1113.0, A74 = 125.0 / 192.0,
-                    A75 = -2187.0 / 6784.0, A76 = 11.0 / 84.0;
-static const double E1 = 71.0 / 57600.0, E3 = -71.0 / 16695.0, E4 = 71.0 / 1920.0,
-                    E5 = -17253.0 / 339200.0, E6 = 22.0 / 525.0, E7 = -1.0 / 40.0;
-static const double D1 = -12715105075.0 / 11282082432.0, D3 = 87487479700.0 / 32700410799.0,
-                    D4 = -10690763975.0 / 1880347072.0, D5 = 701980252875.0 / 199316789632.0,
-                    D6 = -1453857185.0 / 822651844.0, D7 = 69997945.0 / 29380423.0;
-
-/* Dense output on [t0, t0 + h], th1 = 1 - th (r1..r8 are r[0]..r[7]):
- *   degree 4 (RK4, DOPRI5): y(t0 + th h) = r1 + th (r2 + th1 (r3 + th (r4 + th1 r5)));
- *   degree 7 (DOP853):      ... r4 + th1 (r5 + th (r6 + th1 (r7 + th r8))) ...
- * With r5 = 0 this is the cubic Hermite interpolant of the end values and slopes (RK4).
- * A DOP853 step leaves r5..r8 pending: dense_eval computes them on first use. */
-typedef struct {
-    double t0, h;
-    int degree;
-    double r[8][NY];
-    int pending, mode; /* DOP853: r5..r8 not yet computed; the step's contact mode */
-    double d;          /* DOP853: the step's disturbance */
-    double k[16][NY];  /* DOP853: the stages k1..k16 */
-} dense_t;
-
-static void dop853_dense(loop_t *s, dense_t *q);
-
-static void dense_eval(loop_t *s, dense_t *q, double th, double *y)
-{
-    const double th1 = 1.0 - th;
-    if (q->degree == 4) {
-        for (int i = 0; i < NY; ++i)
-            y[i] = q->r[0][i] +
-                   th * (q->r[1][i] + th1 * (q->r[2][i] + th * (q->r[3][i] + th1 * q->r[4][i])));
-        return;
-    }
-    if (q->pending) dop853_dense(s, q);
-    for (int i = 0; i < NY; ++i) {
-        const double tail = q->r[4][i] + th * (q->r[5][i] + th1 * (q->r[6][i] + th * q->r[7][i]));
-        y[i] = q->r[0][i] + th * (q->r[1][i] + th1 * (q->r[2][i] + th * (q->r[3][i] + th1 * tail)));
-    }
-}
-
-/* Fill r1..r4 from the end values and slopes (r5 := 0, degree 4; the caller may add more). */
-static void dense_hermite(dense_t *q, double t0, double h, const double *y0, const double *y1,
-                          const double *k1, const double *k7)
-{
-    q->t0 = t0;
-    q->h = h;
-    q->degree = 4;
-    q->pending = 0;
-    for (int i = 0; i < NY; ++i) {
-        const double ydiff = y1[i] - y0[i], bspl = h * k1[i] - ydiff;
-        q->r[0][i] = y0[i];
-        q->r[1][i] = ydiff;
-        q->r[2][i] = bspl;
-        q->r[3][i] = ydiff - h * k7[i] - bspl;
-        q->r[4][i] = 0.0;
-    }
-}
-
-/* One RK4 step of size h from (y, k1 = ydot(y)): y1, k7 = ydot(y1), dense output. */
-static void rk4_step(loop_t *s, int mode, double d, double t, const double *y, const double *k1,
-                     double h, double *y1, double *k7, dense_t *q)
-{
-    double k2[NY], k3[NY], k4[NY], w[NY];
-    for (int i = 0; i < NY; ++i) w[i] = y[i] + 0.5 * h * k1[i];
-    closed_loop(s, mode, d, w, k2, NULL, NULL);
-    for (int i = 0; i < NY; ++i) w[i] = y[i] + 0.5 * h * k2[i];
-    closed_loop(s, mode, d, w, k3, NULL, NULL);
-    for (int i = 0; i < NY; ++i) w[i] = y[i] + h * k3[i];
-    closed_loop(s, mode, d, w, k4, NULL, NULL);
-    for (int i = 0; i < NY; ++i) y1[i] = y[i] + h / 6.0 * (k1[i] + 2.0 * (k2[i] + k3[i]) + k4[i]);
-    closed_loop(s, mode, d, y1, k7, NULL, NULL);
-    dense_hermite(q, t, h, y, y1, k1, k7);
-}
-
-/* Number of components in the error norm: z only moves with LuGre. */
-static int n_error(const loop_t *s)
-{
-    return s->friction == FRICTION_LUGRE ? NY : NX;
-}
-
-/* One DOPRI5 step of size h from (y, k1): y1 (5th order), k7 = ydot(y1), dense output;
- * returns the error norm of the embedded 4th-order estimate. */
-static double dopri5_step(loop_t *s, int mode, double d, double t, const double *y,
-                          const double *k1, double h, double *y1, double *k7, dense_t *q)
-{
-    double k2[NY], k3[NY], k4[NY], k5[NY], k6[NY], w[NY];
-    for (int i = 0; i < NY; ++i) w[i] = y[i] + h * A21 * k1[i];
-    closed_loop(s, mode, d, w, k2, NULL, NULL);
-    for (int i = 0; i < NY; ++i) w[i] = y[i] + h * (A31 * k1[i] + A32 * k2[i]);
-    closed_loop(s, mode, d, w, k3, NULL, NULL);
-    for (int i = 0; i < NY; ++i) w[i] = y[i] + h * (A41 * k1[i] + A42 * k2[i] + A43 * k3[i]);
-    closed_loop(s, mode, d, w, k4, NULL, NULL);
-    for (int i = 0; i < NY; ++i)
-        w[i] = y[i] + h * (A51 * k1[i] + A52 * k2[i] + A53 * k3[i] + A54 * k4[i]);
-    closed_loop(s, mode, d, w, k5, NULL, NULL);
-    for (int i = 0; i < NY; ++i)
-        w[i] = y[i] + h * (A61 * k1[i] + A62 * k2[i] + A63 * k3[i] + A64 * k4[i] + A65 * k5[i]);
-    closed_loop(s, mode, d, w, k6, NULL, NULL);
-    for (int i = 0; i < NY; ++i)
-        y1[i] = y[i] + h * (A71 * k1[i] + A73 * k3[i] + A74 * k4[i] + A75 * k5[i] + A76 * k6[i]);
-    closed_loop(s, mode, d, y1, k7, NULL, NULL);
-    const int ne = n_error(s);
-    double sum = 0.0;
-    for (int i = 0; i < ne; ++i) {
-        const double e = h * (E1 * k1[i] + E3 * k3[i] + E4 * k4[i] + E5 * k5[i] + E6 * k6[i] +
-                              E7 * k7[i]);
-        const double sk = s->atol + s->rtol * larger(fabs(y[i]), fabs(y1[i]));
-        sum += (e / sk) * (e / sk);
-    }
-    dense_hermite(q, t, h, y, y1, k1, k7);
-    for (int i = 0; i < NY; ++i)
-        q->r[4][i] = h * (D1 * k1[i] + D3 * k3[i] + D4 * k4[i] + D5 * k5[i] + D6 * k6[i] +
-                          D7 * k7[i]);
-    return sqrt(sum / ne);
-}
-
-@DOP853@
-
-/* RODAS4: Hairer & Wanner's stiffly accurate Rosenbrock method of order 4 (6 stages, embedded
- * order 3), Solving ODE II (1996), sec. IV.7, coefficients of rodas.f in the C-form of KPP
- * (Sandu et al.): with G = I / (gamma h) - J,
- *   G K_i = f(y + sum_j A_ij K_j) + sum_j (C_ij / h) K_j,  y1 = y + sum_i M_i K_i,
- *   error = K_6 (the difference to the embedded solution).
- * J = df/dy analytic (jacobian below; the method is a Rosenbrock, not a W, method, so its
- * order assumes an exact J), by central differences only for a stuck cart. Linearly implicit: the stiff bristle mode costs
- * no step-size limit. Dense output: cubic Hermite from the step's end values and slopes.
- * A and C are strictly lower triangular, stored by rows: stage i = 2..6 (1-based) reads
- * A[(i-1)(i-2)/2 + j - 1], j = 1..i-1. */
-static const double RODAS4_GAMMA = 0.25;
-static const double RODAS4_A[15] = {
-    1.544000000000000, 0.9466785280815826, 0.2557011698983284, 3.314825187068521,
-    2.896124015972201, 0.9986419139977817, 1.221224509226641, 6.019134481288629,
-    12.53708332932087, -0.6878860361058950, 1.221224509226641, 6.019134481288629,
-    12.53708332932087, -0.6878860361058950, 1.0};
-static const double RODAS4_C[15] = {
-    -5.668800000000000, -2.430093356833875, -0.2063599157091915, -0.1073529058151375,
-    -9.594562251023355, -20.47028614809616, 7.496443313967647, -10.24680431464352,
-    -33.99990352819905, 11.70890893206160, 8.083246795921522, -7.981132988064893,
-    -31.52159432874371, 16.31930543123136, -6.058818238834054};
-static const double RODAS4_M[6] = {
-    1.221224509226641, 6.019134481288629, 12.53708332932087, -0.6878860361058950, 1.0, 1.0};
-
-/* J = df/dy at y by central differences, increments eps^(1/3) max(|y_j|, 1e-3): errors of
- * order eps^(2/3) ~ 4e-11 relative (forward differences, sqrt(eps), left RODAS4 an error floor
- * near 1e-10 on the frictionless loop; this one sits below 1e-12). */
-static void jacobian_differences(loop_t *s, int mode, double d, const double *y,
-                                 double J[NY][NY])
-{
-    double w[NY], fp[NY], fm[NY];
-    memcpy(w, y, sizeof w);
-    for (int j = 0; j < NY; ++j) {
-        const double delta = 6.0554544523933395e-06 * fmax(1e-3, fabs(y[j])); /* eps^(1/3) */
-        w[j] = y[j] + delta;
-        closed_loop(s, mode, d, w, fp, NULL, NULL);
-        w[j] = y[j] - delta;
-        closed_loop(s, mode, d, w, fm, NULL, NULL);
-        for (int i = 0; i < NY; ++i) J[i][j] = (fp[i] - fm[i]) / (2.0 * delta);
-        w[j] = y[j];
-    }
-}
-
-/* J = dydot/dy of closed_loop in mode `mode`: applied = sat(u(y)) + d - F(y),
- * ydot = f(x, applied, p) (+ zdot for LuGre), so
- *   J[i][j] = A[i][j] + B[i] (du/dx_j - dF/dx_j),  J[i][IZ] = -B[i] dF/dz  (i, j < NX),
- * with A, B the plant's Jacobians (plant_jacobian), du/dx the law's gradient (0 while the
- * actuator saturates) and the friction derivatives below; F depends on v and z only. A stuck
- * cart of a static model (F the holding force, an implicit function of y) goes to
- * jacobian_differences. */
-static void jacobian(loop_t *s, int mode, double d, const double *y, double J[NY][NY])
-{
-    if (is_static(s) && mode == STUCK) {
-        jacobian_differences(s, mode, d, y, J);
-        return;
-    }
-    double command, G[NX], A[NX * NX], B[NX], zdot;
-    double dF_dv = 0.0, dF_dz = 0.0, dzdot_dv = 0.0, dzdot_dz = 0.0;
-    feedback_law(y, &command);
-    const double u = actuator(s, command);
-    if (s->saturation > 0.0 && fabs(command) > s->saturation) {
-        for (int j = 0; j < NX; ++j) G[j] = 0.0;
-    } else {
-        feedback_gradient(y, G);
-    }
-    const double F = friction_force(s, mode, y, &zdot);
-    const double v = y[IV];
-    if (s->friction == FRICTION_LUGRE || s->friction == FRICTION_EXPONENTIAL) {
-        /* h(v) = Fc + (Fs - Fc) exp(-(v/vs)^2): h'(v) = -2 v / vs^2 (h(v) - Fc) */
-        const double h = stribeck(s, v), dh = -2.0 * v * s->inv_vs * s->inv_vs * (h - s->FC);
-        if (s->friction == FRICTION_LUGRE) {
-            /* zdot = v - mode v sigma0 z / h(v) */
-            const double q = s->SIGMA0 * y[IZ] / h;
-            dzdot_dz = -mode * v * s->SIGMA0 / h;
-            dzdot_dv = 1.0 - mode * q + mode * v * q * dh / h;
-            dF_dz = s->SIGMA0 + s->SIGMA1 * dzdot_dz; /* F = sigma0 z + sigma1 zdot + Fv v */
-            dF_dv = s->SIGMA1 * dzdot_dv + s->FV;
-        } else {
-            dF_dv = mode * dh + s->FV; /* F = mode h(v) + Fv v */
-        }
-    } else if (s->friction == FRICTION_CLASSIC) {
-        dF_dv = s->FV; /* F = mode Fc + Fv v */
-    }
-    const double applied = u + d - F;
-    plant_jacobian(y, &applied, s->p, A, B);
-    for (int i = 0; i < NX; ++i) {
-        for (int j = 0; j < NX; ++j)
-            J[i][j] = A[i * NX + j] + B[i] * (G[j] - (j == IV ? dF_dv : 0.0));
-        J[i][IZ] = -B[i] * dF_dz;
-    }
-    for (int j = 0; j < NY; ++j) J[IZ][j] = 0.0;
-    J[IZ][IV] = dzdot_dv;
-    J[IZ][IZ] = dzdot_dz;
-}
-
-/* LU factorisation with partial pivoting of the NY x NY matrix A in place; 0 if singular. */
-static int lu_factor(double A[NY][NY], int piv[NY])
-{
-    for (int k = 0; k < NY; ++k) {
-        int p = k;
-        for (int i = k + 1; i < NY; ++i)
-            if (fabs(A[i][k]) > fabs(A[p][k])) p = i;
-        piv[k] = p;
-        if (A[p][k] == 0.0) return 0;
-        if (p != k) /* columns k.. only: the multipliers left of k stay with their rows, as
-                     * lu_solve, which exchanges b step by step, expects (LINPACK's dgefa) */
-            for (int j = k; j < NY; ++j) {
-                const double tmp = A[k][j];
-                A[k][j] = A[p][j];
-                A[p][j] = tmp;
-            }
-        for (int i = k + 1; i < NY; ++i) {
-            const double l = A[i][k] / A[k][k];
-            A[i][k] = l;
-            for (int j = k + 1; j < NY; ++j) A[i][j] -= l * A[k][j];
-        }
-    }
-    return 1;
-}
-
-/* Solve (LU) x = b in place, with the pivots of lu_factor (A is not modified). */
-static void lu_solve(double A[NY][NY], const int piv[NY], double *b)
-{
-    for (int k = 0; k < NY; ++k) {
-        const double tmp = b[k];
-        b[k] = b[piv[k]];
-        b[piv[k]] = tmp;
-        for (int i = k + 1; i < NY; ++i) b[i] -= A[i][k] * b[k];
-    }
-    for (int k = NY - 1; k >= 0; --k) {
-        for (int j = k + 1; j < NY; ++j) b[k] -= A[k][j] * b[j];
-        b[k] /= A[k][k];
-    }
-}
-
-/* One RODAS4 step of size h from (y, k1 = f(y)): y1, k7 = f(y1), Hermite dense output;
- * returns the error norm (NaN if the iteration matrix is singular: the step is rejected). */
-static double rodas4_step(loop_t *s, int mode, double d, double t, const double *y,
-                          const double *k1, double h, double *y1, double *k7, dense_t *q)
-{
-    double J[NY][NY], G[NY][NY], K[6][NY], w[NY], f[NY];
-    int piv[NY];
-    jacobian(s, mode, d, y, J);
-    for (int i = 0; i < NY; ++i)
-        for (int j = 0; j < NY; ++j) G[i][j] = (i == j ? 1.0 / (RODAS4_GAMMA * h) : 0.0) - J[i][j];
-    if (!lu_factor(G, piv)) return NAN;
-    for (int st = 0; st < 6; ++st) {
-        const int base = st * (st - 1) / 2; /* row st of the strictly lower triangles */
-        if (st == 0) {
-            memcpy(f, k1, sizeof f);
-        } else {
-            memcpy(w, y, sizeof w);
-            for (int j = 0; j < st; ++j)
-                for (int i = 0; i < NY; ++i) w[i] += RODAS4_A[base + j] * K[j][i];
-            closed_loop(s, mode, d, w, f, NULL, NULL);
-        }
-        for (int i = 0; i < NY; ++i) {
-            K[st][i] = f[i];
-            for (int j = 0; j < st; ++j) K[st][i] += RODAS4_C[base + j] / h * K[j][i];
-        }
-        lu_solve(G, piv, K[st]);
-    }
-    for (int i = 0; i < NY; ++i) {
-        y1[i] = y[i];
-        for (int j = 0; j < 6; ++j) y1[i] += RODAS4_M[j] * K[j][i];
-    }
-    closed_loop(s, mode, d, y1, k7, NULL, NULL);
-    const int ne = n_error(s);
-    double sum = 0.0;
-    for (int i = 0; i < ne; ++i) {
-        const double sk = s->atol + s->rtol * larger(fabs(y[i]), fabs(y1[i]));
-        sum += (K[5][i] / sk) * (K[5][i] / sk);
-    }
-    dense_hermite(q, t, h, y, y1, k1, k7);
-    return sqrt(sum / ne);
-}
-
-/* Initial step of an adaptive method of order `order` (Hairer, Solving ODE I, sec. II.4,
- * "starting step size"). */
-static double initial_step(loop_t *s, int mode, double d, const double *y, const double *k1,
-                           double h_max, int order)
-{
-    double w[NY], f1[NY], dnf = 0.0, dny = 0.0, der2 = 0.0, h;
-    const int ne = n_error(s);
-    for (int i = 0; i < ne; ++i) {
-        const double sk = s->atol + s->rtol * fabs(y[i]);
-        dnf += (k1[i] / sk) * (k1[i] / sk);
-        dny += (y[i] / sk) * (y[i] / sk);
-    }
-    h = (dnf <= 1e-10 || dny <= 1e-10) ? 1e-6 : 0.01 * sqrt(dny / dnf);
-    h = fmin(h, h_max);
-    for (int i = 0; i < NY; ++i) w[i] = y[i] + h * k1[i];
-    closed_loop(s, mode, d, w, f1, NULL, NULL);
-    for (int i = 0; i < ne; ++i) {
-        const double sk = s->atol + s->rtol * fabs(y[i]);
-        der2 += ((f1[i] - k1[i]) / sk) * ((f1[i] - k1[i]) / sk);
-    }
-    der2 = sqrt(der2) / h;
-    const double der12 = fmax(der2, sqrt(dnf));
-    const double h1 = der12 <= 1e-15 ? fmax(1e-6, h * 1e-3) : pow(0.01 / der12, 1.0 / order);
-    return fmin(fmin(100.0 * h, h1), h_max);
-}
-
-/* ------------------------------------------------------------------------------- events */
-
-enum { EV_FALL, EV_SLIP_END, EV_BREAK_FORWARD, EV_BREAK_BACKWARD, N_EVENTS };
-
-/* Event functions, each negative inside the current mode and >= 0 once it has fired. */
-static double event_value(loop_t *s, int ev, int mode, double d, const double *y)
-{
-    switch (ev) {
-    case EV_FALL:
-        return fabs(y[ITH]) - HALF_PI;
-    case EV_SLIP_END: /* the slipping velocity reaches zero */
-        return -mode * y[IV];
-    case EV_BREAK_FORWARD:
-        return sticking_force(s, d, y) - breakaway_force(s);
-    default: /* EV_BREAK_BACKWARD */
-        return -sticking_force(s, d, y) - breakaway_force(s);
-    }
-}
-
-static int event_active(const loop_t *s, int ev, int mode)
-{
-    if (ev == EV_FALL) return 1;
-    if (s->friction == FRICTION_LUGRE) /* a velocity reversal, from a step that starts moving */
-        return ev == EV_SLIP_END && mode * s->y[IV] > 0.0;
-    if (!is_static(s)) return 0;
-    if (ev == EV_SLIP_END) return mode != STUCK;
-    return mode == STUCK;
-}
-
-/* Earliest th in [0, 1] with event_value >= 0 on the dense output, given that it holds at
- * th = 1: Illinois regula falsi, bisecting every third iteration, to a bracket below
- * 4 eps (1 + |t|) in time. Returns the end of the final bracket (the fired side). */
-static double locate(loop_t *s, int ev, int mode, double d, dense_t *q, double f_end)
-{
-    double y[NY];
-    dense_eval(s, q, 0.0, y);
-    double a = 0.0, fa = event_value(s, ev, mode, d, y), b = 1.0, fb = f_end;
-    if (fa >= 0.0 && ev == EV_SLIP_END && fa == 0.0) {
-        /* A slip that starts from rest (v = 0 at th = 0) and whose velocity is back at 0 by
-         * the step's end: the end of slipping is where v returns, after it has got under way
-         * (mode v > 0 from th = 2^-60 on, the start's slope being the slip's acceleration).
-         * Bracket that return by doubling th from 2^-60; a slip that never gets under way
-         * ends at th = 0. */
-        double th = 8.673617379884035e-19, f;
-        dense_eval(s, q, th, y);
-        if ((f = event_value(s, ev, mode, d, y)) >= 0.0) return 0.0;
-        a = th;
-        fa = f;
-        for (th *= 2.0; th < 1.0; th *= 2.0) {
-            dense_eval(s, q, th, y);
-            if ((f = event_value(s, ev, mode, d, y)) >= 0.0) {
-                b = th;
-                fb = f;
-                break;
-            }
-            a = th;
-            fa = f;
-        }
-    } else if (fa >= 0.0) {
-        return 0.0;
-    }
-    const double tol = 4.0 * EPS * (1.0 + fabs(q->t0) + fabs(q->h)) / fabs(q->h);
-    int side = 0;
-    for (int it = 0; it < 200 && b - a > tol; ++it) {
-        double c = (it % 3 == 2) ? 0.5 * (a + b) : (a * fb - b * fa) / (fb - fa);
-        if (!(c > a && c < b)) c = 0.5 * (a + b);
-        dense_eval(s, q, c, y);
-        const double fc = event_value(s, ev, mode, d, y);
-        if (fc >= 0.0) {
-            b = c;
-            fb = fc;
-            if (side == -1) fa *= 0.5;
-            side = -1;
-        } else {
-            a = c;
-            fa = fc;
-            if (side == 1) fb *= 0.5;
-            side = 1;
-        }
-    }
-    return b;
-}
-
-/* ------------------------------------------------------------------------------- output */
-
-typedef struct {
-    double step;          /* > 0: grid; <= 0: every step */
-    long k_next;          /* next grid index */
-    long k_last;          /* last grid index <= t_final */
-    double *t, *x, *u, *F;
-    long max, n;
-    double t_written;     /* time of the last row */
-} output_t;
-
-static void write_row(loop_t *s, output_t *o, int mode, double d, double t, const double *y)
-{
-    if (o->n < o->max) {
-        double u = 0.0, F = 0.0;
-        if (o->u || o->F) loop_forces(s, mode, d, y, &u, &F);
-        if (o->t) o->t[o->n] = t;
-        if (o->x) memcpy(o->x + NY * o->n, y, sizeof(double) * NY);
-        if (o->u) o->u[o->n] = u;
-        if (o->F) o->F[o->n] = F;
-    }
-    o->n++;
-    o->t_written = t;
-}
-
-/* Rows for the grid times in (q->t0, t1] of one step. */
-static void write_step(loop_t *s, output_t *o, int mode, double d, dense_t *q, double t1,
-                       const double *y1)
-{
-    if (o == NULL) return;
-    if (o->step <= 0.0) {
-        write_row(s, o, mode, d, t1, y1);
-        return;
-    }
-    double y[NY];
-    while (o->k_next <= o->k_last) {
-        const double tk = (double)o->k_next * o->step;
-        if (tk > t1 + 1e-9 * o->step) break;
-        if (tk >= t1) {
-            write_row(s, o, mode, d, tk, y1);
-        } else {
-            dense_eval(s, q, (tk - q->t0) / q->h, y);
-            write_row(s, o, mode, d, tk, y);
-        }
-        o->k_next++;
-    }
-}
-
-/* ------------------------------------------------------------------------------ driver */
-
-/* A LuGre velocity reversal: v := 0, the sign of |v| flips; no mode of the contact. */
-static void record_reversal(loop_t *s, int new_mode)
-{
-    s->y[IV] = 0.0;
-    s->mode = new_mode;
-    s->k1_valid = 0;
-    s->n_switches++;
-}
-
-static void record_switch(loop_t *s, int new_mode)
-{
-    s->y[IV] = 0.0; /* at rest: exactly */
-    s->mode = new_mode;
-    s->k1_valid = 0;
-    s->switch_times[s->n_switches % @UPPER@_CHATTER_EVENTS] = s->t;
-    s->n_switches++;
-    if (s->n_switches >= @UPPER@_CHATTER_EVENTS) {
-        const double first = s->switch_times[s->n_switches % @UPPER@_CHATTER_EVENTS];
-        if (s->t - first <= @UPPER@_CHATTER_WINDOW) s->status = @UPPER@_CHATTERING;
-    }
-}
-
-static void update_outputs(loop_t *s)
-{
-    loop_forces(s, s->mode, s->d, s->y, &s->u, &s->F);
-}
-
-/* Every state finite and within the run's bound (NaN fails the test). */
-static int within_bound(const loop_t *s, const double *y)
-{
-    for (int i = 0; i < NY; ++i)
-        if (!(fabs(y[i]) <= s->bound)) return 0;
-    return 1;
-}
-
-/* Next time after t where d(t) jumps, or t_stop. */
-static double segment_end(const loop_t *s, double t, double t_stop)
-{
-    double end = t_stop;
-    for (int i = 0; i < 2; ++i)
-        if (s->pulse[2] != 0.0 && s->pulse[i] > t && s->pulse[i] < end) end = s->pulse[i];
-    return end;
-}
-
-/* One step of the run's method from (s->y, s->k1); the error norm (0 for RK4). */
-static double method_step(loop_t *s, int mode, double d, double t, double h, double *y1,
-                          double *k_end, dense_t *q)
-{
-    if (s->method == @UPPER@_RK4) {
-        rk4_step(s, mode, d, t, s->y, s->k1, h, y1, k_end, q);
-        return 0.0;
-    }
-    if (s->method == @UPPER@_DOP853)
-        return dop853_step(s, mode, d, t, s->y, s->k1, h, y1, k_end, q);
-    if (s->method == @UPPER@_RODAS4)
-        return rodas4_step(s, mode, d, t, s->y, s->k1, h, y1, k_end, q);
-    return dopri5_step(s, mode, d, t, s->y, s->k1, h, y1, k_end, q);
-}
-
-/* Integrate s up to t_stop (see the header); rows to o if not NULL. */
-static int integrate(loop_t *s, double t_stop, output_t *o)
-{
-    double y1[NY], k7[NY];
-    dense_t q;
-    if (s->status == @UPPER@_OK && !within_bound(s, s->y)) s->status = @UPPER@_DIVERGED;
-    while (s->status == @UPPER@_OK && s->t < t_stop) {
-        if (s->n_steps + s->n_rejected >= s->max_steps) {
-            s->status = @UPPER@_MAX_STEPS;
-            break;
-        }
-        const double t = s->t;
-        const double d = disturbance_at(s, t);
-        if (d != s->d) { /* a breakpoint of the pulse: the input jumped */
-            s->d = d;
-            if (s->mode == STUCK) {
-                const int m = at_rest_mode(s, d, s->y);
-                if (m != STUCK) record_switch(s, m);
-                if (s->status != @UPPER@_OK) break;
-            }
-        }
-        if (!s->k1_valid || s->k1_d != d) {
-            closed_loop(s, s->mode, d, s->y, s->k1, NULL, NULL);
-            s->k1_valid = 1;
-            s->k1_d = d;
-        }
-        if (s->friction == FRICTION_LUGRE && s->y[IV] == 0.0) {
-            /* At v = 0 both signs of |v| give the same ydot: move the way the cart accelerates. */
-            s->mode = s->k1[IV] >= 0.0 ? FORWARD : BACKWARD;
-        }
-        const int mode = s->mode;
-        const double end = segment_end(s, t, t_stop);
-        const int rk4 = s->method == @UPPER@_RK4, dp8 = s->method == @UPPER@_DOP853;
-        const int ros = s->method == @UPPER@_RODAS4;
-        double h = s->h;
-        if (!rk4 && h <= 0.0)
-            h = initial_step(s, mode, d, s->y, s->k1, s->h_max, dp8 ? 8 : ros ? 4 : 5);
-        if (dp8 && s->friction == FRICTION_LUGRE) {
-            /* DOP853's 7th-order interpolant loses accuracy on the stiff bristle mode long
-             * before its step ends do (3e-6 on a 10 ms grid at rtol 1e-7 while the step ends
-             * err 7e-9, docs/benchmarks.md): h rate <= DOP853_STIFF_CAP, rate = sigma0 |v| / h(v)
-             * the bristle relaxation rate at the step's start (DOP853's real stability interval
-             * reaches about 6). */
-            const double v = s->y[IV], rate = s->SIGMA0 * fabs(v) / stribeck(s, v);
-            if (rate * h > DOP853_STIFF_CAP) h = DOP853_STIFF_CAP / rate;
-        }
-        if (!rk4 && !(h > 10.0 * EPS * fabs(t))) {
-            /* Hairer's test (0.1 h <= |t| uround: the clock cannot resolve the step), which
-             * also stops h = 0 or NaN: a starting step of 0 (a pulse of 1e300 N overflows the
-             * derivative norm) was accepted as a step of no length and asked for again, for
-             * ever, since a step that does not advance t is not counted in the budget. */
-            s->status = @UPPER@_STEP_TOO_SMALL;
-            break;
-        }
-        int last = 0;
-        if (t + h * (1.0 + 1e-6) >= end) {
-            h = end - t;
-            last = 1;
-        }
-        const double err = method_step(s, mode, d, t, h, y1, k7, &q);
-        if (!rk4) {
-            /* Hairer's controllers, safety 0.9: DOPRI5 PI, beta = 0.04, h_new / h in [0.2, 10]
-             * (dopri5.f defaults); DOP853 I, beta = 0, h_new / h in [0.333, 6] (dop853.f);
-             * RODAS4 I, err^(1/4), h_new / h in [0.2, 6] (rodas.f). */
-            /* err^a as exp(a log err): one log and one exp a step instead of two pows. */
-            const double log_err = log(err);
-            const double fac11 = exp((dp8 ? 0.125 : ros ? 0.25 : 0.17) * log_err);
-            const double fac_max = dp8 ? 1.0 / 0.333 : 5.0;
-            const double fac_min = dp8 || ros ? 1.0 / 6.0 : 0.1;
-            if (!(err <= 1.0)) {
-                const double shrink = (err == err) ? smaller(fac_max, fac11 / 0.9) : 10.0;
-                s->h = h / shrink;
-                s->n_rejected++;
-                s->rejected_last = 1;
-                if (s->h < 16.0 * EPS * larger(1.0, fabs(t))) s->status = @UPPER@_STEP_TOO_SMALL;
-                continue;
-            }
-            double fac = dp8 || ros ? fac11 : exp(0.17 * log_err - 0.04 * s->log_err_old);
-            fac = larger(fac_min, smaller(fac_max, fac / 0.9));
-            double h_new = smaller(h / fac, s->h_max);
-            if (s->rejected_last) h_new = smaller(h_new, h);
-            s->rejected_last = 0;
-            s->log_err_old = larger(log_err, log(1e-4));
-            if (!last || h_new < s->h) s->h = h_new; /* a step cut by a breakpoint keeps h */
-        }
-        double t1 = last ? end : t + h;
-        if (!within_bound(s, y1)) {
-            s->status = @UPPER@_DIVERGED;
-            break;
-        }
-        /* Events: the earliest one that fired in (t, t1]. */
-        int fired = -1;
-        double th_min = 2.0;
-        for (int ev = 0; ev < N_EVENTS; ++ev) {
-            if (!event_active(s, ev, mode)) continue;
-            const double f_end = event_value(s, ev, mode, d, y1);
-            if (f_end < 0.0) continue;
-            const double th = locate(s, ev, mode, d, &q, f_end);
-            if (th < th_min) {
-                th_min = th;
-                fired = ev;
-            }
-        }
-        if (fired >= 0) {
-            const double h_ev = th_min * h;
-            if (h_ev > 0.0) { /* redo the step up to the event */
-                method_step(s, mode, d, t, h_ev, y1, k7, &q);
-                t1 = t + h_ev;
-            } else {
-                memcpy(y1, s->y, sizeof y1);
-                memcpy(k7, s->k1, sizeof k7);
-                t1 = t;
-            }
-        }
-        if (t1 > t) {
-            s->n_steps++;
-            write_step(s, o, mode, d, &q, t1, y1);
-        }
-        s->t = t1;
-        memcpy(s->y, y1, sizeof y1);
-        memcpy(s->k1, k7, sizeof k7);
-        if (fired == EV_FALL) {
-            s->status = @UPPER@_FELL;
-            s->t_fall = t1;
-        } else if (fired == EV_SLIP_END && s->friction == FRICTION_LUGRE) {
-            record_reversal(s, -mode);
-        } else if (fired == EV_SLIP_END) {
-            record_switch(s, at_rest_mode(s, d, s->y));
-        } else if (fired == EV_BREAK_FORWARD) {
-            record_switch(s, FORWARD);
-        } else if (fired == EV_BREAK_BACKWARD) {
-            record_switch(s, BACKWARD);
-        } else if (s->friction == FRICTION_LUGRE && mode * s->y[IV] < 0.0) {
-            /* reversed within a step that started at rest: follow the velocity */
-            s->mode = -mode;
-            s->k1_valid = 0;
-            s->n_switches++;
-        }
-    }
-    update_outputs(s);
-    return s->status;
-}
-
-/* -------------------------------------------------------------------------- interface */
-
-static int finite_array(const double *v, int n)
-{
-    for (int i = 0; i < n; ++i)
-        if (!isfinite(v[i])) return 0;
-    return 1;
-}
-
-static int check_friction(int model, const double *fp)
-{
-    if (model == FRICTION_NONE) return 1;
-    if (model < FRICTION_NONE || model > FRICTION_LUGRE || fp == NULL) return 0;
-    if (!finite_array(fp, @UPPER@_N_FP)) return 0;
-    const int fc = @UPPER@_FP_FC, fs = @UPPER@_FP_FS, vs = @UPPER@_FP_VS, fv = @UPPER@_FP_FV;
-    if (fp[fc] < 0.0 || fp[fv] < 0.0) return 0;
-    if (model == FRICTION_CLASSIC) return 1;
-    if (fp[fs] < fp[fc] || !(fp[vs] > 0.0)) return 0;
-    if (model == FRICTION_EXPONENTIAL) return 1;
-    return fp[fc] > 0.0 && fp[@UPPER@_FP_SIGMA0] > 0.0 && fp[@UPPER@_FP_SIGMA1] >= 0.0;
-}
-
-int @NAME@_init(@NAME@_t *s, const double *y0, const double *plant_p, int friction_model,
-                const double *friction_p, const double *disturbance, double saturation,
-                int method, double rtol, double atol, double h)
-{
-    if (s == NULL) return @UPPER@_BAD_INPUT;
-    memset(s, 0, sizeof *s);
-    s->status = @UPPER@_BAD_INPUT;
-    if (y0 == NULL || plant_p == NULL || !finite_array(y0, NY) || !finite_array(plant_p, 4))
-        return s->status;
-    for (int i = 0; i < 4; ++i)
-        if (!(plant_p[i] > 0.0)) return s->status;
-    if (!check_friction(friction_model, friction_p)) return s->status;
-    if (disturbance != NULL &&
-        (!finite_array(disturbance, 3) || disturbance[0] < 0.0 || !(disturbance[1] > disturbance[0])))
-        return s->status;
-    if (isnan(saturation)) return s->status;
-    if (method == @UPPER@_RK4) {
-        if (!(h > 0.0 && isfinite(h))) return s->status;
-    } else if (method == @UPPER@_DOPRI5 || method == @UPPER@_DOP853 || method == @UPPER@_RODAS4) {
-        if (!(rtol >= @UPPER@_RTOL_MIN && rtol <= @UPPER@_RTOL_MAX && atol >= @UPPER@_ATOL_MIN &&
-              atol <= @UPPER@_ATOL_MAX) || isnan(h))
-            return s->status;
-    } else {
-        return s->status;
-    }
-    memcpy(s->p, plant_p, sizeof s->p);
-    s->friction = friction_model;
-    if (friction_p != NULL && friction_model != FRICTION_NONE)
-        memcpy(s->fp, friction_p, sizeof s->fp);
-    if (disturbance != NULL) memcpy(s->pulse, disturbance, sizeof s->pulse);
-    s->inv_vs = 1.0 / s->VS;
-    s->saturation = isfinite(saturation) ? saturation : 0.0;
-    s->method = method;
-    s->rtol = rtol;
-    s->atol = atol;
-    s->h = method == @UPPER@_RK4 ? h : 0.0;
-    s->h_max = (method != @UPPER@_RK4 && h > 0.0) ? h : INFINITY;
-    s->max_steps = @UPPER@_MAX_STEPS_DEFAULT;
-    s->bound = @UPPER@_BOUND;
-    s->t = 0.0;
-    memcpy(s->y, y0, sizeof s->y);
-    s->t_fall = -1.0;
-    s->log_err_old = log(1e-4);
-    s->d = disturbance_at(s, 0.0);
-    s->status = @UPPER@_OK;
-    if (is_static(s)) {
-        const double v = s->y[IV];
-        s->mode = v > 0.0 ? FORWARD : v < 0.0 ? BACKWARD : at_rest_mode(s, s->d, s->y);
-    } else if (s->friction == FRICTION_LUGRE) {
-        s->mode = s->y[IV] < 0.0 ? BACKWARD : FORWARD; /* at rest: set by the first step */
-    } else {
-        s->mode = CONTINUOUS;
-    }
-    if (!within_bound(s, s->y)) {
-        s->status = @UPPER@_DIVERGED; /* nothing to integrate: the forces there stay 0 */
-        return s->status;
-    }
-    if (fabs(s->y[ITH]) >= HALF_PI) {
-        s->status = @UPPER@_FELL;
-        s->t_fall = 0.0;
-    }
-    update_outputs(s);
-    return s->status;
-}
-
-int @NAME@_step(@NAME@_t *s, double dt)
-{
-    if (s == NULL) return @UPPER@_BAD_INPUT;
-    if (s->status != @UPPER@_OK) return s->status;
-    if (!(dt > 0.0 && isfinite(dt))) return @UPPER@_BAD_INPUT;
-    return integrate(s, s->t + dt, NULL);
-}
-
-int @NAME@_simulate(const double *y0, const double *plant_p, int friction_model,
-                    const double *friction_p, const double *disturbance, double saturation,
-                    double t_final, int method, double rtol, double atol, double h,
-                    double bound, double out_step, double *out_t, double *out_x,
-                    double *out_u, double *out_F, int max_out, int *n_out, double *t_end,
-                    double *y_end, long *counts)
-{
-    @NAME@_t s;
-    output_t o;
-    int status = @NAME@_init(&s, y0, plant_p, friction_model, friction_p, disturbance,
-                             saturation, method, rtol, atol, h);
-    if (n_out) *n_out = 0;
-    if (status == @UPPER@_BAD_INPUT || !(t_final > 0.0 && isfinite(t_final)) || isnan(out_step)
-        || max_out < 0 || !(bound > 0.0))
-        return @UPPER@_BAD_INPUT;
-    /* the grid's last index, cast only once it is known to fit (1e9 rows at most) */
-    if (out_step > 0.0 && !(t_final / out_step <= @UPPER@_MAX_GRID)) return @UPPER@_BAD_INPUT;
-    s.bound = bound;
-    if (!within_bound(&s, s.y)) {
-        s.status = status = @UPPER@_DIVERGED;
-    } else if (status == @UPPER@_DIVERGED) { /* init judged y0 by the default bound */
-        s.status = status = @UPPER@_OK;
-        if (fabs(s.y[ITH]) >= HALF_PI) {
-            s.status = status = @UPPER@_FELL;
-            s.t_fall = 0.0;
-        }
-        update_outputs(&s);
-    }
-    o.step = out_step;
-    o.k_next = 0;
-    o.k_last = out_step > 0.0 ? (long)floor(t_final / out_step + 1e-9) : 0;
-    o.t = out_t;
-    o.x = out_x;
-    o.u = out_u;
-    o.F = out_F;
-    o.max = max_out;
-    o.n = 0;
-    write_row(&s, &o, s.mode, s.d, 0.0, s.y);
-    if (out_step > 0.0) o.k_next = 1;
-    status = integrate(&s, t_final, &o);
-    if (s.t > o.t_written) write_row(&s, &o, s.mode, s.d, s.t, s.y);
-    if (n_out) *n_out = o.n < 2147483647L ? (int)o.n : 2147483647;
-    if (t_end) *t_end = s.t;
-    if (y_end) memcpy(y_end, s.y, sizeof s.y);
-    if (counts) {
-        counts[@UPPER@_COUNT_STEPS] = s.n_steps;
-        counts[@UPPER@_COUNT_REJECTED] = s.n_rejected;
-        counts[@UPPER@_COUNT_RHS] = s.n_rhs;
-        counts[@UPPER@_COUNT_SWITCHES] = s.n_switches;
-        counts[@UPPER@_COUNT_DENSE] = s.n_dense;
-    }
-    return status;
-}
-
-int @NAME@_linearize(const double *y, const double *plant_p, int friction_model,
-                     const double *friction_p, double saturation, int mode, double d,
-                     double *ydot, double *J)
-{
-    @NAME@_t s;
-    const int status = @NAME@_init(&s, y, plant_p, friction_model, friction_p, NULL, saturation,
-                                   @UPPER@_DOPRI5, @UPPER@_RTOL_MAX, @UPPER@_ATOL_MAX, 0.0);
-    if (status == @UPPER@_BAD_INPUT || ydot == NULL || !isfinite(d)) return @UPPER@_BAD_INPUT;
-    if (friction_model == FRICTION_NONE) {
-        mode = CONTINUOUS;
-    } else if (!(mode == FORWARD || mode == BACKWARD || (is_static(&s) && mode == STUCK))) {
-        return @UPPER@_BAD_INPUT;
-    }
-    closed_loop(&s, mode, d, y, ydot, NULL, NULL);
-    if (J != NULL) {
-        double M[NY][NY];
-        jacobian(&s, mode, d, y, M);
-        memcpy(J, M, sizeof M);
-        if (!finite_array(J, NY * NY)) return @UPPER@_NOT_FINITE;
-    }
-    return finite_array(ydot, NY) ? @UPPER@_OK : @UPPER@_NOT_FINITE;
-}
-"""
+    header = banner + _inline(_fixed("kernel.h"), files)
+    source = _fixed("kernel.c").replace('#include "kernel.h"', f'#include "{name}.h"')
+    source = banner + _inline(source, files)
+    return _rename(source, name), _rename(header, name)

@@ -25,8 +25,11 @@
 #define NY SIPC_LQR_CLOSED_LOOP_NY
 
 static const double PLANT[4] = {0.815, 0.21, 0.305, 9.81};
-/* Table 2: Fc, Fs, vs, Fv, sigma0, sigma1 */
-static const double TABLE2[SIPC_LQR_CLOSED_LOOP_N_FP] = {0.431, 0.844, 0.105, 3.0, 121.0, 70.0};
+/* Table 2: Fc, Fs, vs, Fv, sigma0, sigma1; Karnopp's band dv */
+static const double TABLE2[SIPC_LQR_CLOSED_LOOP_N_FP] = {0.431, 0.844, 0.105, 3.0, 121.0, 70.0,
+                                                         1e-4};
+static const int LUGRE[1] = {SIPC_LQR_CLOSED_LOOP_FRICTION_LUGRE};
+static const int FORWARD[1] = {SIPC_LQR_CLOSED_LOOP_FORWARD};
 
 #define K(name) SIPC_LQR_CLOSED_LOOP_##name
 
@@ -41,9 +44,9 @@ static int run(const double *y0, double t_final, double rtol, double atol, doubl
                double out_step, double *t_end, double *y_end, int *n_out)
 {
     static double t[64], x[64 * NY], u[64], F[64];
-    return sipc_lqr_closed_loop_simulate(y0, PLANT, K(FRICTION_LUGRE), TABLE2, NULL, 0.0,
-                                         t_final, K(DOPRI5), rtol, atol, 0.0, bound, out_step,
-                                         t, x, u, F, 64, n_out, t_end, y_end, NULL);
+    return sipc_lqr_closed_loop_simulate(y0, PLANT, LUGRE, TABLE2, NULL, 0, 0.0, t_final,
+                                         K(DOPRI5), rtol, atol, 0.0, bound, out_step, t, x, u,
+                                         F, NULL, 64, n_out, t_end, y_end, NULL);
 }
 
 static int hostile(void)
@@ -83,17 +86,17 @@ static int hostile(void)
                                                y_end, &n_out), K(OK));
     double ydot[NY], J[NY * NY];
     failures += expect("linearize at thetadot = 1e200",
-                       sipc_lqr_closed_loop_linearize(spinning, PLANT, K(FRICTION_LUGRE), TABLE2, 0.0,
-                                                      K(FORWARD), 0.0, ydot, J),
+                       sipc_lqr_closed_loop_linearize(spinning, PLANT, LUGRE, TABLE2, 0.0,
+                                                      FORWARD, 0.0, 0, ydot, J),
                        K(NOT_FINITE));
     failures += expect("linearize at theta = 0.3",
-                       sipc_lqr_closed_loop_linearize(start, PLANT, K(FRICTION_LUGRE), TABLE2,
-                                                      0.0, K(FORWARD), 0.0, ydot, J),
+                       sipc_lqr_closed_loop_linearize(start, PLANT, LUGRE, TABLE2, 0.0,
+                                                      FORWARD, 0.0, 0, ydot, J),
                        K(OK));
     sipc_lqr_closed_loop_t s;
     failures += expect("init at x0 = 1e300",
-                       sipc_lqr_closed_loop_init(&s, far, PLANT, K(FRICTION_LUGRE), TABLE2, NULL,
-                                                 0.0, K(DOPRI5), 1e-8, 1e-10, 0.0),
+                       sipc_lqr_closed_loop_init(&s, far, PLANT, LUGRE, TABLE2, NULL, 0, 0.0,
+                                                 K(DOPRI5), 1e-8, 1e-10, 0.0),
                        K(DIVERGED));
     failures += expect("step after it", sipc_lqr_closed_loop_step(&s, 1e-3), K(DIVERGED));
     printf("hostile: %d failures\n", failures);
@@ -145,15 +148,16 @@ int main(int argc, char **argv)
         double t_end, y_end[NY];
         long counts[SIPC_LQR_CLOSED_LOOP_N_COUNTS];
         int n_out;
+        const int model[1] = {friction};
         int status = sipc_lqr_closed_loop_simulate(
-            y0, PLANT, friction, TABLE2, NULL, 0.0, t_final, method, rtol, atol, h,
-            SIPC_LQR_CLOSED_LOOP_BOUND, 0.0, NULL, NULL, NULL, NULL, 0, &n_out, &t_end, y_end,
-            counts);
+            y0, PLANT, model, TABLE2, NULL, 0, 0.0, t_final, method, rtol, atol, h,
+            SIPC_LQR_CLOSED_LOOP_BOUND, 0.0, NULL, NULL, NULL, NULL, NULL, 0, &n_out, &t_end,
+            y_end, counts);
         failures += compare("simulate", line, status, t_end, y_end, want_status, want_t,
                             want_y, tol);
         /* embedded loop: one call per 1 ms control period */
         sipc_lqr_closed_loop_t s;
-        status = sipc_lqr_closed_loop_init(&s, y0, PLANT, friction, TABLE2, NULL, 0.0, method,
+        status = sipc_lqr_closed_loop_init(&s, y0, PLANT, model, TABLE2, NULL, 0, 0.0, method,
                                            rtol, atol, h);
         const long periods = (long)floor(t_final / 1e-3 + 0.5);
         for (long k = 0; k < periods && status == SIPC_LQR_CLOSED_LOOP_OK; ++k)

@@ -1507,7 +1507,7 @@ static void record_switch(loop_t *s, int c, int new_mode)
 
 static void update_outputs(loop_t *s)
 {
-    double F[NKA];
+    double F[NKA] = {0.0};
     loop_forces(s, s->mode, s->d, s->y, s->u, F);
     memcpy(s->F, F, sizeof s->F);
 }

@@ -117,7 +117,7 @@ def test_frictionless_error_energy_matches_reference_to_1e_8(dynamics, controlle
 
 
 @pytest.mark.parametrize("method", ADAPTIVE)
-@pytest.mark.parametrize("friction", ["lugre", "classic", "exponential"])
+@pytest.mark.parametrize("friction", ["lugre", "classic", "exponential", "dahl", "karnopp"])
 def test_trajectories_match_reference_up_to_the_fall(dynamics, friction, method):
     """Q = I, R = 1: the viscous friction destabilises the LQR loop; it falls near 9 s."""
     x0 = [0.0, 0.2325, 0.0, 0.0]  # Figs. 3-4
@@ -129,7 +129,7 @@ def test_trajectories_match_reference_up_to_the_fall(dynamics, friction, method)
     before = run.t < ref.t[-1] - 0.5
     err = np.abs(run.x[before, :2] - resample(ref, run.t[before]))
     assert err.max() < 1e-8
-    if friction != "lugre":
+    if friction in ("classic", "exponential"):  # dynamic models count velocity reversals
         assert run.n_switches == ref.n_events
 
 

@@ -49,10 +49,9 @@ from scipy.integrate import solve_ivp
 from sim import stick_slip
 from sim.atomic import write_text
 from sim.cbuild import FP_FLAGS
-from sim.compiled import CFLAGS, run_compiled
-from sim.compiled import METHODS as METHOD_CODES
+from sim.compiled import CFLAGS, METHODS, run_compiled
 from sim.friction import LuGre
-from synth.emit.closed_loop import _DOP853_A, _DOP853_BHH, _DOP853_D, _DOP853_E5
+from synth.emit.closed_loop import KERNEL_DIR
 from synth.generate import write_generated
 from synth.plants import sipc
 from synth.specs import ControllerSpec, DynamicsSpec
@@ -68,7 +67,7 @@ TARGET_MS, TARGET_RATIO = 2.0, 200.0
 STEP_CONTROL_CALLS = 2  # log and exp of the error norm per attempted step (err^a = exp(a log err))
 SECTION = "## Compiled closed loop"
 CFLAGS_C = tuple(f for f in CFLAGS if f not in ("-shared", "-fPIC"))  # the kernel's, as a program
-METHODS = ("dopri5", "dop853")
+ADAPTIVE = ("dopri5", "dop853")
 OUTPUTS = {"grid": 0.01, "steps": 0.0}  # the compiled engine's out_step: 10 ms grid, step ends
 
 
@@ -161,7 +160,8 @@ static double now(void) { struct timespec t; clock_gettime(CLOCK_MONOTONIC, &t);
 static double T[70000], Y[70000 * 5], U[70000], F[70000];
 int main(int argc, char **argv) {
     const double y0[5] = {@X0@}, p[4] = {@P@};
-    double fp[6];
+    const int lugre[1] = {SIPC_LQR_CLOSED_LOOP_FRICTION_LUGRE};
+    double fp[SIPC_LQR_CLOSED_LOOP_N_FP] = {0};
     @FP@
     const int method = atoi(argv[1]), repeats = atoi(argv[4]);
     const double rtol = atof(argv[2]), out_step = atof(argv[3]);
@@ -170,11 +170,9 @@ int main(int argc, char **argv) {
     long counts[5];
     for (int r = 0; r < repeats; ++r) {
         const double t0 = now();
-        sipc_lqr_closed_loop_simulate(y0, p, SIPC_LQR_CLOSED_LOOP_FRICTION_LUGRE, fp, NULL, 0.0,
-                                      @T@, method, rtol,
+        sipc_lqr_closed_loop_simulate(y0, p, lugre, fp, NULL, 0, 0.0, @T@, method, rtol,
                                       rtol * 1e-2, 0.0, SIPC_LQR_CLOSED_LOOP_BOUND, out_step,
-                                      T, Y, U, F, 70000, &n_out,
-                                      &t_end, y_end, counts);
+                                      T, Y, U, F, NULL, 70000, &n_out, &t_end, y_end, counts);
         times[r] = now() - t0;
     }
     for (int r = 0; r < repeats; ++r) printf("%.9g\n", times[r]);
@@ -202,7 +200,7 @@ def c_driver_time(tmp: Path, folder: Path, method: str, rtol: float, out_step: f
     kernel = folder / "sipc_lqr_closed_loop.c"
     cmd = ["cc", *CFLAGS_C, f"-I{folder}", "-o", str(exe), str(src), str(kernel), "-lm"]
     subprocess.run(cmd, check=True)
-    args = [str(exe), str(METHOD_CODES[method]), repr(rtol), repr(out_step), "301"]
+    args = [str(exe), str(METHODS.index(method)), repr(rtol), repr(out_step), "301"]
     out = subprocess.run(args, check=True, capture_output=True, text=True).stdout
     return statistics.median(float(v) for v in out.split())
 
@@ -251,12 +249,27 @@ def integrator_ops(method: str) -> tuple[int, int]:
         # output 13 + 8, per component.
         return n * (2 * 20 + 6 + 17 + 21), 0
     # a row of n_j terms: n_j products, n_j - 1 sums, h times it, plus y: 2 n_j + 1.
-    stages = sum(2 * len(_DOP853_A[i]) + 1 for i in range(2, 14))
-    error = 2 * len(_DOP853_BHH) + 2 * len(_DOP853_E5) - 1 + 2 + 6  # e3, e5, scale, squares
+    a, e5, bhh, d = _dop853_rows()
+    stages = sum(2 * a[i] + 1 for i in range(2, 14))
+    error = 2 * bhh + 2 * e5 - 1 + 2 + 6  # e3, e5, scale, squares
     hermite = 6
-    dense = sum(2 * len(_DOP853_A[i]) + 1 for i in (14, 15, 16))
-    dense += sum(2 * len(row) for row in _DOP853_D)
+    dense = sum(2 * a[i] + 1 for i in (14, 15, 16))
+    dense += sum(2 * row for row in d)
     return n * (stages + error + hermite), n * dense
+
+
+def _dop853_rows():
+    """Nonzero coefficients per row of DOP853's tables, counted in synth/kernel/integrators.h:
+    ``({stage: terms}, E5 terms, BHH terms, [terms of each dense row])``, row 13 the weights."""
+    text = (KERNEL_DIR / "integrators.h").read_text()
+    a = {}
+    for i, _ in re.findall(r"static const double DP8_A_(\d+)_(\d+) =", text):
+        a[int(i)] = a.get(int(i), 0) + 1
+    a[13] = len(re.findall(r"static const double DP8_B_\d+ =", text))
+    e5 = len(re.findall(r"static const double DP8_E5_\d+ =", text))
+    bhh = len(re.findall(r"static const double DP8_BHH_\d+ =", text))
+    d = [len(re.findall(rf"static const double DP8_D_{r}_\d+ =", text)) for r in (4, 5, 6, 7)]
+    return a, e5, bhh, d
 
 
 def floor_estimate(kernel_c: Path, run, method: str, costs: dict) -> dict:
@@ -322,7 +335,7 @@ def main(write: bool) -> None:
 
         run_compiled("sipc_lqr", "lugre", X0, 1.0, generated=folder)  # build once
         configs = {}  # (method, output) -> (rtol, run, error, time)
-        for method in METHODS:
+        for method in ADAPTIVE:
             for output in OUTPUTS:
                 rtol, run, err = loosest(
                     lambda r, m=method, o=output: compiled(r, m, o),

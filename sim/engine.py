@@ -13,9 +13,9 @@
 Today's kernel is the cart-pendulum's (one input, one contact; ``synth`` writes it for the
 SIPC form only): every other plant, and a plant with several contacts, runs on the reference
 engine, and ``"auto"`` says so in ``result.config["solver"]["engine_fallback"]``.
-The kernel runs continuous-time feedback, the friction models none / classic / exponential /
-LuGre (not smoothed), at most one disturbance pulse and an actuator limit; it does not run
-sampled-data (zero-order hold) control, Dahl or Karnopp friction, or several pulses. A kernel
+The kernel runs continuous-time feedback, every friction model of :mod:`sim.friction` (not
+smoothed), at most one disturbance pulse and an actuator limit; it does not run sampled-data
+(zero-order hold) control, smoothed (tanh) friction, or several pulses. A kernel
 that does not build (no compiler, a failing ``$CC``) is one more reason: ``"auto"`` falls back
 to the reference engine and ``"compiled"`` is a ``ValueError``.
 """

@@ -1,0 +1,280 @@
+"""The closed-loop kernel of this tree against the one of ``main`` (issue 13: no regression),
+and the DIPC with friction at its three joints.
+
+SIPC: the run of ``bench/closed_loop_bench.py`` (20 s, LQR with Q = diag(100, 1, 1, 1), R = 1,
+theta0 = 0.2325, rtol 1e-8, atol 1e-10, 10 ms grid) under no friction, Coulomb and LuGre, with
+DOPRI5 and DOP853. ``main``'s sources are exported (``git archive``) and its ``synth`` writes
+its kernel; this tree's writes the new one. Both are timed in this run, alternately:
+
+- from C: one driver source compiled against each kernel (it picks the call by the header), the
+  kernel's flags (:data:`sim.compiled.CFLAGS`), median of 201 runs per round, rounds alternated;
+- from Python: ``run_compiled`` in a process of each tree (the form both have), alternated.
+
+DIPC (``synth.plants.dipc_joints``, LQR Q = I, R = 1): 20 s from theta1 = 0.1, phi2 = -0.05 with
+the cart on Coulomb friction and both joints on Stribeck (exponential) friction, rtol 1e-8,
+atol 1e-10, 10 ms grid; its error against the same run at rtol 1e-12.
+
+    .venv/bin/python bench/kernel_regression_bench.py [--write] [--against REV]
+"""
+
+from __future__ import annotations
+
+import json
+import os
+import statistics
+import subprocess
+import sys
+import tempfile
+import time
+from pathlib import Path
+
+import numpy as np
+
+ROOT = Path(__file__).resolve().parents[1]
+SECTION = "## Closed-loop kernel: issue 13 against main"
+Q = (100.0, 1.0, 1.0, 1.0)
+X0 = (0.0, 0.2325, 0.0, 0.0)
+FRICTION = ("none", "classic", "lugre")
+ROUNDS = 5
+DIPC_TARGET_MS = 3.0
+
+GENERATE = r"""
+import sys
+from pathlib import Path
+from synth.generate import write_generated
+from synth.specs import ControllerSpec
+Q = {q!r}
+diag = tuple(tuple(Q[i] if i == j else 0.0 for j in range(4)) for i in range(4))
+write_generated(Path(sys.argv[1]), [ControllerSpec("sipc_lqr", "sipc", 1, diag, ((1.0,),))])
+"""
+
+DRIVER = r"""
+#define _POSIX_C_SOURCE 199309L
+#include "sipc_lqr_closed_loop.h"
+#include <stdio.h>
+#include <stdlib.h>
+#include <time.h>
+static double now(void) { struct timespec t; clock_gettime(CLOCK_MONOTONIC, &t);
+                          return (double)t.tv_sec + 1e-9 * (double)t.tv_nsec; }
+static double T[4000], Y[4000 * 5], U[4000], F[4000];
+int main(int argc, char **argv) {
+    const double y0[5] = {@X0@}, p[4] = {0.815, 0.21, 0.305, 9.81};
+    /* Table 2 by the header's index macros (the new kernel has one more, Karnopp's dv) */
+    double fp[8] = {0};
+    fp[SIPC_LQR_CLOSED_LOOP_FP_FC] = 0.431; fp[SIPC_LQR_CLOSED_LOOP_FP_FS] = 0.844;
+    fp[SIPC_LQR_CLOSED_LOOP_FP_VS] = 0.105; fp[SIPC_LQR_CLOSED_LOOP_FP_FV] = 3.0;
+    fp[SIPC_LQR_CLOSED_LOOP_FP_SIGMA0] = 121.0; fp[SIPC_LQR_CLOSED_LOOP_FP_SIGMA1] = 70.0;
+    const int model = atoi(argv[1]), method = atoi(argv[2]), repeats = atoi(argv[3]);
+    double y_end[5], t_end, times[1001];
+    int n_out;
+    long counts[5];
+    for (int r = 0; r < repeats; ++r) {
+        const double t0 = now();
+#ifdef SIPC_LQR_CLOSED_LOOP_N_DIMENSIONS /* issue 13's kernel: a model per contact */
+        sipc_lqr_closed_loop_simulate(y0, p, &model, fp, NULL, 0, 0.0, 20.0, method, 1e-8, 1e-10,
+                                      0.0, 1e6, 0.01, T, Y, U, F, NULL, 4000, &n_out, &t_end,
+                                      y_end, counts);
+#else
+        sipc_lqr_closed_loop_simulate(y0, p, model, fp, NULL, 0.0, 20.0, method, 1e-8, 1e-10,
+                                      0.0, 1e6, 0.01, T, Y, U, F, 4000, &n_out, &t_end, y_end,
+                                      counts);
+#endif
+        times[r] = now() - t0;
+    }
+    for (int r = 0; r < repeats; ++r) printf("%.9g\n", times[r]);
+    fprintf(stderr, "%ld %ld %.17g\n", counts[0], counts[2], y_end[0]);
+    return 0;
+}
+"""
+
+PYTHON_TIMING = r"""
+import json, statistics, sys, time
+from sim.compiled import run_compiled
+folder, friction, method, repeats = sys.argv[1], sys.argv[2], sys.argv[3], int(sys.argv[4])
+x0 = {x0!r}
+def run():
+    return run_compiled("sipc_lqr", friction, x0, 20.0, method=method, rtol=1e-8, atol=1e-10,
+                        out_step=0.01, generated=folder)
+run()
+times = []
+for _ in range(repeats):
+    t0 = time.perf_counter(); run(); times.append(time.perf_counter() - t0)
+print(json.dumps(statistics.median(times)))
+"""
+
+
+def export_tree(rev: str, where: Path) -> Path:
+    """``rev``'s synth and sim (with pyproject) under ``where``."""
+    where.mkdir(parents=True)
+    archive = subprocess.run(
+        ["git", "-C", str(ROOT), "archive", rev, "synth", "sim", "pyproject.toml"],
+        check=True, capture_output=True,
+    )  # fmt: skip
+    subprocess.run(["tar", "-x", "-C", str(where)], input=archive.stdout, check=True)
+    return where
+
+
+def generate(tree: Path, out: Path) -> Path:
+    env = {**os.environ, "PYTHONPATH": str(tree)}
+    code = GENERATE.format(q=Q)
+    subprocess.run([sys.executable, "-c", code, str(out)], check=True, env=env,
+                   capture_output=True)  # fmt: skip
+    return out
+
+
+def build_driver(folder: Path, tmp: Path, tag: str) -> Path:
+    from sim.compiled import CFLAGS
+
+    flags = [f for f in CFLAGS if f not in ("-shared", "-fPIC")]
+    src = tmp / f"driver_{tag}.c"
+    src.write_text(DRIVER.replace("@X0@", ", ".join(map(repr, (*X0, 0.0)))))
+    exe = tmp / f"driver_{tag}"
+    cmd = ["cc", *flags, f"-I{folder}", "-o", str(exe), str(src),
+           str(folder / "sipc_lqr_closed_loop.c"), "-lm"]  # fmt: skip
+    subprocess.run(cmd, check=True)
+    return exe
+
+
+def c_time(exe: Path, model: int, method: int, repeats: int = 201) -> tuple[float, str]:
+    out = subprocess.run([str(exe), str(model), str(method), str(repeats)], check=True,
+                         capture_output=True, text=True)  # fmt: skip
+    return statistics.median(float(v) for v in out.stdout.split()), out.stderr.strip()
+
+
+def instructions(exe: Path, model: int, method: int) -> int | None:
+    """Instructions of one run (callgrind, load-independent): 3 runs less 1, halved."""
+    import re
+    import shutil
+
+    if shutil.which("valgrind") is None:
+        return None
+    counts = []
+    for repeats in (1, 3):
+        out = subprocess.run(
+            ["valgrind", "--tool=callgrind", "--callgrind-out-file=/dev/null", str(exe),
+             str(model), str(method), str(repeats)],
+            check=True, capture_output=True, text=True,
+        )  # fmt: skip
+        counts.append(int(re.search(r"Collected : (\d+)", out.stderr).group(1)))
+    return (counts[1] - counts[0]) // 2
+
+
+def python_time(tree: Path, folder: Path, friction: str, method: str, repeats: int = 101):
+    env = {**os.environ, "PYTHONPATH": str(tree), "HJB_CACHE": str(folder.parent / "cache")}
+    code = PYTHON_TIMING.format(x0=X0)
+    out = subprocess.run(
+        [sys.executable, "-c", code, str(folder), friction, method, str(repeats)],
+        check=True, capture_output=True, text=True, env=env,
+    )  # fmt: skip
+    return json.loads(out.stdout)
+
+
+def dipc_figures(tmp: Path) -> dict:
+    from sim.compiled import load_kernel, run_compiled
+    from synth.generate import write_generated
+    from synth.specs import ControllerSpec
+
+    eye = lambda n: tuple(tuple(float(i == j) for j in range(n)) for i in range(n))  # noqa: E731
+    folder = tmp / "dipc"
+    write_generated(folder, [ControllerSpec("dipc_joints_lqr", "dipc_joints", 1, eye(6), eye(1))])
+    kernel = load_kernel("dipc_joints_lqr", folder)
+    friction = {"cart": "classic", "shoulder": "exponential", "elbow": "exponential"}
+    x0 = (0.0, 0.1, -0.05, 0.0, 0.0, 0.0)
+
+    def run(rtol):
+        return run_compiled(kernel, x0, t_final=20.0, friction=friction, rtol=rtol,
+                            atol=rtol * 1e-2, output_step=0.01)  # fmt: skip
+
+    tight, fast = run(1e-12), run(1e-8)
+    times = []
+    for _ in range(101):
+        t0 = time.perf_counter()
+        run(1e-8)
+        times.append(time.perf_counter() - t0)
+    return {
+        "time": statistics.median(times),
+        "status": fast.status,
+        "steps": fast.n_steps,
+        "rhs": fast.n_rhs,
+        "switches": fast.n_switches,
+        "stuck_rows": int((fast.mode == 0).any(axis=1).sum()),
+        "rows": int(fast.t.size),
+        "error": float(np.abs(fast.x - tight.x).max()),
+    }
+
+
+def main(write: bool, rev: str) -> None:
+    load = os.getloadavg()[0]
+    with tempfile.TemporaryDirectory() as name:
+        tmp = Path(name)
+        trees = {"main": export_tree(rev, tmp / "old"), "this tree": ROOT}
+        folders = {k: generate(tree, tmp / f"gen_{i}") for i, (k, tree) in enumerate(trees.items())}
+        drivers = {k: build_driver(f, tmp, str(i)) for i, (k, f) in enumerate(folders.items())}
+        rows = []
+        for friction in FRICTION:
+            model = {"none": 0, "classic": 1, "lugre": 3}[friction]  # the codes of both tables
+            for m_code, method in ((1, "dopri5"), (2, "dop853")):
+                c = {k: [] for k in drivers}
+                py = {k: [] for k in drivers}
+                check = {}
+                for _ in range(ROUNDS):
+                    for k, exe in drivers.items():
+                        t, check[k] = c_time(exe, model, m_code)
+                        c[k].append(t)
+                        py[k].append(python_time(trees[k], folders[k], friction, method, 41))
+                assert check["main"].split()[:2] == check["this tree"].split()[:2], check
+                ir = {k: instructions(exe, model, m_code) for k, exe in drivers.items()}
+                rows.append((friction, method, check["main"].split()[:2],
+                             {k: statistics.median(v) for k, v in c.items()},
+                             {k: statistics.median(v) for k, v in py.items()}, ir))  # fmt: skip
+        dipc = dipc_figures(tmp)
+    lines = [
+        SECTION,
+        "",
+        "`bench/kernel_regression_bench.py`: the SIPC run of the section above (20 s, LQR",
+        "Q = diag(100, 1, 1, 1), R = 1, theta0 = 0.2325, rtol 1e-8, atol 1e-10, 10 ms grid) in the",
+        f"kernel `main` ({rev}) writes and in this tree's (issue 13: the fixed C in synth/kernel/,",
+        "a model per contact), timed in one run, alternately, medians of "
+        f"{ROUNDS} rounds: from C (a driver linked to each kernel, 201 runs a round) and from",
+        "Python (`run_compiled` in a process of each tree, 41 runs a round). Both kernels take",
+        "the same steps (checked). Instructions: one run of the C driver under callgrind, which",
+        "does not depend on the machine's load (the times do: 2 cores shared). Measured "
+        f"{time.strftime('%Y-%m-%d %H:%M')}, load average {load:.2f} at the start (2 cores).",
+        "",
+        "| friction | method | steps | RHS | C main (ms) | C new (ms) | new / main "
+        "| Python main (ms) | Python new (ms) | new / main | instructions main | new / main |",
+        "|---|---|---|---|---|---|---|---|---|---|---|---|",
+    ]
+    for friction, method, (steps, rhs), c, py, ir in rows:
+        ir_cells = f"{ir['main']} | {ir['this tree'] / ir['main']:.3f}" if ir["main"] else "– | –"
+        lines.append(
+            f"| {friction} | {method.upper()} | {steps} | {rhs} | {c['main'] * 1e3:.3g} | "
+            f"{c['this tree'] * 1e3:.3g} | {c['this tree'] / c['main']:.2f} | "
+            f"{py['main'] * 1e3:.3g} | {py['this tree'] * 1e3:.3g} | "
+            f"{py['this tree'] / py['main']:.2f} | {ir_cells} |"
+        )
+    verdict = "meets" if dipc["time"] * 1e3 < DIPC_TARGET_MS else "misses"
+    lines += [
+        "",
+        "DIPC with friction at all three joints (`synth.plants.dipc_joints`, LQR Q = I, R = 1,",
+        "theta1 = 0.1, phi2 = -0.05; cart Coulomb, shoulder and elbow Stribeck, the plant's",
+        "declared joint friction), 20 s at rtol 1e-8, atol 1e-10, 10 ms grid: "
+        f"{dipc['time'] * 1e3:.3g} ms per run from Python ({verdict} the < {DIPC_TARGET_MS:g} ms "
+        f"target), status {dipc['status']}, {dipc['steps']} steps, {dipc['rhs']} RHS, "
+        f"{dipc['switches']} stick-slip switches, {dipc['stuck_rows']} of {dipc['rows']} rows "
+        f"with a stuck contact; max state error against rtol 1e-12: {dipc['error']:.2g}.",
+        "",
+    ]
+    text = "\n".join(lines)
+    print(text)
+    if write:
+        sys.path.insert(0, str(ROOT / "bench"))
+        from closed_loop_bench import write_section
+
+        write_section(SECTION, text)
+
+
+if __name__ == "__main__":
+    args = sys.argv[1:]
+    against = args[args.index("--against") + 1] if "--against" in args else "main"
+    main("--write" in args, against)

@@ -170,7 +170,7 @@ int main(int argc, char **argv) {
     long counts[5];
     for (int r = 0; r < repeats; ++r) {
         const double t0 = now();
-        sipc_lqr_closed_loop_simulate(y0, p, lugre, fp, NULL, 0, 0.0, @T@, method, rtol,
+        sipc_lqr_closed_loop_simulate(y0, p, lugre, fp, NULL, 0, 0.0, NULL, @T@, method, rtol,
                                       rtol * 1e-2, 0.0, SIPC_LQR_CLOSED_LOOP_BOUND, out_step,
                                       T, Y, U, F, NULL, 70000, &n_out, &t_end, y_end, counts);
         times[r] = now() - t0;

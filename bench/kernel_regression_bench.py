@@ -14,6 +14,11 @@ DIPC (``synth.plants.dipc_joints``, LQR Q = I, R = 1): 20 s from theta1 = 0.1, p
 the cart on Coulomb friction and both joints on Stribeck (exponential) friction, rtol 1e-8,
 atol 1e-10, 10 ms grid; its error against the same run at rtol 1e-12.
 
+Compensation (item 4): the whole process ``sim compensate --method anc-signal --signal-only``
+over 120 s (LQR Q = diag(100, 1, 1, 1), LuGre, the identification experiment included, its
+figures and files written) against a plain ``sim run`` of the same loop, side by side
+(alternated, medians of 3), and once the same compensation on the reference engine.
+
     .venv/bin/python bench/kernel_regression_bench.py [--write] [--against REV]
 """
 
@@ -71,9 +76,9 @@ int main(int argc, char **argv) {
     for (int r = 0; r < repeats; ++r) {
         const double t0 = now();
 #ifdef SIPC_LQR_CLOSED_LOOP_N_DIMENSIONS /* issue 13's kernel: a model per contact */
-        sipc_lqr_closed_loop_simulate(y0, p, &model, fp, NULL, 0, 0.0, 20.0, method, 1e-8, 1e-10,
-                                      0.0, 1e6, 0.01, T, Y, U, F, NULL, 4000, &n_out, &t_end,
-                                      y_end, counts);
+        sipc_lqr_closed_loop_simulate(y0, p, &model, fp, NULL, 0, 0.0, NULL, 20.0, method, 1e-8,
+                                      1e-10, 0.0, 1e6, 0.01, T, Y, U, F, NULL, 4000, &n_out,
+                                      &t_end, y_end, counts);
 #else
         sipc_lqr_closed_loop_simulate(y0, p, model, fp, NULL, 0.0, 20.0, method, 1e-8, 1e-10,
                                       0.0, 1e6, 0.01, T, Y, U, F, 4000, &n_out, &t_end, y_end,
@@ -203,6 +208,31 @@ def dipc_figures(tmp: Path) -> dict:
     }
 
 
+COMMON = ["--controller", "lqr", "--q", "100,1,1,1", "--r", "1", "--t-final", "120"]
+
+
+def process_time(args: list[str], out: Path) -> float:
+    env = {**os.environ, "PYTHONPATH": str(ROOT)}
+    t0 = time.perf_counter()
+    subprocess.run([sys.executable, "-m", "sim", *args, "--out", str(out)], check=True, env=env,
+                   capture_output=True)  # fmt: skip
+    return time.perf_counter() - t0
+
+
+def compensation_figures(tmp: Path) -> dict:
+    compensate = ["compensate", "--method", "anc-signal", "--signal-only", *COMMON]
+    plain = ["run", "--friction", "lugre", *COMMON]
+    process_time(plain, tmp / "warm")  # controller and kernels built once, outside the timing
+    process_time(compensate, tmp / "warm_c")
+    times = {"compensate": [], "run": []}
+    for _ in range(3):
+        times["compensate"].append(process_time(compensate, tmp / "c"))
+        times["run"].append(process_time(plain, tmp / "r"))
+    out = {k: statistics.median(v) for k, v in times.items()}
+    out["reference"] = process_time([*compensate, "--engine", "reference"], tmp / "ref")
+    return out
+
+
 def main(write: bool, rev: str) -> None:
     load = os.getloadavg()[0]
     with tempfile.TemporaryDirectory() as name:
@@ -228,6 +258,7 @@ def main(write: bool, rev: str) -> None:
                              {k: statistics.median(v) for k, v in c.items()},
                              {k: statistics.median(v) for k, v in py.items()}, ir))  # fmt: skip
         dipc = dipc_figures(tmp)
+        comp = compensation_figures(tmp)
     lines = [
         SECTION,
         "",
@@ -263,6 +294,14 @@ def main(write: bool, rev: str) -> None:
         f"target), status {dipc['status']}, {dipc['steps']} steps, {dipc['rhs']} RHS, "
         f"{dipc['switches']} stick-slip switches, {dipc['stuck_rows']} of {dipc['rows']} rows "
         f"with a stuck contact; max state error against rtol 1e-12: {dipc['error']:.2g}.",
+        "",
+        "Compensation in the kernel: `sim compensate --method anc-signal --signal-only` over",
+        "120 s (LQR Q = diag(100, 1, 1, 1), LuGre; the identification experiment, the run, its",
+        "four figures and files) takes "
+        f"{comp['compensate']:.3g} s as a whole process against {comp['run']:.3g} s for `sim run`",
+        f"of the same loop: {comp['compensate'] / comp['run']:.2f}x (target <= 3x; medians of 3,",
+        "alternated). The same compensation on the reference engine (`--engine reference`): "
+        f"{comp['reference']:.3g} s, {comp['reference'] / comp['compensate']:.0f}x the compiled.",
         "",
     ]
     text = "\n".join(lines)

@@ -25,8 +25,13 @@
  * run-time inputs.
  *
  * State y = [x (SIPC_LQR_CLOSED_LOOP_NX plant states, in the plant's order), z (one slot per contact:
- * SIPC_LQR_CLOSED_LOOP_NK)], SIPC_LQR_CLOSED_LOOP_NY = SIPC_LQR_CLOSED_LOOP_NX + SIPC_LQR_CLOSED_LOOP_NK. z_i is the internal state of contact i's
- * friction model (the LuGre or Dahl bristle deflection); a static model leaves it unchanged.
+ * SIPC_LQR_CLOSED_LOOP_NK), w (SIPC_LQR_CLOSED_LOOP_NC compensator states), t (the clock, with a compensator)],
+ * SIPC_LQR_CLOSED_LOOP_NY = SIPC_LQR_CLOSED_LOOP_NX + SIPC_LQR_CLOSED_LOOP_NK + SIPC_LQR_CLOSED_LOOP_NC + SIPC_LQR_CLOSED_LOOP_NT. z_i is the internal state of
+ * contact i's friction model (the LuGre or Dahl bristle deflection; 0 for a static model).
+ * A kernel built with -DKERNEL_COMPENSATED=1 -DKERNEL_NC=n runs a friction compensator with n
+ * states, of compensators.h (the
+ * hook of sim/simulate.py): the controller sees its measurement, its force is added to the
+ * command before the actuator limit, its n states and the clock are integrated with the rest.
  *
  * Closed loop (contract A of issue 13):
  *   u = sat(law(x)) + d(t) e_k,   xdot = f(x, u, p, F),   zdot_i = zeta_i(v_i, z_i),
@@ -100,7 +105,14 @@
 extern "C" {
 #endif
 
-#define SIPC_LQR_CLOSED_LOOP_NY (SIPC_LQR_CLOSED_LOOP_NX + SIPC_LQR_CLOSED_LOOP_NK)
+#ifndef SIPC_LQR_CLOSED_LOOP_COMPENSATED /* 1: the variant that runs a compensator (-D, sim/compiled.py) */
+#define SIPC_LQR_CLOSED_LOOP_COMPENSATED 0
+#endif
+#ifndef SIPC_LQR_CLOSED_LOOP_NC /* its states (-D) */
+#define SIPC_LQR_CLOSED_LOOP_NC 0
+#endif
+#define SIPC_LQR_CLOSED_LOOP_NT SIPC_LQR_CLOSED_LOOP_COMPENSATED /* the clock t as a state: compensators read the time */
+#define SIPC_LQR_CLOSED_LOOP_NY (SIPC_LQR_CLOSED_LOOP_NX + SIPC_LQR_CLOSED_LOOP_NK + SIPC_LQR_CLOSED_LOOP_NC + SIPC_LQR_CLOSED_LOOP_NT)
 /* array lengths that stay legal C when a dimension is 0 (a plant without contacts) */
 #define SIPC_LQR_CLOSED_LOOP_NK_ARRAY (SIPC_LQR_CLOSED_LOOP_NK > 0 ? SIPC_LQR_CLOSED_LOOP_NK : 1)
 #define SIPC_LQR_CLOSED_LOOP_NP_ARRAY (SIPC_LQR_CLOSED_LOOP_NP > 0 ? SIPC_LQR_CLOSED_LOOP_NP : 1)
@@ -216,6 +228,8 @@ typedef struct {
     double pulse[3];                            /* start, end, amplitude of d(t) */
     int disturbance_input;                      /* the input d(t) acts on */
     double saturation;                          /* actuator limit, <= 0: none */
+    const double *cp;                           /* compensator parameters (NULL: none) */
+    int compensator, comp_input;                /* its code and the input its force acts on */
     /* integrator */
     int method;                                 /* SIPC_LQR_CLOSED_LOOP_RK4, _DOPRI5, _DOP853 or _RODAS4 */
     double rtol, atol;                          /* adaptive methods' tolerances */
@@ -250,14 +264,18 @@ typedef struct {
  * plant_p: SIPC_LQR_CLOSED_LOOP_NP parameters (finite). friction: SIPC_LQR_CLOSED_LOOP_NK model codes; friction_p:
  * SIPC_LQR_CLOSED_LOOP_NK x SIPC_LQR_CLOSED_LOOP_N_FP parameters (both may be NULL without contacts). disturbance: start,
  * end, amplitude, or NULL for none (0 <= start < end), acting on input disturbance_input.
- * saturation: actuator limit, <= 0 for none. method: SIPC_LQR_CLOSED_LOOP_RK4 (h: the step, > 0) or
+ * saturation: actuator limit, <= 0 for none. compensator_p: NULL, or the
+ * compensator's parameter block (compensators.h; required by a SIPC_LQR_CLOSED_LOOP_COMPENSATED kernel),
+ * read during the run: keep it alive.
+ * method: SIPC_LQR_CLOSED_LOOP_RK4 (h: the step, > 0) or
  * SIPC_LQR_CLOSED_LOOP_DOPRI5, SIPC_LQR_CLOSED_LOOP_DOP853 or SIPC_LQR_CLOSED_LOOP_RODAS4 (rtol in [SIPC_LQR_CLOSED_LOOP_RTOL_MIN, _RTOL_MAX], atol in
  * [SIPC_LQR_CLOSED_LOOP_ATOL_MIN, _ATOL_MAX]; h: the largest step, <= 0 for no limit).
  * Returns SIPC_LQR_CLOSED_LOOP_OK, SIPC_LQR_CLOSED_LOOP_DIVERGED if a state of y0 is beyond s->bound (SIPC_LQR_CLOSED_LOOP_BOUND),
  * SIPC_LQR_CLOSED_LOOP_FELL if the failure predicate holds at y0, or SIPC_LQR_CLOSED_LOOP_BAD_INPUT. */
 int sipc_lqr_closed_loop_init(sipc_lqr_closed_loop_t *s, const double *y0, const double *plant_p, const int *friction,
                 const double *friction_p, const double *disturbance, int disturbance_input,
-                double saturation, int method, double rtol, double atol, double h);
+                double saturation, const double *compensator_p, int method, double rtol,
+                double atol, double h);
 
 /* The embedded use case: advance the closed loop by dt > 0 (to s->t + dt exactly, in as many
  * internal steps as the method needs, with stick-slip switches and breakpoints). Returns the
@@ -278,7 +296,8 @@ int sipc_lqr_closed_loop_step(sipc_lqr_closed_loop_t *s, double dt);
  * (SIPC_LQR_CLOSED_LOOP_N_COUNTS) or NULL. Returns the status. */
 int sipc_lqr_closed_loop_simulate(const double *y0, const double *plant_p, const int *friction,
                     const double *friction_p, const double *disturbance, int disturbance_input,
-                    double saturation, double t_final, int method, double rtol, double atol,
+                    double saturation, const double *compensator_p, double t_final,
+                    int method, double rtol, double atol,
                     double h, double bound, double out_step, double *out_t, double *out_x,
                     double *out_u, double *out_F, int *out_mode, int max_out, int *n_out,
                     double *t_end, double *y_end, long *counts);
@@ -306,7 +325,9 @@ int sipc_lqr_closed_loop_linearize(const double *y, const double *plant_p, const
 #define SIPC_LQR_CLOSED_LOOP_DIM_N_FRICTION 6
 #define SIPC_LQR_CLOSED_LOOP_DIM_N_FP 7
 #define SIPC_LQR_CLOSED_LOOP_DIM_N_METHODS 8
-#define SIPC_LQR_CLOSED_LOOP_N_DIMENSIONS 9
+#define SIPC_LQR_CLOSED_LOOP_DIM_NC 9
+#define SIPC_LQR_CLOSED_LOOP_DIM_COMPENSATED 10
+#define SIPC_LQR_CLOSED_LOOP_N_DIMENSIONS 11
 extern const int sipc_lqr_closed_loop_dimensions[SIPC_LQR_CLOSED_LOOP_N_DIMENSIONS];
 
 /* The plant part's facts (generated): names in the plant's order. */
@@ -326,6 +347,15 @@ typedef struct {
 } sipc_lqr_closed_loop_contact_t;
 
 extern const sipc_lqr_closed_loop_contact_t sipc_lqr_closed_loop_contacts[SIPC_LQR_CLOSED_LOOP_NK_ARRAY]; /* name "" when SIPC_LQR_CLOSED_LOOP_NK = 0 */
+
+/* The name of compensator `code` (compensators.h), NULL past the last. */
+const char *sipc_lqr_closed_loop_compensator_name(int code);
+
+/* The compensator's signals on n rows of states (SIPC_LQR_CLOSED_LOOP_NY each, as simulate writes them):
+ * its force (n), the state the controller sees (n x SIPC_LQR_CLOSED_LOOP_NX) and the law's command there
+ * (n x SIPC_LQR_CLOSED_LOOP_NU). Nothing in a kernel that is not SIPC_LQR_CLOSED_LOOP_COMPENSATED. */
+void sipc_lqr_closed_loop_compensator_signals(const double *compensator_p, const double *rows, int n,
+                                double *force, double *measured, double *command);
 
 #ifdef __cplusplus
 }

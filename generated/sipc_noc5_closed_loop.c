@@ -13,7 +13,8 @@
  */
 /* kernel.c: the fixed part of every closed-loop kernel (see kernel.h for the model, the
  * methods and the interface). One translation unit with the plant part (kernel_plant.c),
- * the friction models (friction.h) and the integrators (integrators.h), which it includes.
+ * the friction models (friction.h), the compensators (compensators.h) and the integrators
+ * (integrators.h), which it includes.
  */
 #include "sipc_noc5_closed_loop.h"
 
@@ -31,6 +32,9 @@
 #define NK SIPC_NOC5_CLOSED_LOOP_NK
 #define NY SIPC_NOC5_CLOSED_LOOP_NY
 #define NKA SIPC_NOC5_CLOSED_LOOP_NK_ARRAY
+#define NC SIPC_NOC5_CLOSED_LOOP_NC
+#define IW (NX + NK)  /* the compensator's first state */
+#define IT (NY - 1)   /* the clock (SIPC_NOC5_CLOSED_LOOP_COMPENSATED) */
 #define DOP853_STIFF_CAP 2.0 /* largest h * (bristle relaxation rate) of a DOP853 step */
 #define EPS 2.220446049250313e-16
 
@@ -964,6 +968,234 @@ static inline double friction_force(int model, const double *fp, int mode, doubl
 #undef SIGMA1
 #undef DV
 
+/* compensators.h: the friction compensators of `sim compensate`, one table (COMPENSATORS).
+ *
+ * Part of kernel.c's translation unit; the loop calls it only in a kernel built with
+ * SIPC_NOC5_CLOSED_LOOP_COMPENSATED (sim/compiled.py builds that variant on demand). Each
+ * compensator of sim/compensators/ once in C, with the hook of sim/simulate.py:
+ *   measurement(t, x, w) -> the state the controller sees,
+ *   force(t, x, w)       -> added to the controller's command on input `input`,
+ *   derivative(t, x, w, u) -> w', u the controller's command;
+ * w its states (y[NX + NK ..]), t the clock state. Its parameters are a caller's block
+ * cp[0 .. n_cp) (sipc_noc5_closed_loop_init's compensator_p), laid out as each one's comment says; every
+ * block starts with the compensator's code, the input its force acts on and the state it
+ * measures (a position, or a velocity). tests/test_compiled_kernel.py runs each against its
+ * Python class.
+ */
+
+/* the block's common head */
+#define CP_CODE 0
+#define CP_INPUT 1
+#define CP_STATE 2
+#define CP_HEAD 3
+
+/* X_ref(t): the recorded frictionless reference, np.interp on nodes (t_k, X_k) (binary search;
+ * constant outside them). */
+static double reference_at(const double *tk, const double *xk, int n, double t)
+{
+    if (t <= tk[0]) return xk[0];
+    if (t >= tk[n - 1]) return xk[n - 1];
+    int lo = 0, hi = n - 1;
+    while (hi - lo > 1) {
+        const int mid = lo + (hi - lo) / 2;
+        if (tk[mid] <= t) lo = mid; else hi = mid;
+    }
+    const double slope = (xk[hi] - xk[lo]) / (tk[hi] - tk[lo]);
+    return xk[lo] + slope * (t - tk[lo]);
+}
+
+/* ---------------------------------------------------------- ANC (section 4, sim/compensators/anc.py) */
+
+/* ANC blocks: head, gamma, n_f, n_ref, then f (n_f, Hz), [anc-force: |G_i| (n_f), arg G_i
+ * (n_f)], t_ref (n_ref), X_ref (n_ref); anc-signal adds feed_controller after n_ref.
+ * States theta_hat = [a1, b1, a2, b2, ...] (2 n_f). */
+#define ANC_GAMMA (CP_HEAD + 0)
+#define ANC_NF (CP_HEAD + 1)
+#define ANC_NREF (CP_HEAD + 2)
+#define ANC_FEED (CP_HEAD + 3) /* anc-signal only */
+
+/* theta' psi(t), psi = [sin w1 t, cos w1 t, ...] (eq. (24)); psi to out if not NULL */
+static double anc_estimate(const double *f, int nf, double t, const double *w, double *psi)
+{
+    double sum = 0.0;
+    for (int i = 0; i < nf; ++i) {
+        const double ph = 6.283185307179586 * f[i] * t, sn = sin(ph), cs = cos(ph);
+        sum += w[2 * i] * sn + w[2 * i + 1] * cs;
+        if (psi) {
+            psi[2 * i] = sn;
+            psi[2 * i + 1] = cs;
+        }
+    }
+    return sum;
+}
+
+/* Normalized gradient law, eq. (26): theta' = Gamma eps psi, eps = (z - theta' psi) / m^2,
+ * m^2 = 1 + psi' psi. */
+static void normalized_gradient(double gamma, double z, const double *w, const double *psi,
+                                int n, double *dw)
+{
+    double est = 0.0, m2 = 1.0;
+    for (int i = 0; i < n; ++i) {
+        est += w[i] * psi[i];
+        m2 += psi[i] * psi[i];
+    }
+    const double eps = (z - est) / m2;
+    for (int i = 0; i < n; ++i) dw[i] = gamma * eps * psi[i];
+}
+
+static int anc_signal_states(const double *cp) { return 2 * (int)cp[ANC_NF]; }
+
+/* anc-signal: SNS = -theta' psi added to the measured position the controller sees */
+static void anc_signal_measurement(const double *cp, double t, const double *x, const double *w,
+                                   double *seen)
+{
+    memcpy(seen, x, sizeof(double) * NX);
+    if (cp[ANC_FEED] != 0.0)
+        seen[(int)cp[CP_STATE]] -= anc_estimate(cp + CP_HEAD + 4, (int)cp[ANC_NF], t, w, NULL);
+}
+
+static double anc_signal_force(const double *cp, double t, const double *x, const double *w)
+{
+    (void)cp, (void)t, (void)x, (void)w;
+    return 0.0;
+}
+
+static void anc_signal_derivative(const double *cp, double t, const double *x, const double *w,
+                                  const double *u, double *dw)
+{
+    const int nf = (int)cp[ANC_NF], nref = (int)cp[ANC_NREF];
+    const double *f = cp + CP_HEAD + 4, *tk = f + nf, *xk = tk + nref;
+    double psi[SIPC_NOC5_CLOSED_LOOP_NC + 2];
+    (void)u;
+    anc_estimate(f, nf, t, w, psi);
+    const double z = x[(int)cp[CP_STATE]] - reference_at(tk, xk, nref, t);
+    normalized_gradient(cp[ANC_GAMMA], z, w, psi, 2 * nf, dw);
+}
+
+static void same_measurement(const double *cp, double t, const double *x, const double *w,
+                             double *seen)
+{
+    (void)cp, (void)t, (void)w;
+    memcpy(seen, x, sizeof(double) * NX);
+}
+
+/* anc-force: the force -theta' psi; the adaptation on the filtered regressor
+ * psi_f = [|G_i| sin(w_i t + arg G_i), |G_i| cos(w_i t + arg G_i), ...] (filtered-x) */
+static double anc_force_force(const double *cp, double t, const double *x, const double *w)
+{
+    (void)x;
+    return -anc_estimate(cp + CP_HEAD + 3, (int)cp[ANC_NF], t, w, NULL);
+}
+
+static void anc_force_derivative(const double *cp, double t, const double *x, const double *w,
+                                 const double *u, double *dw)
+{
+    const int nf = (int)cp[ANC_NF], nref = (int)cp[ANC_NREF];
+    const double *f = cp + CP_HEAD + 3, *gain = f + nf, *phase = gain + nf;
+    const double *tk = phase + nf, *xk = tk + nref;
+    double psi[SIPC_NOC5_CLOSED_LOOP_NC + 2], est = 0.0;
+    (void)u;
+    for (int i = 0; i < nf; ++i) {
+        const double ph = 6.283185307179586 * f[i] * t + phase[i];
+        psi[2 * i] = gain[i] * sin(ph);
+        psi[2 * i + 1] = gain[i] * cos(ph);
+        est += w[2 * i] * psi[2 * i] + w[2 * i + 1] * psi[2 * i + 1];
+    }
+    const double z = x[(int)cp[CP_STATE]] - reference_at(tk, xk, nref, t) + est;
+    normalized_gradient(cp[ANC_GAMMA], z, w, psi, 2 * nf, dw);
+}
+
+/* ------------------------------------------------ model-based (sim/compensators/baselines.py) */
+
+/* coulomb-ff: head (state: the velocity), Fc, Fv, width; Fc tanh(v / width) + Fv v */
+static int no_states(const double *cp) { (void)cp; return 0; }
+
+static double coulomb_ff_force(const double *cp, double t, const double *x, const double *w)
+{
+    (void)t, (void)w;
+    const double v = x[(int)cp[CP_STATE]];
+    return cp[CP_HEAD] * tanh(v / cp[CP_HEAD + 2]) + cp[CP_HEAD + 1] * v;
+}
+
+static void no_derivative(const double *cp, double t, const double *x, const double *w,
+                          const double *u, double *dw)
+{
+    (void)cp, (void)t, (void)x, (void)w, (void)u, (void)dw;
+}
+
+/* lugre-observer: head (state: the velocity), then a friction block of the LuGre parameters
+ * (SIPC_NOC5_CLOSED_LOOP_N_FP + 1, as friction.h reads it: 1/vs last). State z_hat:
+ * z_hat' = v - |v| z_hat / g(v), force sigma0 z_hat + sigma1 z_hat' + Fv v (eqs. (4)-(5) on
+ * the measured v; |v| itself, not a mode: the observer is what sim's class computes). */
+static int one_state(const double *cp) { (void)cp; return 1; }
+
+static double lugre_observer_force(const double *cp, double t, const double *x, const double *w)
+{
+    (void)t;
+    const double v = x[(int)cp[CP_STATE]];
+    double zdot;
+    return lugre_force(cp + CP_HEAD, v >= 0.0 ? 1 : -1, v, w[0], &zdot);
+}
+
+static void lugre_observer_derivative(const double *cp, double t, const double *x,
+                                      const double *w, const double *u, double *dw)
+{
+    (void)t, (void)u;
+    const double v = x[(int)cp[CP_STATE]];
+    (void)lugre_force(cp + CP_HEAD, v >= 0.0 ? 1 : -1, v, w[0], dw);
+}
+
+/* dob: head (state: the velocity), L, then the nominal (design) plant parameters (NP).
+ * d_hat = xi + L v, force -d_hat; xi' = -L (a(x) + b(x) u), the nominal plant's acceleration
+ * of that velocity under the command u with no contact force (Chen et al. 2000). */
+static double dob_force(const double *cp, double t, const double *x, const double *w)
+{
+    (void)t;
+    return -(w[0] + cp[CP_HEAD] * x[(int)cp[CP_STATE]]);
+}
+
+static void dob_derivative(const double *cp, double t, const double *x, const double *w,
+                           const double *u, double *dw)
+{
+    double uf[NU + NKA], xdot[NX];
+    (void)t, (void)w;
+    memcpy(uf, u, sizeof(double) * NU);
+    for (int c = 0; c < NK; ++c) uf[NU + c] = 0.0;
+    plant_dynamics(x, uf, cp + CP_HEAD + 1, xdot);
+    dw[0] = -cp[CP_HEAD] * xdot[(int)cp[CP_STATE]];
+}
+
+/* ---------------------------------------------------------------------------- the table */
+
+typedef struct {
+    const char *name; /* as sim.compensators.METHODS */
+    int (*n_states)(const double *cp);
+    void (*measurement)(const double *cp, double t, const double *x, const double *w,
+                        double *seen);
+    double (*force)(const double *cp, double t, const double *x, const double *w);
+    void (*derivative)(const double *cp, double t, const double *x, const double *w,
+                       const double *u, double *dw);
+} compensator_t;
+
+#define COMPENSATOR_NONE 0
+#define N_COMPENSATORS 6
+static const compensator_t COMPENSATORS[N_COMPENSATORS] = {
+    {"none", no_states, same_measurement, anc_signal_force, no_derivative},
+    {"anc-signal", anc_signal_states, anc_signal_measurement, anc_signal_force,
+     anc_signal_derivative},
+    {"anc-force", anc_signal_states, same_measurement, anc_force_force, anc_force_derivative},
+    {"coulomb-ff", no_states, same_measurement, coulomb_ff_force, no_derivative},
+    {"lugre-observer", one_state, same_measurement, lugre_observer_force,
+     lugre_observer_derivative},
+    {"dob", one_state, same_measurement, dob_force, dob_derivative},
+};
+
+/* The table's names, for a caller that sees only the library (sim/compiled.py). */
+const char *sipc_noc5_closed_loop_compensator_name(int code)
+{
+    return code >= 0 && code < N_COMPENSATORS ? COMPENSATORS[code].name : NULL;
+}
+
 /* ------------------------------------------------------------------------ closed loop */
 
 static const sipc_noc5_closed_loop_friction_model_t *model_of(const loop_t *s, int i)
@@ -976,10 +1208,23 @@ static double disturbance_at(const loop_t *s, double t)
     return (t >= s->pulse[0] && t < s->pulse[1]) ? s->pulse[2] : 0.0;
 }
 
-/* uf[0..NU) = sat(law(x)) + d on the disturbed input; the command sat(law(x)) to u_out. */
-static void input_forces(const loop_t *s, double d, const double *y, double *uf, double *u_out)
+/* uf[0..NU) = sat(law(x) + compensator force) + d on the disturbed input, the law applied to
+ * what the controller sees (the compensator's measurement); sat(...) to u_out, the law's
+ * command to command (may be NULL). */
+static void input_forces(const loop_t *s, double d, const double *y, double *uf, double *u_out,
+                         double *command)
 {
+#if SIPC_NOC5_CLOSED_LOOP_COMPENSATED
+    const compensator_t *k = &COMPENSATORS[s->compensator];
+    double seen[NX];
+    k->measurement(s->cp, y[IT], y, y + IW, seen);
+    feedback_law(seen, uf);
+    if (command) memcpy(command, uf, sizeof(double) * NU);
+    uf[s->comp_input] += k->force(s->cp, y[IT], y, y + IW);
+#else
     feedback_law(y, uf);
+    if (command) memcpy(command, uf, sizeof(double) * NU);
+#endif
     if (s->saturation > 0.0)
         for (int j = 0; j < NU; ++j) {
             if (uf[j] > s->saturation) uf[j] = s->saturation;
@@ -1109,10 +1354,10 @@ static void holding_forces(const loop_t *s, const double *y, double *uf, const i
 static void evaluate(const loop_t *s, const int *mode, double d, const double *y, double *dy,
                      double *u_out, double *F_out)
 {
-    double uf[NU + NKA], zdot[NKA];
+    double uf[NU + NKA], zdot[NKA], command[NU];
     int idx[NKA], n_held = 0;
     double *F = uf + NU;
-    input_forces(s, d, y, uf, u_out);
+    input_forces(s, d, y, uf, u_out, SIPC_NOC5_CLOSED_LOOP_COMPENSATED ? command : NULL);
     for (int i = 0; i < NK; ++i) {
         zdot[i] = 0.0;
         if (s->n_holding && held(s, mode, i, y)) {
@@ -1127,6 +1372,10 @@ static void evaluate(const loop_t *s, const int *mode, double d, const double *y
     else
         plant_dynamics(y, uf, s->p, dy);
     for (int i = 0; i < NK; ++i) dy[NX + i] = zdot[i];
+#if SIPC_NOC5_CLOSED_LOOP_COMPENSATED
+    COMPENSATORS[s->compensator].derivative(s->cp, y[IT], y, y + IW, command, dy + IW);
+    dy[IT] = 1.0;
+#endif
     if (F_out) memcpy(F_out, F, sizeof(double) * NK);
 }
 
@@ -1150,7 +1399,7 @@ static void loop_forces(const loop_t *s, const int *mode, double d, const double
             evaluate(s, mode, d, y, dy, u, F);
             return;
         }
-    input_forces(s, d, y, uf, u);
+    input_forces(s, d, y, uf, u, NULL);
     for (int i = 0; i < NK; ++i) F[i] = moving_force(s, mode, i, y, &zdot);
 }
 
@@ -1185,6 +1434,10 @@ static void jacobian_differences(const loop_t *s, const int *mode, double d, con
  * implicit function of y) goes to jacobian_differences. */
 static void jacobian(loop_t *s, const int *mode, double d, const double *y, double J[NY][NY])
 {
+    if (SIPC_NOC5_CLOSED_LOOP_COMPENSATED) { /* the compensator's terms: by differences */
+        jacobian_differences(s, mode, d, y, J);
+        return;
+    }
     for (int c = 0; c < NK; ++c)
         if (held(s, mode, c, y)) {
             jacobian_differences(s, mode, d, y, J);
@@ -1192,8 +1445,7 @@ static void jacobian(loop_t *s, const int *mode, double d, const double *y, doub
         }
     double uf[NU + NKA], command[NU], G[NU * NX], A[NX * NX], B[NX * (NU + NKA)];
     double dF[NKA][4], zdot;
-    input_forces(s, d, y, uf, NULL);
-    feedback_law(y, command); /* before the actuator limit: which inputs saturate */
+    input_forces(s, d, y, uf, NULL, command); /* before the limit: which inputs saturate */
     feedback_gradient(y, G);
     if (s->saturation > 0.0)
         for (int k = 0; k < NU; ++k)
@@ -1936,7 +2188,7 @@ static void write_row(const loop_t *s, output_t *o, const int *mode, double d, d
                       const double *y)
 {
     if (o->n < o->max) {
-        double u[NU], F[NKA];
+        double u[NU] = {0.0}, F[NKA] = {0.0};
         if (o->u || o->F) loop_forces(s, mode, d, y, u, F);
         if (o->t) o->t[o->n] = t;
         if (o->x) memcpy(o->x + NY * o->n, y, sizeof(double) * NY);
@@ -2194,8 +2446,20 @@ static int integrate(loop_t *s, double t_stop, output_t *o)
 /* -------------------------------------------------------------------------- interface */
 
 const int sipc_noc5_closed_loop_dimensions[SIPC_NOC5_CLOSED_LOOP_N_DIMENSIONS] = {
-    NX, NU, NP, NK, NY, SIPC_NOC5_CLOSED_LOOP_HAS_FAILURE, SIPC_NOC5_CLOSED_LOOP_N_FRICTION, SIPC_NOC5_CLOSED_LOOP_N_FP, SIPC_NOC5_CLOSED_LOOP_N_METHODS,
+    NX, NU, NP, NK, NY, SIPC_NOC5_CLOSED_LOOP_HAS_FAILURE, SIPC_NOC5_CLOSED_LOOP_N_FRICTION, SIPC_NOC5_CLOSED_LOOP_N_FP, SIPC_NOC5_CLOSED_LOOP_N_METHODS, NC,
+    SIPC_NOC5_CLOSED_LOOP_COMPENSATED,
 };
+
+/* A compensator's block: its code, input and measured state in range, its states NC. */
+static int valid_compensator(const double *cp)
+{
+    if (cp == NULL || !SIPC_NOC5_CLOSED_LOOP_COMPENSATED) return cp == NULL && !SIPC_NOC5_CLOSED_LOOP_COMPENSATED;
+    const double code = cp[CP_CODE], input = cp[CP_INPUT], state = cp[CP_STATE];
+    if (!(code >= 1.0 && code < N_COMPENSATORS && input >= 0.0 && input < NU && state >= 0.0 &&
+          state < NX))
+        return 0;
+    return COMPENSATORS[(int)code].n_states(cp) == NC;
+}
 
 static int finite_array(const double *v, int n)
 {
@@ -2228,7 +2492,8 @@ static int failed_at(const double *y)
 
 int sipc_noc5_closed_loop_init(sipc_noc5_closed_loop_t *s, const double *y0, const double *plant_p, const int *friction,
                 const double *friction_p, const double *disturbance, int disturbance_input,
-                double saturation, int method, double rtol, double atol, double h)
+                double saturation, const double *compensator_p, int method, double rtol,
+                double atol, double h)
 {
     if (s == NULL) return SIPC_NOC5_CLOSED_LOOP_BAD_INPUT;
     memset(s, 0, sizeof *s);
@@ -2245,7 +2510,7 @@ int sipc_noc5_closed_loop_init(sipc_noc5_closed_loop_t *s, const double *y0, con
         (!finite_array(disturbance, 3) || disturbance[0] < 0.0 || !(disturbance[1] > disturbance[0])))
         return s->status;
     if (disturbance_input < 0 || disturbance_input >= NU) return s->status;
-    if (isnan(saturation)) return s->status;
+    if (isnan(saturation) || !valid_compensator(compensator_p)) return s->status;
     if (method == SIPC_NOC5_CLOSED_LOOP_RK4) {
         if (!(h > 0.0 && isfinite(h))) return s->status;
     } else if (method == SIPC_NOC5_CLOSED_LOOP_DOPRI5 || method == SIPC_NOC5_CLOSED_LOOP_DOP853 || method == SIPC_NOC5_CLOSED_LOOP_RODAS4) {
@@ -2263,6 +2528,11 @@ int sipc_noc5_closed_loop_init(sipc_noc5_closed_loop_t *s, const double *y0, con
     }
     if (disturbance != NULL) memcpy(s->pulse, disturbance, sizeof s->pulse);
     s->disturbance_input = disturbance_input;
+    if (compensator_p != NULL) {
+        s->cp = compensator_p;
+        s->compensator = (int)compensator_p[CP_CODE];
+        s->comp_input = (int)compensator_p[CP_INPUT];
+    }
     s->saturation = isfinite(saturation) ? saturation : 0.0;
     s->method = method;
     s->rtol = rtol;
@@ -2273,7 +2543,7 @@ int sipc_noc5_closed_loop_init(sipc_noc5_closed_loop_t *s, const double *y0, con
     s->bound = SIPC_NOC5_CLOSED_LOOP_BOUND;
     s->t = 0.0;
     memcpy(s->y, y0, sizeof s->y);
-    s->ne = NX;
+    s->ne = NX + NC;
     for (int c = 0; c < NK; ++c) {
         const int kind = s->kind[c] = model_of(s, c)->kind;
         if (kind == SIPC_NOC5_CLOSED_LOOP_KIND_DYNAMIC) {
@@ -2323,7 +2593,8 @@ int sipc_noc5_closed_loop_step(sipc_noc5_closed_loop_t *s, double dt)
 
 int sipc_noc5_closed_loop_simulate(const double *y0, const double *plant_p, const int *friction,
                     const double *friction_p, const double *disturbance, int disturbance_input,
-                    double saturation, double t_final, int method, double rtol, double atol,
+                    double saturation, const double *compensator_p, double t_final,
+                    int method, double rtol, double atol,
                     double h, double bound, double out_step, double *out_t, double *out_x,
                     double *out_u, double *out_F, int *out_mode, int max_out, int *n_out,
                     double *t_end, double *y_end, long *counts)
@@ -2331,7 +2602,7 @@ int sipc_noc5_closed_loop_simulate(const double *y0, const double *plant_p, cons
     sipc_noc5_closed_loop_t s;
     output_t o;
     int status = sipc_noc5_closed_loop_init(&s, y0, plant_p, friction, friction_p, disturbance,
-                             disturbance_input, saturation, method, rtol, atol, h);
+                             disturbance_input, saturation, compensator_p, method, rtol, atol, h);
     if (n_out) *n_out = 0;
     if (status == SIPC_NOC5_CLOSED_LOOP_BAD_INPUT || !(t_final > 0.0 && isfinite(t_final)) || isnan(out_step)
         || max_out < 0 || !(bound > 0.0))
@@ -2383,7 +2654,7 @@ int sipc_noc5_closed_loop_linearize(const double *y, const double *plant_p, cons
     sipc_noc5_closed_loop_t s;
     const int status =
         sipc_noc5_closed_loop_init(&s, y, plant_p, friction, friction_p, NULL, disturbance_input, saturation,
-                    SIPC_NOC5_CLOSED_LOOP_DOPRI5, SIPC_NOC5_CLOSED_LOOP_RTOL_MAX, SIPC_NOC5_CLOSED_LOOP_ATOL_MAX, 0.0);
+                    NULL, SIPC_NOC5_CLOSED_LOOP_DOPRI5, SIPC_NOC5_CLOSED_LOOP_RTOL_MAX, SIPC_NOC5_CLOSED_LOOP_ATOL_MAX, 0.0);
     if (status == SIPC_NOC5_CLOSED_LOOP_BAD_INPUT || ydot == NULL || !isfinite(d)) return SIPC_NOC5_CLOSED_LOOP_BAD_INPUT;
     if (NK > 0 && mode == NULL) return SIPC_NOC5_CLOSED_LOOP_BAD_INPUT;
     int m[NKA];
@@ -2406,4 +2677,21 @@ int sipc_noc5_closed_loop_linearize(const double *y, const double *plant_p, cons
         if (!finite_array(J, NY * NY)) return SIPC_NOC5_CLOSED_LOOP_NOT_FINITE;
     }
     return finite_array(ydot, NY) ? SIPC_NOC5_CLOSED_LOOP_OK : SIPC_NOC5_CLOSED_LOOP_NOT_FINITE;
+}
+
+void sipc_noc5_closed_loop_compensator_signals(const double *compensator_p, const double *rows, int n,
+                                double *force, double *measured, double *command)
+{
+#if SIPC_NOC5_CLOSED_LOOP_COMPENSATED
+    const compensator_t *k = &COMPENSATORS[(int)compensator_p[CP_CODE]];
+    for (int i = 0; i < n; ++i) {
+        const double *y = rows + (size_t)NY * (size_t)i;
+        double *seen = measured + (size_t)NX * (size_t)i;
+        k->measurement(compensator_p, y[IT], y, y + IW, seen);
+        feedback_law(seen, command + (size_t)NU * (size_t)i);
+        force[i] = k->force(compensator_p, y[IT], y, y + IW);
+    }
+#else
+    (void)compensator_p, (void)rows, (void)n, (void)force, (void)measured, (void)command;
+#endif
 }

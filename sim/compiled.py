@@ -171,6 +171,8 @@ class CompiledRun:
         (dynamic models: velocity reversals).
     n_dense : DOP853 steps whose 7th-order dense output was built (3 right-hand sides each).
     method : the integrator that ran. state_names, input_names, contact_names : the plant's.
+    compensator : with a compensator, ``{"states", "force", "measured", "command"}`` per row
+        (its states, its force, the state the controller sees, the law's command there).
     """
 
     t: np.ndarray
@@ -192,6 +194,7 @@ class CompiledRun:
     state_names: tuple = ()
     input_names: tuple = ()
     contact_names: tuple = ()
+    compensator: dict | None = None
 
     @property
     def fell(self) -> bool:
@@ -253,14 +256,15 @@ class Kernel:
         prefix = self.name
         try:
             fn = getattr(lib, f"{prefix}_simulate")
-            dims = (ctypes.c_int * 9).in_dll(lib, f"{prefix}_dimensions")
+            dims = (ctypes.c_int * 11).in_dll(lib, f"{prefix}_dimensions")
         except (AttributeError, ValueError):
             raise CompiledError(
                 f"{source} defines no {prefix}_simulate or {prefix}_dimensions: not a "
                 "closed-loop kernel of this version (regenerate it)"
             ) from None
         self.nx, self.nu, self.n_parameters, self.nk, self.ny, failure = list(dims)[:6]
-        n_friction, n_fp, n_methods = list(dims)[6:]
+        n_friction, n_fp, n_methods, self.nc, compensated = list(dims)[6:]
+        self.compensated = bool(compensated)
         self.has_failure = bool(failure)
         self.state_names = _names(lib, f"{prefix}_state_names", self.nx)
         self.input_names = _names(lib, f"{prefix}_input_names", self.nu)
@@ -292,7 +296,7 @@ class Kernel:
         fn.restype = ctypes.c_int
         vp, c_int, c_double = ctypes.c_void_p, ctypes.c_int, ctypes.c_double
         fn.argtypes = [
-            vp, vp, vp, vp, vp, c_int, c_double,  # model
+            vp, vp, vp, vp, vp, c_int, c_double, vp,  # model
             c_double, c_int, c_double, c_double, c_double, c_double, c_double,  # run
             vp, vp, vp, vp, vp, c_int, vp, vp, vp, vp,  # output
         ]  # fmt: skip
@@ -302,6 +306,15 @@ class Kernel:
         lin.restype = ctypes.c_int
         lin.argtypes = [vp, vp, vp, vp, c_double, vp, c_double, c_int, vp, vp]
         self._linearize = lin
+        name_of = lib[f"{prefix}_compensator_name"]
+        name_of.restype, name_of.argtypes = ctypes.c_char_p, [c_int]
+        #: compensators of the kernel's table, by name -> code (compensators.h)
+        self.compensators = {}
+        while (found := name_of(len(self.compensators))) is not None:
+            self.compensators[found.decode()] = len(self.compensators)
+        signals = lib[f"{prefix}_compensator_signals"]
+        signals.restype, signals.argtypes = None, [vp, vp, c_int, vp, vp, vp]
+        self._signals = signals
         design = json.loads(_coefficients_path(source).read_text())["parameters"]
         #: Design parameters of the controller (the default plant): by name, and in order.
         self.design = {k: float(design[k]) for k in self.parameter_names}
@@ -309,7 +322,7 @@ class Kernel:
 
     def simulate(
         self, y0, plant_p, models, friction_p, disturbance, disturbance_input, saturation,
-        t_final, method, rtol, atol, h, out_step, max_out, bound=1e6,
+        t_final, method, rtol, atol, h, out_step, max_out, bound=1e6, compensator_p=None,
     ):  # fmt: skip
         """Raw call: arrays in, ``(status, t, y, u, F, mode, n_out, t_end, y_end, counts)``.
 
@@ -336,7 +349,8 @@ class Kernel:
         status = self._simulate(
             at, at + 8 * ny, codes.ctypes.data, f_at,
             None if disturbance is None else f_at + 8 * nk * n_fp, int(disturbance_input),
-            float(saturation), float(t_final), int(method), float(rtol), float(atol), float(h),
+            float(saturation), None if compensator_p is None else compensator_p.ctypes.data,
+            float(t_final), int(method), float(rtol), float(atol), float(h),
             float(bound), float(out_step), o, o + 8 * max_out, o + 8 * (1 + ny) * max_out,
             o + 8 * (1 + ny + nu) * max_out, mode.ctypes.data, int(max_out), ctypes.byref(n_out),
             o + 8 * (rows + ny), o + 8 * rows, counts,
@@ -349,6 +363,17 @@ class Kernel:
         modes = mode[: nk * max_out].reshape(max_out, nk)
         return (status, t, y, u, F, modes, n_out.value, float(out[rows + ny]), y_end,
                 list(counts))  # fmt: skip
+
+    def compensator_signals(self, block: np.ndarray, rows: np.ndarray):
+        """``(force, measured, command)`` of the compensator ``block`` on state rows (N, ny):
+        the C functions of the run, evaluated on its output."""
+        rows = np.ascontiguousarray(rows, dtype=float)
+        n = rows.shape[0]
+        force, measured = np.empty(n), np.empty((n, self.nx))
+        command = np.empty((n, self.nu))
+        self._signals(block.ctypes.data, rows.ctypes.data, n, force.ctypes.data,
+                      measured.ctypes.data, command.ctypes.data)  # fmt: skip
+        return force, measured, command
 
     # ------------------------------------------------------------------------- arguments
 
@@ -561,11 +586,15 @@ _RECENT: dict[tuple, tuple[tuple[str, ...], tuple, Kernel]] = {}
 _ENVIRONMENT = ("HJB_GENERATED", "HJB_CACHE", "CC", "PATH")
 
 
-def load_kernel(controller: str, generated=None, max_steps: int | None = None) -> Kernel:
+def load_kernel(
+    controller: str, generated=None, max_steps: int | None = None, compensator_states=None
+) -> Kernel:
     """Build (once, cached by content) and load the kernel of ``controller``.
 
     ``max_steps`` compiles a variant whose step budget (accepted + rejected steps per run,
     default 1e8) is that number: a run that needs more ends with status ``"max_steps"``.
+    ``compensator_states`` (an int >= 0) compiles the variant that runs a compensator with that
+    many states (``NAME_CLOSED_LOOP_COMPENSATED``, ``_NC``).
     A repeated call returns the loaded kernel unless a candidate source or header changed
     (checked by stat).
 
@@ -580,7 +609,8 @@ def load_kernel(controller: str, generated=None, max_steps: int | None = None) -
         No manifest, or a kernel file it does not list or whose digest differs (edited,
         damaged, emptied): one line naming the file, never a fallback.
     """
-    key = (controller, None if generated is None else os.fspath(generated), max_steps)
+    key = (controller, None if generated is None else os.fspath(generated), max_steps,
+           compensator_states)  # fmt: skip
     key += tuple(os.environ.get(name) for name in _ENVIRONMENT)
     recent = _RECENT.get(key)
     if recent is not None and tuple(map(file_stamp, recent[0])) == recent[1]:
@@ -590,13 +620,20 @@ def load_kernel(controller: str, generated=None, max_steps: int | None = None) -
     if source.name != f"{controller}_closed_loop.c":  # "lqr" found as sipc_lqr: a later
         paths += (str(source.with_name(f"{controller}_closed_loop.c")),)  # lqr_... would win
     stamps = tuple(map(file_stamp, paths))  # before the build: a change during it shows next
-    kernel = _load_kernel(source, max_steps)
+    kernel = _load_kernel(source, max_steps, compensator_states)
+    kernel.controller, kernel.max_steps = controller, max_steps
     _RECENT[key] = (paths, stamps, kernel)
     return kernel
 
 
-def _kernel_of(kernel, generated=None, max_steps=None) -> Kernel:
-    return kernel if isinstance(kernel, Kernel) else load_kernel(kernel, generated, max_steps)
+def _kernel_of(kernel, generated=None, max_steps=None, compensator_states=None) -> Kernel:
+    if isinstance(kernel, Kernel):
+        wanted = (compensator_states is not None, compensator_states or 0)
+        if (kernel.compensated, kernel.nc) == wanted:
+            return kernel
+        generated, max_steps = kernel.source.parent, kernel.max_steps
+        kernel = kernel.controller
+    return load_kernel(kernel, generated, max_steps, compensator_states)
 
 
 def _coefficients_path(source: Path) -> Path:
@@ -604,7 +641,7 @@ def _coefficients_path(source: Path) -> Path:
     return source.with_name(source.name[: -len("_closed_loop.c")] + ".coefficients.json")
 
 
-def _load_kernel(source: Path, max_steps: int | None) -> Kernel:
+def _load_kernel(source: Path, max_steps: int | None, compensator_states=None) -> Kernel:
     header = source.with_suffix(".h")
     if not header.is_file():
         raise CompiledError(f"{header} is missing")
@@ -614,6 +651,9 @@ def _load_kernel(source: Path, max_steps: int | None) -> Kernel:
         if int(max_steps) < 1:
             raise ValueError(f"max_steps must be >= 1, got {max_steps!r}")
         flags.append(f"-D{source.stem.upper()}_MAX_STEPS_DEFAULT={int(max_steps)}L")
+    if compensator_states is not None:
+        upper = source.stem.upper()
+        flags += [f"-D{upper}_COMPENSATED=1", f"-D{upper}_NC={int(compensator_states)}"]
     try:
         library = build_library([source], source.stem, _cache_dir(), flags)
     except BuildError as exc:
@@ -696,6 +736,74 @@ def auto_method(kernel: Kernel, codes, blocks) -> str:
         if by_code[code].n_states and fp[sigma0] * 0.5 / fp[fc] > STIFF_BRISTLE_RATE:
             return "rodas4"
     return "dopri5"
+
+
+# -------------------------------------------------------------------------- compensators
+
+
+@functools.cache
+def _compensator_encoders() -> dict:
+    """Python compensator class -> the function writing its C block (compensators.h): the
+    block after its code, ``[input, measured state, parameters ...]``, and its name."""
+    from sim.compensators import anc, baselines
+    from sim.plant import POSITION_INDEX, VELOCITY_INDEX
+
+    def anc_signal(c):
+        est, ref = c.estimator, c.reference
+        head = [0, POSITION_INDEX, est.gamma, len(est.frequencies), ref.t.size]
+        return "anc-signal", [*head, float(c.feed_controller), *est.frequencies,
+                              *ref.t, *ref.x]  # fmt: skip
+
+    def anc_force(c):
+        est, ref = c.estimator, c.reference
+        head = [0, POSITION_INDEX, est.gamma, len(est.frequencies), ref.t.size]
+        return "anc-force", [*head, *est.frequencies, *c._gain, *c._phase, *ref.t, *ref.x]
+
+    def coulomb_ff(c):
+        return "coulomb-ff", [0, VELOCITY_INDEX, c.Fc, c.Fv, c.width]
+
+    def lugre_observer(c):
+        names = ("Fc", "Fs", "vs", "Fv", "sigma0", "sigma1", "dv")  # the kernel's block order
+        block = [float(getattr(c.model, k, 0.0)) for k in names]
+        return "lugre-observer", [0, VELOCITY_INDEX, *block, 1.0 / c.model.vs]
+
+    def dob(c):
+        params = c.nominal.parameters.as_dict()
+        return "dob", [0, VELOCITY_INDEX, c.gain, *params.values()]
+
+    return {
+        anc.SignalCanceller: anc_signal,
+        anc.ForceCanceller: anc_force,
+        baselines.CoulombViscousFeedforward: coulomb_ff,
+        baselines.LuGreObserver: lugre_observer,
+        baselines.DisturbanceObserver: dob,
+    }
+
+
+def compensator_unsupported(compensator) -> str | None:
+    """Why the kernel cannot run ``compensator``, or None."""
+    if type(compensator) not in _compensator_encoders():
+        return f"the compiled engine has no {type(compensator).__name__} compensator"
+    return None
+
+
+def _compensator_block(compensator):
+    """``((name, block after the code), initial states)`` of a :mod:`sim.compensators` object."""
+    reason = compensator_unsupported(compensator)
+    if reason is not None:
+        raise ValueError(reason)
+    name, rest = _compensator_encoders()[type(compensator)](compensator)
+    w0 = np.asarray(compensator.initial_state(), dtype=float).reshape(-1)
+    if w0.size != compensator.n_states:
+        raise ValueError(
+            f"compensator: {w0.size} initial states, n_states = {compensator.n_states}"
+        )
+    return (name, rest), w0
+
+
+def _coded(kernel: Kernel, block) -> np.ndarray:
+    name, rest = block
+    return np.ascontiguousarray([float(kernel.compensators[name]), *map(float, rest)])
 
 
 def _is_friction_spec(value) -> bool:
@@ -788,7 +896,7 @@ def _input_index(kernel: Kernel, name) -> int:
 def _run(kernel, x0, *, t_final, parameters=None, parameter_scales=None, friction=None,
          z0=None, disturbance=None, disturbance_input=None, saturation=None, method="auto",
          rtol=1e-8, atol=1e-10, h=None, output_step=1e-3, bound=1e6, generated=None,
-         max_steps=None, _squeeze=False) -> CompiledRun:  # fmt: skip
+         max_steps=None, compensator=None, _squeeze=False) -> CompiledRun:  # fmt: skip
     if method != "auto" and method not in METHODS:
         raise ValueError(f"unknown method {method!r}; expected auto, {', '.join(METHODS)}")
     if method != "rk4":
@@ -799,7 +907,10 @@ def _run(kernel, x0, *, t_final, parameters=None, parameter_scales=None, frictio
     t_final = float(t_final)
     if not (math.isfinite(t_final) and t_final > 0.0):
         raise ValueError(f"t_final must be finite and > 0, got {t_final!r}")
-    kernel = _kernel_of(kernel, generated, max_steps)
+    block, w0 = (None, np.zeros(0)) if compensator is None else _compensator_block(compensator)
+    kernel = _kernel_of(kernel, generated, max_steps, None if block is None else w0.size)
+    if block is not None:
+        block = _coded(kernel, block)
     codes, blocks = kernel.friction_arrays(friction)
     if method == "auto":
         method = auto_method(kernel, codes, blocks)
@@ -826,11 +937,11 @@ def _run(kernel, x0, *, t_final, parameters=None, parameter_scales=None, frictio
         max_out = 1 << 16
     pulse = _pulse(disturbance)
     d_input = _input_index(kernel, disturbance_input)
-    y0 = x0 + _initial_states(kernel, z0)
+    y0 = x0 + _initial_states(kernel, z0) + [float(v) for v in w0] + [0.0] * kernel.compensated
     while True:
         status, t, y, u, F, mode, n_out, t_end, y_end, counts = kernel.simulate(
             y0, plant_p, codes, blocks, pulse, d_input, sat, t_final,
-            kernel.methods[method], rtol, atol, h, out_step, max_out, bound,
+            kernel.methods[method], rtol, atol, h, out_step, max_out, bound, block,
         )  # fmt: skip
         if status == _BAD_INPUT:
             raise ValueError(
@@ -843,7 +954,12 @@ def _run(kernel, x0, *, t_final, parameters=None, parameter_scales=None, frictio
         max_out = n_out + 1
     n, nx = n_out, kernel.nx
     dynamic = any(kernel.n_states[c] for c in codes)
-    z = y[:n, nx:].copy() if dynamic else None
+    z = y[:n, nx : nx + kernel.nk].copy() if dynamic else None
+    signals = None
+    if block is not None:
+        force, measured, command = kernel.compensator_signals(block, y[:n])
+        states = y[:n, nx + kernel.nk : nx + kernel.nk + kernel.nc].copy()
+        signals = {"states": states, "force": force, "measured": measured, "command": command}
     u, F = u[:n].copy(), F[:n].copy()
     if _squeeze:  # the form before issue 13: (N,) arrays for one input and one contact
         u = u[:, 0] if kernel.nu == 1 else u
@@ -869,4 +985,5 @@ def _run(kernel, x0, *, t_final, parameters=None, parameter_scales=None, frictio
         state_names=kernel.state_names,
         input_names=kernel.input_names,
         contact_names=kernel.contact_names,
+        compensator=signals,
     )

@@ -28,6 +28,7 @@ import numpy as np
 
 __all__ = [
     "ENGINES",
+    "compensator_unsupported",
     "compiled_fields",
     "compiled_unsupported",
     "reference_backend",
@@ -63,8 +64,9 @@ def compiled_unsupported(
     artifact : :class:`sim.artifacts.ControllerArtifact`. models : the friction model of each
         contact (today's kernel runs one contact). disturbance : :class:`sim.plant.Disturbance`.
     sample_time : ZOH period or None. method : the reference solver's method name, or None.
-    compensator : anything but None (a friction compensator, issue 5) runs on the reference
-    path. plant : the :class:`sim.plant.Plant` (its disturbed input and limits).
+    compensator : a friction compensator (issue 5), None or one of the kernel's
+    (:func:`compensator_unsupported`). plant : the :class:`sim.plant.Plant` (its disturbed
+    input and limits).
     """
     from sim.compiled import CompiledError, _friction_arrays, kernel_source, load_kernel
 
@@ -77,7 +79,9 @@ def compiled_unsupported(
     if sample_time is not None:
         return "sampled-data (zero-order hold) control"
     if compensator is not None:
-        return "a friction compensator"
+        reason = compensator_unsupported(compensator)
+        if reason is not None:
+            return reason
     if method is not None:
         return f"solver method {method!r} was requested"
     if len(disturbance.pulses) > 1:
@@ -99,6 +103,14 @@ def compiled_unsupported(
     except CompiledError as exc:
         return f"the closed-loop kernel does not build ({exc})"
     return None
+
+
+def compensator_unsupported(compensator) -> str | None:
+    """Why the compiled kernel cannot run ``compensator`` (its C table has the compensators of
+    :mod:`sim.compensators`), or None."""
+    from sim.compiled import compensator_unsupported as unsupported
+
+    return unsupported(compensator)
 
 
 def resolve(engine: str, reason: str | None) -> str:
@@ -167,6 +179,7 @@ def compiled_fields(setup) -> dict:
         z0=setup.z0,
         generated=folder,
         bound=setup.bound,
+        compensator=setup.compensator,
     )
     k = np.round(run.t / setup.output_step)
     on_grid = np.abs(run.t - k * setup.output_step) <= 1e-9 * setup.output_step
@@ -183,7 +196,12 @@ def compiled_fields(setup) -> dict:
         f"t = {run.t_end:.6g} s",
         "chattering": f"stick-slip chattering at t = {run.t_end:.6g} s",
     }
+    extra = run.compensator
+    if extra is not None:
+        extra = {k: v[on_grid] for k, v in extra.items()}
+        extra["command"] = extra["command"][:, 0]
     return dict(
+        compensator=extra,
         t=t,
         x=run.x[on_grid],
         u=run.u[on_grid].reshape(-1, 1),

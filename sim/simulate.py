@@ -31,9 +31,10 @@ Compensator hook (issue 5): ``compensator=`` an object with ``n_states``, ``init
 ``measurement(t, x, w)`` (the state the controller sees), ``force(t, x, w)`` (added to the
 controller's command at the actuator input) and ``derivative(t, x, w, u)`` (``w``: its own
 states, ``u``: the controller's command). Its states are appended to the plant state and
-integrated with it (the bristle states ``z`` after them); it never sees ``z``. Such runs take
-the reference path; ``result.compensator`` holds its states, force and the measured state on
-the grid (:mod:`sim.compensators`).
+integrated with it (the bristle states ``z`` after them); it never sees ``z``. The compiled
+engine runs the compensators of :mod:`sim.compensators` (its C table,
+:func:`sim.compiled.run_compiled`); others take the reference path; ``result.compensator``
+holds its states, force and the measured state on the grid.
 
 Design model (NOTES.md), an SIPC option: ``design="frictionless"`` (the default) means the
 controller was designed on eq. (1) without friction, as in section 2C; ``design="viscous"``
@@ -714,20 +715,27 @@ DENSE_OUTPUT = {
 
 def run(setup: Setup) -> SimulationResult:
     """Integrate the loop described by ``setup`` (from :func:`prepare`)."""
-    if setup.compensator is not None:
+    comp = setup.compensator
+    compiled = setup.engine == "compiled"
+    if comp is not None and (not compiled or engines.compensator_unsupported(comp)):
         return _run_compensated(setup)
-    if setup.engine == "compiled":
+    if compiled:
         fields = engines.compiled_fields(setup)
         method = fields.pop("method")
+        extra = fields.pop("compensator")
         solver = {
             "method": method,
             "counts": fields.pop("counts"),
             "resampling": DENSE_OUTPUT[method],
         }
-        config = _config(setup, solver)
+        describe = getattr(comp, "describe", None)
+        described = {} if comp is None else {
+            "compensator": describe() if callable(describe) else type(comp).__name__
+        }  # fmt: skip
+        config = _config(setup, solver, **described)
         return SimulationResult(
             **fields, config=config, metrics=_metrics(fields, setup), solution=None,
-            **_names(setup),
+            compensator=extra, **_names(setup),
         )  # fmt: skip
     plant = setup.plant
     command = setup.controller.start(0.0, setup.t_final)
@@ -789,7 +797,7 @@ def _resample_compensated(setup: Setup, sol, command, comp):
 
 
 def _run_compensated(setup: Setup) -> SimulationResult:
-    """:func:`run` with ``setup.compensator`` in the loop (reference path only)."""
+    """:func:`run` with ``setup.compensator`` in the loop on the reference path."""
     comp = setup.compensator
     command = setup.controller.start(0.0, setup.t_final)
     rhs = _compensated_loop(setup, command, comp)

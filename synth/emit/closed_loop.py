@@ -55,7 +55,7 @@ __all__ = [
 #: The fixed C of the kernel (package data).
 KERNEL_DIR = Path(__file__).resolve().parents[1] / "kernel"
 #: Its files, in the order they are amalgamated (kernel.c includes the other two).
-KERNEL_SOURCES = ("kernel.h", "kernel.c", "friction.h", "integrators.h")
+KERNEL_SOURCES = ("kernel.h", "kernel.c", "friction.h", "compensators.h", "integrators.h")
 #: Most contacts of a kernel: the holding forces of the stuck contacts are a dense k x k solve
 #: in every right-hand side.
 MAX_CONTACTS = 8
@@ -422,6 +422,7 @@ def closed_loop_c(
         "kernel_dims.h": dims,
         "kernel_plant.c": plant_c_text,
         "friction.h": _fixed("friction.h"),
+        "compensators.h": _fixed("compensators.h"),
         "integrators.h": _fixed("integrators.h"),
     }
     header = banner + _inline(_fixed("kernel.h"), files)

@@ -1,6 +1,7 @@
 /* kernel.c: the fixed part of every closed-loop kernel (see kernel.h for the model, the
  * methods and the interface). One translation unit with the plant part (kernel_plant.c),
- * the friction models (friction.h) and the integrators (integrators.h), which it includes.
+ * the friction models (friction.h), the compensators (compensators.h) and the integrators
+ * (integrators.h), which it includes.
  */
 #include "kernel.h"
 
@@ -18,6 +19,9 @@
 #define NK KERNEL_NK
 #define NY KERNEL_NY
 #define NKA KERNEL_NK_ARRAY
+#define NC KERNEL_NC
+#define IW (NX + NK)  /* the compensator's first state */
+#define IT (NY - 1)   /* the clock (KERNEL_COMPENSATED) */
 #define DOP853_STIFF_CAP 2.0 /* largest h * (bristle relaxation rate) of a DOP853 step */
 #define EPS 2.220446049250313e-16
 
@@ -46,6 +50,8 @@ static double smaller(double a, double b) { return a < b ? a : b; }
 
 #include "friction.h"
 
+#include "compensators.h"
+
 /* ------------------------------------------------------------------------ closed loop */
 
 static const kernel_friction_model_t *model_of(const loop_t *s, int i)
@@ -58,10 +64,23 @@ static double disturbance_at(const loop_t *s, double t)
     return (t >= s->pulse[0] && t < s->pulse[1]) ? s->pulse[2] : 0.0;
 }
 
-/* uf[0..NU) = sat(law(x)) + d on the disturbed input; the command sat(law(x)) to u_out. */
-static void input_forces(const loop_t *s, double d, const double *y, double *uf, double *u_out)
+/* uf[0..NU) = sat(law(x) + compensator force) + d on the disturbed input, the law applied to
+ * what the controller sees (the compensator's measurement); sat(...) to u_out, the law's
+ * command to command (may be NULL). */
+static void input_forces(const loop_t *s, double d, const double *y, double *uf, double *u_out,
+                         double *command)
 {
+#if KERNEL_COMPENSATED
+    const compensator_t *k = &COMPENSATORS[s->compensator];
+    double seen[NX];
+    k->measurement(s->cp, y[IT], y, y + IW, seen);
+    feedback_law(seen, uf);
+    if (command) memcpy(command, uf, sizeof(double) * NU);
+    uf[s->comp_input] += k->force(s->cp, y[IT], y, y + IW);
+#else
     feedback_law(y, uf);
+    if (command) memcpy(command, uf, sizeof(double) * NU);
+#endif
     if (s->saturation > 0.0)
         for (int j = 0; j < NU; ++j) {
             if (uf[j] > s->saturation) uf[j] = s->saturation;
@@ -191,10 +210,10 @@ static void holding_forces(const loop_t *s, const double *y, double *uf, const i
 static void evaluate(const loop_t *s, const int *mode, double d, const double *y, double *dy,
                      double *u_out, double *F_out)
 {
-    double uf[NU + NKA], zdot[NKA];
+    double uf[NU + NKA], zdot[NKA], command[NU];
     int idx[NKA], n_held = 0;
     double *F = uf + NU;
-    input_forces(s, d, y, uf, u_out);
+    input_forces(s, d, y, uf, u_out, KERNEL_COMPENSATED ? command : NULL);
     for (int i = 0; i < NK; ++i) {
         zdot[i] = 0.0;
         if (s->n_holding && held(s, mode, i, y)) {
@@ -209,6 +228,10 @@ static void evaluate(const loop_t *s, const int *mode, double d, const double *y
     else
         plant_dynamics(y, uf, s->p, dy);
     for (int i = 0; i < NK; ++i) dy[NX + i] = zdot[i];
+#if KERNEL_COMPENSATED
+    COMPENSATORS[s->compensator].derivative(s->cp, y[IT], y, y + IW, command, dy + IW);
+    dy[IT] = 1.0;
+#endif
     if (F_out) memcpy(F_out, F, sizeof(double) * NK);
 }
 
@@ -232,7 +255,7 @@ static void loop_forces(const loop_t *s, const int *mode, double d, const double
             evaluate(s, mode, d, y, dy, u, F);
             return;
         }
-    input_forces(s, d, y, uf, u);
+    input_forces(s, d, y, uf, u, NULL);
     for (int i = 0; i < NK; ++i) F[i] = moving_force(s, mode, i, y, &zdot);
 }
 
@@ -267,6 +290,10 @@ static void jacobian_differences(const loop_t *s, const int *mode, double d, con
  * implicit function of y) goes to jacobian_differences. */
 static void jacobian(loop_t *s, const int *mode, double d, const double *y, double J[NY][NY])
 {
+    if (KERNEL_COMPENSATED) { /* the compensator's terms: by differences */
+        jacobian_differences(s, mode, d, y, J);
+        return;
+    }
     for (int c = 0; c < NK; ++c)
         if (held(s, mode, c, y)) {
             jacobian_differences(s, mode, d, y, J);
@@ -274,8 +301,7 @@ static void jacobian(loop_t *s, const int *mode, double d, const double *y, doub
         }
     double uf[NU + NKA], command[NU], G[NU * NX], A[NX * NX], B[NX * (NU + NKA)];
     double dF[NKA][4], zdot;
-    input_forces(s, d, y, uf, NULL);
-    feedback_law(y, command); /* before the actuator limit: which inputs saturate */
+    input_forces(s, d, y, uf, NULL, command); /* before the limit: which inputs saturate */
     feedback_gradient(y, G);
     if (s->saturation > 0.0)
         for (int k = 0; k < NU; ++k)
@@ -466,7 +492,7 @@ static void write_row(const loop_t *s, output_t *o, const int *mode, double d, d
                       const double *y)
 {
     if (o->n < o->max) {
-        double u[NU], F[NKA];
+        double u[NU] = {0.0}, F[NKA] = {0.0};
         if (o->u || o->F) loop_forces(s, mode, d, y, u, F);
         if (o->t) o->t[o->n] = t;
         if (o->x) memcpy(o->x + NY * o->n, y, sizeof(double) * NY);
@@ -724,8 +750,20 @@ static int integrate(loop_t *s, double t_stop, output_t *o)
 /* -------------------------------------------------------------------------- interface */
 
 const int kernel_dimensions[KERNEL_N_DIMENSIONS] = {
-    NX, NU, NP, NK, NY, KERNEL_HAS_FAILURE, KERNEL_N_FRICTION, KERNEL_N_FP, KERNEL_N_METHODS,
+    NX, NU, NP, NK, NY, KERNEL_HAS_FAILURE, KERNEL_N_FRICTION, KERNEL_N_FP, KERNEL_N_METHODS, NC,
+    KERNEL_COMPENSATED,
 };
+
+/* A compensator's block: its code, input and measured state in range, its states NC. */
+static int valid_compensator(const double *cp)
+{
+    if (cp == NULL || !KERNEL_COMPENSATED) return cp == NULL && !KERNEL_COMPENSATED;
+    const double code = cp[CP_CODE], input = cp[CP_INPUT], state = cp[CP_STATE];
+    if (!(code >= 1.0 && code < N_COMPENSATORS && input >= 0.0 && input < NU && state >= 0.0 &&
+          state < NX))
+        return 0;
+    return COMPENSATORS[(int)code].n_states(cp) == NC;
+}
 
 static int finite_array(const double *v, int n)
 {
@@ -758,7 +796,8 @@ static int failed_at(const double *y)
 
 int kernel_init(kernel_t *s, const double *y0, const double *plant_p, const int *friction,
                 const double *friction_p, const double *disturbance, int disturbance_input,
-                double saturation, int method, double rtol, double atol, double h)
+                double saturation, const double *compensator_p, int method, double rtol,
+                double atol, double h)
 {
     if (s == NULL) return KERNEL_BAD_INPUT;
     memset(s, 0, sizeof *s);
@@ -775,7 +814,7 @@ int kernel_init(kernel_t *s, const double *y0, const double *plant_p, const int 
         (!finite_array(disturbance, 3) || disturbance[0] < 0.0 || !(disturbance[1] > disturbance[0])))
         return s->status;
     if (disturbance_input < 0 || disturbance_input >= NU) return s->status;
-    if (isnan(saturation)) return s->status;
+    if (isnan(saturation) || !valid_compensator(compensator_p)) return s->status;
     if (method == KERNEL_RK4) {
         if (!(h > 0.0 && isfinite(h))) return s->status;
     } else if (method == KERNEL_DOPRI5 || method == KERNEL_DOP853 || method == KERNEL_RODAS4) {
@@ -793,6 +832,11 @@ int kernel_init(kernel_t *s, const double *y0, const double *plant_p, const int 
     }
     if (disturbance != NULL) memcpy(s->pulse, disturbance, sizeof s->pulse);
     s->disturbance_input = disturbance_input;
+    if (compensator_p != NULL) {
+        s->cp = compensator_p;
+        s->compensator = (int)compensator_p[CP_CODE];
+        s->comp_input = (int)compensator_p[CP_INPUT];
+    }
     s->saturation = isfinite(saturation) ? saturation : 0.0;
     s->method = method;
     s->rtol = rtol;
@@ -803,7 +847,7 @@ int kernel_init(kernel_t *s, const double *y0, const double *plant_p, const int 
     s->bound = KERNEL_BOUND;
     s->t = 0.0;
     memcpy(s->y, y0, sizeof s->y);
-    s->ne = NX;
+    s->ne = NX + NC;
     for (int c = 0; c < NK; ++c) {
         const int kind = s->kind[c] = model_of(s, c)->kind;
         if (kind == KERNEL_KIND_DYNAMIC) {
@@ -853,7 +897,8 @@ int kernel_step(kernel_t *s, double dt)
 
 int kernel_simulate(const double *y0, const double *plant_p, const int *friction,
                     const double *friction_p, const double *disturbance, int disturbance_input,
-                    double saturation, double t_final, int method, double rtol, double atol,
+                    double saturation, const double *compensator_p, double t_final,
+                    int method, double rtol, double atol,
                     double h, double bound, double out_step, double *out_t, double *out_x,
                     double *out_u, double *out_F, int *out_mode, int max_out, int *n_out,
                     double *t_end, double *y_end, long *counts)
@@ -861,7 +906,7 @@ int kernel_simulate(const double *y0, const double *plant_p, const int *friction
     kernel_t s;
     output_t o;
     int status = kernel_init(&s, y0, plant_p, friction, friction_p, disturbance,
-                             disturbance_input, saturation, method, rtol, atol, h);
+                             disturbance_input, saturation, compensator_p, method, rtol, atol, h);
     if (n_out) *n_out = 0;
     if (status == KERNEL_BAD_INPUT || !(t_final > 0.0 && isfinite(t_final)) || isnan(out_step)
         || max_out < 0 || !(bound > 0.0))
@@ -913,7 +958,7 @@ int kernel_linearize(const double *y, const double *plant_p, const int *friction
     kernel_t s;
     const int status =
         kernel_init(&s, y, plant_p, friction, friction_p, NULL, disturbance_input, saturation,
-                    KERNEL_DOPRI5, KERNEL_RTOL_MAX, KERNEL_ATOL_MAX, 0.0);
+                    NULL, KERNEL_DOPRI5, KERNEL_RTOL_MAX, KERNEL_ATOL_MAX, 0.0);
     if (status == KERNEL_BAD_INPUT || ydot == NULL || !isfinite(d)) return KERNEL_BAD_INPUT;
     if (NK > 0 && mode == NULL) return KERNEL_BAD_INPUT;
     int m[NKA];
@@ -936,4 +981,21 @@ int kernel_linearize(const double *y, const double *plant_p, const int *friction
         if (!finite_array(J, NY * NY)) return KERNEL_NOT_FINITE;
     }
     return finite_array(ydot, NY) ? KERNEL_OK : KERNEL_NOT_FINITE;
+}
+
+void kernel_compensator_signals(const double *compensator_p, const double *rows, int n,
+                                double *force, double *measured, double *command)
+{
+#if KERNEL_COMPENSATED
+    const compensator_t *k = &COMPENSATORS[(int)compensator_p[CP_CODE]];
+    for (int i = 0; i < n; ++i) {
+        const double *y = rows + (size_t)NY * (size_t)i;
+        double *seen = measured + (size_t)NX * (size_t)i;
+        k->measurement(compensator_p, y[IT], y, y + IW, seen);
+        feedback_law(seen, command + (size_t)NU * (size_t)i);
+        force[i] = k->force(compensator_p, y[IT], y, y + IW);
+    }
+#else
+    (void)compensator_p, (void)rows, (void)n, (void)force, (void)measured, (void)command;
+#endif
 }

@@ -12,8 +12,13 @@
  * run-time inputs.
  *
  * State y = [x (KERNEL_NX plant states, in the plant's order), z (one slot per contact:
- * KERNEL_NK)], KERNEL_NY = KERNEL_NX + KERNEL_NK. z_i is the internal state of contact i's
- * friction model (the LuGre or Dahl bristle deflection); a static model leaves it unchanged.
+ * KERNEL_NK), w (KERNEL_NC compensator states), t (the clock, with a compensator)],
+ * KERNEL_NY = KERNEL_NX + KERNEL_NK + KERNEL_NC + KERNEL_NT. z_i is the internal state of
+ * contact i's friction model (the LuGre or Dahl bristle deflection; 0 for a static model).
+ * A kernel built with -DKERNEL_COMPENSATED=1 -DKERNEL_NC=n runs a friction compensator with n
+ * states, of compensators.h (the
+ * hook of sim/simulate.py): the controller sees its measurement, its force is added to the
+ * command before the actuator limit, its n states and the clock are integrated with the rest.
  *
  * Closed loop (contract A of issue 13):
  *   u = sat(law(x)) + d(t) e_k,   xdot = f(x, u, p, F),   zdot_i = zeta_i(v_i, z_i),
@@ -82,7 +87,14 @@
 extern "C" {
 #endif
 
-#define KERNEL_NY (KERNEL_NX + KERNEL_NK)
+#ifndef KERNEL_COMPENSATED /* 1: the variant that runs a compensator (-D, sim/compiled.py) */
+#define KERNEL_COMPENSATED 0
+#endif
+#ifndef KERNEL_NC /* its states (-D) */
+#define KERNEL_NC 0
+#endif
+#define KERNEL_NT KERNEL_COMPENSATED /* the clock t as a state: compensators read the time */
+#define KERNEL_NY (KERNEL_NX + KERNEL_NK + KERNEL_NC + KERNEL_NT)
 /* array lengths that stay legal C when a dimension is 0 (a plant without contacts) */
 #define KERNEL_NK_ARRAY (KERNEL_NK > 0 ? KERNEL_NK : 1)
 #define KERNEL_NP_ARRAY (KERNEL_NP > 0 ? KERNEL_NP : 1)
@@ -198,6 +210,8 @@ typedef struct {
     double pulse[3];                            /* start, end, amplitude of d(t) */
     int disturbance_input;                      /* the input d(t) acts on */
     double saturation;                          /* actuator limit, <= 0: none */
+    const double *cp;                           /* compensator parameters (NULL: none) */
+    int compensator, comp_input;                /* its code and the input its force acts on */
     /* integrator */
     int method;                                 /* KERNEL_RK4, _DOPRI5, _DOP853 or _RODAS4 */
     double rtol, atol;                          /* adaptive methods' tolerances */
@@ -232,14 +246,18 @@ typedef struct {
  * plant_p: KERNEL_NP parameters (finite). friction: KERNEL_NK model codes; friction_p:
  * KERNEL_NK x KERNEL_N_FP parameters (both may be NULL without contacts). disturbance: start,
  * end, amplitude, or NULL for none (0 <= start < end), acting on input disturbance_input.
- * saturation: actuator limit, <= 0 for none. method: KERNEL_RK4 (h: the step, > 0) or
+ * saturation: actuator limit, <= 0 for none. compensator_p: NULL, or the
+ * compensator's parameter block (compensators.h; required by a KERNEL_COMPENSATED kernel),
+ * read during the run: keep it alive.
+ * method: KERNEL_RK4 (h: the step, > 0) or
  * KERNEL_DOPRI5, KERNEL_DOP853 or KERNEL_RODAS4 (rtol in [KERNEL_RTOL_MIN, _RTOL_MAX], atol in
  * [KERNEL_ATOL_MIN, _ATOL_MAX]; h: the largest step, <= 0 for no limit).
  * Returns KERNEL_OK, KERNEL_DIVERGED if a state of y0 is beyond s->bound (KERNEL_BOUND),
  * KERNEL_FELL if the failure predicate holds at y0, or KERNEL_BAD_INPUT. */
 int kernel_init(kernel_t *s, const double *y0, const double *plant_p, const int *friction,
                 const double *friction_p, const double *disturbance, int disturbance_input,
-                double saturation, int method, double rtol, double atol, double h);
+                double saturation, const double *compensator_p, int method, double rtol,
+                double atol, double h);
 
 /* The embedded use case: advance the closed loop by dt > 0 (to s->t + dt exactly, in as many
  * internal steps as the method needs, with stick-slip switches and breakpoints). Returns the
@@ -260,7 +278,8 @@ int kernel_step(kernel_t *s, double dt);
  * (KERNEL_N_COUNTS) or NULL. Returns the status. */
 int kernel_simulate(const double *y0, const double *plant_p, const int *friction,
                     const double *friction_p, const double *disturbance, int disturbance_input,
-                    double saturation, double t_final, int method, double rtol, double atol,
+                    double saturation, const double *compensator_p, double t_final,
+                    int method, double rtol, double atol,
                     double h, double bound, double out_step, double *out_t, double *out_x,
                     double *out_u, double *out_F, int *out_mode, int max_out, int *n_out,
                     double *t_end, double *y_end, long *counts);
@@ -288,7 +307,9 @@ int kernel_linearize(const double *y, const double *plant_p, const int *friction
 #define KERNEL_DIM_N_FRICTION 6
 #define KERNEL_DIM_N_FP 7
 #define KERNEL_DIM_N_METHODS 8
-#define KERNEL_N_DIMENSIONS 9
+#define KERNEL_DIM_NC 9
+#define KERNEL_DIM_COMPENSATED 10
+#define KERNEL_N_DIMENSIONS 11
 extern const int kernel_dimensions[KERNEL_N_DIMENSIONS];
 
 /* The plant part's facts (generated): names in the plant's order. */
@@ -308,6 +329,15 @@ typedef struct {
 } kernel_contact_t;
 
 extern const kernel_contact_t kernel_contacts[KERNEL_NK_ARRAY]; /* name "" when KERNEL_NK = 0 */
+
+/* The name of compensator `code` (compensators.h), NULL past the last. */
+const char *kernel_compensator_name(int code);
+
+/* The compensator's signals on n rows of states (KERNEL_NY each, as simulate writes them):
+ * its force (n), the state the controller sees (n x KERNEL_NX) and the law's command there
+ * (n x KERNEL_NU). Nothing in a kernel that is not KERNEL_COMPENSATED. */
+void kernel_compensator_signals(const double *compensator_p, const double *rows, int n,
+                                double *force, double *measured, double *command);
 
 #ifdef __cplusplus
 }

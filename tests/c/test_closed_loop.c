@@ -44,7 +44,7 @@ static int run(const double *y0, double t_final, double rtol, double atol, doubl
                double out_step, double *t_end, double *y_end, int *n_out)
 {
     static double t[64], x[64 * NY], u[64], F[64];
-    return sipc_lqr_closed_loop_simulate(y0, PLANT, LUGRE, TABLE2, NULL, 0, 0.0, t_final,
+    return sipc_lqr_closed_loop_simulate(y0, PLANT, LUGRE, TABLE2, NULL, 0, 0.0, NULL, t_final,
                                          K(DOPRI5), rtol, atol, 0.0, bound, out_step, t, x, u,
                                          F, NULL, 64, n_out, t_end, y_end, NULL);
 }
@@ -96,7 +96,7 @@ static int hostile(void)
     sipc_lqr_closed_loop_t s;
     failures += expect("init at x0 = 1e300",
                        sipc_lqr_closed_loop_init(&s, far, PLANT, LUGRE, TABLE2, NULL, 0, 0.0,
-                                                 K(DOPRI5), 1e-8, 1e-10, 0.0),
+                                                 NULL, K(DOPRI5), 1e-8, 1e-10, 0.0),
                        K(DIVERGED));
     failures += expect("step after it", sipc_lqr_closed_loop_step(&s, 1e-3), K(DIVERGED));
     printf("hostile: %d failures\n", failures);
@@ -150,15 +150,15 @@ int main(int argc, char **argv)
         int n_out;
         const int model[1] = {friction};
         int status = sipc_lqr_closed_loop_simulate(
-            y0, PLANT, model, TABLE2, NULL, 0, 0.0, t_final, method, rtol, atol, h,
+            y0, PLANT, model, TABLE2, NULL, 0, 0.0, NULL, t_final, method, rtol, atol, h,
             SIPC_LQR_CLOSED_LOOP_BOUND, 0.0, NULL, NULL, NULL, NULL, NULL, 0, &n_out, &t_end,
             y_end, counts);
         failures += compare("simulate", line, status, t_end, y_end, want_status, want_t,
                             want_y, tol);
         /* embedded loop: one call per 1 ms control period */
         sipc_lqr_closed_loop_t s;
-        status = sipc_lqr_closed_loop_init(&s, y0, PLANT, model, TABLE2, NULL, 0, 0.0, method,
-                                           rtol, atol, h);
+        status = sipc_lqr_closed_loop_init(&s, y0, PLANT, model, TABLE2, NULL, 0, 0.0, NULL,
+                                           method, rtol, atol, h);
         const long periods = (long)floor(t_final / 1e-3 + 0.5);
         for (long k = 0; k < periods && status == SIPC_LQR_CLOSED_LOOP_OK; ++k)
             status = sipc_lqr_closed_loop_step(&s, t_final * (double)(k + 1) / (double)periods - s.t);

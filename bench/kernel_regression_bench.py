@@ -122,7 +122,8 @@ def export_tree(rev: str, where: Path) -> Path:
 def generate(tree: Path, out: Path) -> Path:
     env = {**os.environ, "PYTHONPATH": str(tree)}
     code = GENERATE.format(q=Q)
-    subprocess.run([sys.executable, "-c", code, str(out)], check=True, env=env,
+    # cwd: the tree, since ``python -c`` puts the current folder before PYTHONPATH
+    subprocess.run([sys.executable, "-c", code, str(out)], check=True, env=env, cwd=tree,
                    capture_output=True)  # fmt: skip
     return out
 
@@ -169,7 +170,7 @@ def python_time(tree: Path, folder: Path, friction: str, method: str, repeats: i
     code = PYTHON_TIMING.format(x0=X0)
     out = subprocess.run(
         [sys.executable, "-c", code, str(folder), friction, method, str(repeats)],
-        check=True, capture_output=True, text=True, env=env,
+        check=True, capture_output=True, text=True, env=env, cwd=tree,
     )  # fmt: skip
     return json.loads(out.stdout)
 
@@ -253,6 +254,8 @@ def main(write: bool, rev: str) -> None:
                         c[k].append(t)
                         py[k].append(python_time(trees[k], folders[k], friction, method, 41))
                 assert check["main"].split()[:2] == check["this tree"].split()[:2], check
+                sources = [(f / "sipc_lqr_closed_loop.c").read_text() for f in folders.values()]
+                assert sources[0] != sources[1], "the two trees wrote the same kernel"
                 ir = {k: instructions(exe, model, m_code) for k, exe in drivers.items()}
                 rows.append((friction, method, check["main"].split()[:2],
                              {k: statistics.median(v) for k, v in c.items()},

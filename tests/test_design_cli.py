@@ -80,10 +80,12 @@ def test_design_writes_a_plant_files_controller(tmp_path, capsys, vdp_file):
         "vdp_noc3.casadi",
         "vdp_noc3.coefficients.json",
         "vdp_noc3.h",
+        "vdp_noc3_closed_loop.c",
+        "vdp_noc3_closed_loop.h",
         "vdp_noc3_value.casadi",
-    ]  # the plant for sim; no closed-loop kernel for it: a note in the README, not an error
+    ]  # the plant for sim, and a closed-loop kernel for any plant the kernel accepts (issue 13)
     readme = (out / "README.md").read_text()
-    assert "- no closed-loop kernel (`vdp_noc3_closed_loop.c`): expected a cart-pendulum" in readme
+    assert "no closed-loop kernel" not in readme
     doc = json.loads((out / "vdp_noc3.coefficients.json").read_text())
     np.testing.assert_allclose(doc["K"], _vdp_lqr(0.5, [1, 2], 0.5), rtol=1e-10)
     assert doc["parameters"] == {"mu": 0.5} and doc["degree"] == 3

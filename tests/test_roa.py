@@ -60,7 +60,7 @@ def test_sim_roa_writes_plot_summary_and_grid(tmp_path, capsys):
 
 
 def test_sim_roa_bad_friction_is_exit_2(tmp_path, capsys):
-    argv = ["roa", "--friction", "dahl", "--out", str(tmp_path / "o")]
+    argv = ["roa", "--friction", "stribeck", "--out", str(tmp_path / "o")]  # not a model
     assert main(argv) == 2
     assert capsys.readouterr().err.count("\n") == 1
     assert not (tmp_path / "o").exists()

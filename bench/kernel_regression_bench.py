@@ -10,8 +10,9 @@ its kernel; this tree's writes the new one. Both are timed in this run, alternat
   kernel's flags (:data:`sim.compiled.CFLAGS`), median of 201 runs per round, rounds alternated;
 - from Python: ``run_compiled`` in a process of each tree (the form both have), alternated.
 
-DIPC (``synth.plants.dipc_joints``, LQR Q = I, R = 1): 20 s from theta1 = 0.1, phi2 = -0.05 with
-the cart on Coulomb friction and both joints on Stribeck (exponential) friction, rtol 1e-8,
+DIPC (``examples/dipc.py:dipc_joints``, LQR Q = I, R = 1): 20 s from theta1 = 0.1, phi = -0.05
+with the cart on Coulomb friction and both joints on Stribeck (exponential) friction (the
+example's parameters), rtol 1e-8,
 atol 1e-10, 10 ms grid; its error against the same run at rtol 1e-12.
 
 Compensation (item 4): the whole process ``sim compensate --method anc-signal --signal-only``
@@ -182,9 +183,11 @@ def dipc_figures(tmp: Path) -> dict:
 
     eye = lambda n: tuple(tuple(float(i == j) for j in range(n)) for i in range(n))  # noqa: E731
     folder = tmp / "dipc"
-    write_generated(folder, [ControllerSpec("dipc_joints_lqr", "dipc_joints", 1, eye(6), eye(1))])
+    spec = f"{ROOT / 'examples' / 'dipc.py'}:dipc_joints"
+    write_generated(folder, [ControllerSpec("dipc_joints_lqr", spec, 1, eye(6), eye(1))])
     kernel = load_kernel("dipc_joints_lqr", folder)
-    friction = {"cart": "classic", "shoulder": "exponential", "elbow": "exponential"}
+    joints = ("exponential", {"Fc": 0.01, "Fs": 0.02, "vs": 0.05, "Fv": 0.0})
+    friction = {"cart": ("classic", {"Fc": 0.5, "Fv": 0.0}), "joint1": joints, "joint2": joints}
     x0 = (0.0, 0.1, -0.05, 0.0, 0.0, 0.0)
 
     def run(rtol):
@@ -290,9 +293,9 @@ def main(write: bool, rev: str) -> None:
     verdict = "meets" if dipc["time"] * 1e3 < DIPC_TARGET_MS else "misses"
     lines += [
         "",
-        "DIPC with friction at all three joints (`synth.plants.dipc_joints`, LQR Q = I, R = 1,",
-        "theta1 = 0.1, phi2 = -0.05; cart Coulomb, shoulder and elbow Stribeck, the plant's",
-        "declared joint friction), 20 s at rtol 1e-8, atol 1e-10, 10 ms grid: "
+        "DIPC with friction at all three joints (`examples/dipc.py:dipc_joints`, LQR Q = I,",
+        "R = 1, theta1 = 0.1, phi = -0.05; cart Coulomb, both joints Stribeck, the example's",
+        "parameters), 20 s at rtol 1e-8, atol 1e-10, 10 ms grid: "
         f"{dipc['time'] * 1e3:.3g} ms per run from Python ({verdict} the < {DIPC_TARGET_MS:g} ms "
         f"target), status {dipc['status']}, {dipc['steps']} steps, {dipc['rhs']} RHS, "
         f"{dipc['switches']} stick-slip switches, {dipc['stuck_rows']} of {dipc['rows']} rows "

@@ -417,7 +417,7 @@ class Kernel:
 
     def friction_arrays(self, friction=None) -> tuple[tuple[int, ...], tuple[tuple, ...]]:
         """``(codes, parameter blocks)`` per contact from ``friction``: None (no friction), a
-        model name or :mod:`sim.friction` model (a plant with one contact), or a mapping
+        model name or :mod:`sim.friction` model (at every contact), or a mapping
         ``{contact: name | model | (name, {parameter: value})}`` (contacts left out: none).
 
         Raises
@@ -436,13 +436,10 @@ class Kernel:
     def _friction_arrays(self, friction):
         if friction is None:
             friction = {}
-        elif not isinstance(friction, Mapping):
-            if self.nk != 1:
-                raise ValueError(
-                    f"the plant has {self.nk} contacts ({', '.join(self.contact_names) or 'none'})"
-                    ": give friction as {contact: model}"
-                )
-            friction = {self.contact_names[0]: friction}
+        elif not isinstance(friction, Mapping):  # one model: at every contact
+            if self.nk == 0 and friction != "none":
+                raise ValueError(f"the plant has no contacts: no friction {friction!r}")
+            friction = dict.fromkeys(self.contact_names, friction)
         self._check_names(friction, self.contact_names, "contact")
         codes, blocks = [], []
         for contact in self.contact_names:
@@ -768,8 +765,9 @@ def _compensator_encoders() -> dict:
         return "lugre-observer", [0, VELOCITY_INDEX, *block, 1.0 / c.model.vs]
 
     def dob(c):
-        params = c.nominal.parameters.as_dict()
-        return "dob", [0, VELOCITY_INDEX, c.gain, *params.values()]
+        params = c.nominal.parameters
+        params = params.as_dict() if hasattr(params, "as_dict") else dict(params)
+        return "dob", [0, VELOCITY_INDEX, c.gain, params]  # by name: in the kernel's order
 
     return {
         anc.SignalCanceller: anc_signal,
@@ -802,8 +800,15 @@ def _compensator_block(compensator):
 
 
 def _coded(kernel: Kernel, block) -> np.ndarray:
+    """The block with its code, a mapping of plant parameters in the kernel's order."""
     name, rest = block
-    return np.ascontiguousarray([float(kernel.compensators[name]), *map(float, rest)])
+    values = [float(kernel.compensators[name])]
+    for item in rest:
+        if isinstance(item, Mapping):
+            values += [float(item[k]) for k in kernel.parameter_names]
+        else:
+            values.append(float(item))
+    return np.ascontiguousarray(values)
 
 
 def _is_friction_spec(value) -> bool:

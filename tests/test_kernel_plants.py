@@ -22,12 +22,21 @@ from sim.compiled import load_kernel, run_compiled
 from sim.friction import from_name
 from synth.generate import write_generated
 from synth.plant import Plant
-from synth.plants import dipc_joints, furuta, sipc, two_input
+from synth.plants import furuta, sipc, two_input
 from synth.specs import ControllerSpec
 
 pytestmark = pytest.mark.skipif(shutil.which("cc") is None, reason="no C compiler (cc)")
 
 HERE = Path(__file__).resolve()
+DIPC_JOINTS = f"{HERE.parents[1] / 'examples' / 'dipc.py'}:dipc_joints"  # cart, joint1, joint2
+#: the example's joint friction (examples/dipc.py: FRICTION_PARAMS)
+JOINTS = {"Fc": 0.01, "Fs": 0.02, "vs": 0.05, "Fv": 0.0}
+
+
+def dipc_joints() -> Plant:
+    from synth.specs import load_plant
+
+    return load_plant(DIPC_JOINTS)
 
 
 def two_carts() -> Plant:
@@ -65,7 +74,7 @@ def folders(tmp_path_factory):
     root = tmp_path_factory.mktemp("plants")
     return {
         "furuta": _design(root / "furuta", "furuta_lqr", "furuta", 4, 1),
-        "dipc_joints": _design(root / "dipc", "dipc_joints_lqr", "dipc_joints", 6, 1),
+        "dipc_joints": _design(root / "dipc", "dipc_joints_lqr", DIPC_JOINTS, 6, 1),
         "two_input": _design(root / "two", "two_input_lqr", "two_input", 2, 2),
         "two_carts": _design(root / "carts", "two_carts_lqr", f"{HERE}:two_carts", 8, 2),
         "sipc": _design(root / "sipc", "sipc_lqr", "sipc", 4, 1),
@@ -109,7 +118,8 @@ def test_a_contact_free_plant_with_two_inputs_and_no_failure_matches_solve_ivp(f
 @pytest.mark.parametrize("friction", ["classic", "exponential", "lugre"])
 def test_furuta_arm_friction_matches_the_reference_engine(folders, friction):
     """The arm torque T enters the Furuta's equations inside its mass matrix solve, not as
-    u - F: the reference gets f(x, Vm, T) through its applied-force argument, T = Vm - applied."""
+    u - F: the reference gets f(x, Vm, T) through its applied-force argument, T = Vm - applied
+    (the pendulum joint without friction in both)."""
     plant = furuta()
     f, law = _numeric(plant), _law(folders["furuta"], "furuta_lqr")
     fc = {"classic": 0.003, "exponential": 0.001, "lugre": 0.02}[friction]  # N m: it sticks
@@ -118,12 +128,12 @@ def test_furuta_arm_friction_matches_the_reference_engine(folders, friction):
     model = from_name(friction, **{k: v for k, v in arm.items() if k in fields})
     x0 = [0.0, 0.2, 0.0, 0.0]
     ref = stick_slip.simulate(
-        lambda t, x, applied: f(x, law(x), law(x) - applied), x0, (0.0, 10.0), model,
+        lambda t, x, applied: f(x, law(x), [law(x)[0] - applied, 0.0]), x0, (0.0, 10.0), model,
         u=lambda t, x: float(law(x)[0]), position_index=0, velocity_index=2,
         stop=lambda t, x: abs(x[1]) - np.pi / 2, rtol=1e-11, atol=1e-13, max_step=0.005,
     )  # fmt: skip
     kernel = load_kernel("furuta_lqr", folders["furuta"])
-    assert kernel.contact_names == ("arm",) and kernel.state_names[2] == "thetadot"
+    assert kernel.contact_names == ("arm", "pendulum") and kernel.state_names[2] == "thetadot"
     run = run_compiled(kernel, x0, t_final=10.0, friction={"arm": model}, rtol=1e-11, atol=1e-13)
     assert run.status == ref.status
     assert np.abs(run.x_end[:4] - ref.x[-1]).max() < 1e-7
@@ -156,12 +166,13 @@ def test_stuck_coupled_joints_are_held_by_forces_that_stop_their_accelerations(f
     plant = dipc_joints()
     f = _numeric(plant)
     kernel = load_kernel("dipc_joints_lqr", folders["dipc_joints"])
-    friction = {"cart": "classic", "shoulder": "exponential", "elbow": "exponential"}
+    friction = {"cart": "classic", "joint1": ("exponential", JOINTS),
+                "joint2": ("exponential", JOINTS)}  # fmt: skip
     run = run_compiled(kernel, (0.0, 0.1, -0.05, 0.0, 0.0, 0.0), t_final=20.0,
                        friction=friction, output_step=0.01)  # fmt: skip
     assert run.status == "ok" and run.n_switches > 10
     velocity = [plant.states.index(c.velocity) for c in plant.contacts]
-    limits = np.array([0.431, 0.04, 0.04])  # classic: Fc (Table 2); exponential: Fs declared
+    limits = np.array([0.431, JOINTS["Fs"], JOINTS["Fs"]])  # classic: Fc (Table 2); Stribeck: Fs
     rows = np.flatnonzero((run.mode == stick_slip.STUCK).any(axis=1))
     assert rows.size > 20
     for i in rows:

@@ -363,8 +363,9 @@ def test_a_furuta_sweep_draws_by_the_furutas_names(tmp_path):
 
 
 def test_a_furuta_sweep_runs_in_the_reference_engine_by_its_names(tmp_path):
-    """A plant without a closed-loop kernel: the sweep's runs are sim.simulate's, and a row's
-    final state is that of an independent run with the drawn x0.alpha and scale.mp."""
+    """The Furuta by its own names: since issue 13 synth writes its closed-loop kernel, so the
+    sweep's runs are the kernel's, and a row's final state is that of an independent run of
+    the reference engine with the drawn x0.alpha and scale.mp."""
     from sim.simulate import simulate
     from synth.cli import main as synth
 
@@ -391,4 +392,4 @@ def test_a_furuta_sweep_runs_in_the_reference_engine_by_its_names(tmp_path):
     assert row["final.alpha"] == pytest.approx(float(again.x[-1, 1]), abs=1e-9)
     assert row["final.theta"] == pytest.approx(float(again.x[-1, 0]), abs=1e-9)
     kernels = json.loads((tmp_path / "out" / "sweep.json").read_text())["kernels"]
-    assert [k["engine"] for k in kernels.values()] == ["reference"]
+    assert [k.get("engine", "compiled") for k in kernels.values()] == ["compiled"]  # no key: kernel

@@ -48,8 +48,14 @@ def portable(config: dict, root=REPOSITORY) -> dict:
     be anywhere (``$HJB_CACHE``, ``~/.cache``): any edit of synth/ would change a committed
     run's config although the controller, whose coefficients file is the same bytes on any
     machine (issue 10), did not change. Its C and CasADi files' digests follow the emitters'
-    formatting, so they are left out too."""
+    formatting, so they are left out too, and so are the solver's step counts, which follow
+    the last bits of libm's functions (``solver.counts``; in ``result.config`` still)."""
     out = relative_paths(config, root)
+    solver = out.get("solver")
+    if isinstance(solver, dict):
+        # the kernel's step and right-hand-side counts follow the last bits of libm (LuGre's
+        # exp): a diagnostic of the run, not a fact of the committed result
+        solver.pop("counts", None)
     controller = out.get("controller")
     if not (isinstance(controller, dict) and controller.get("synthesized")):
         return out

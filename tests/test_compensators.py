@@ -387,3 +387,14 @@ def test_parameter_figure_survives_fewer_frequencies_than_sinusoids(tmp_path):
     )
     _figures(tmp_path, run)
     assert (tmp_path / "fig14_15_parameters.png").exists()
+
+
+def test_a_written_config_leaves_out_the_solvers_step_counts():
+    """The kernel's step counts follow libm's last bits (test_generated_on_any_cpu): they stay
+    in result.config but not in the committed config.json."""
+    from sim.provenance import portable
+
+    config = {"solver": {"method": "dopri5", "counts": {"steps": 25200, "rejected": 562}}}
+    out = portable(config)
+    assert out["solver"] == {"method": "dopri5"}
+    assert config["solver"]["counts"] == {"steps": 25200, "rejected": 562}  # input unchanged

@@ -94,3 +94,26 @@ def test_an_explicit_reference_engine_records_no_fallback():
     setup = prepare("lqr", "dahl", engine="reference")
     assert setup.config["solver"]["engine"] == "reference"
     assert setup.config["solver"]["engine_fallback"] is None
+
+
+@pytest.mark.xfail(
+    strict=True,
+    reason="known regression of the generic kernel (session 5): this weight-sweep cell "
+    "(docs/weight_sweep.json) chatters at t = 11 s in the kernel; the reference engine and "
+    "the previous kernel hold it stuck with one mode switch",
+)
+def test_high_gain_viscous_design_on_exponential_friction_sticks_alike_in_both_engines():
+    runs = {
+        engine: simulate(
+            "lqr",
+            "exponential",
+            (0.0, 0.2325, 0.0, 0.0),
+            15.0,
+            design="viscous",
+            q=(100, 1, 1, 1),
+            r=0.01,
+            engine=engine,
+        )
+        for engine in ("compiled", "reference")
+    }
+    assert runs["compiled"].status == runs["reference"].status == "ok"

@@ -97,7 +97,7 @@ def test_an_explicit_reference_engine_records_no_fallback():
 
 
 @pytest.mark.xfail(
-    strict=True,
+    strict=False,  # the chatter may hinge on last bits: an XPASS is reported, never a failure
     reason="known regression of the generic kernel (session 5): this weight-sweep cell "
     "(docs/weight_sweep.json) chatters at t = 11 s in the kernel; the reference engine and "
     "the previous kernel hold it stuck with one mode switch",

@@ -159,4 +159,11 @@ def test_run_with_stiff_bristles_takes_the_linearly_implicit_integrator(tmp_path
     assert main(argv) == 0
     config = json.loads((out / "config.json").read_text())
     assert config["solver"]["method"] == "rodas4"
-    assert config["solver"]["counts"]["steps"] < 5000  # DOPRI5 would need ~19 000 for 2 s
+    # the step counts stay out of the written config (they follow libm's last bits,
+    # sim.provenance.portable) and are in the run's own config
+    from sim.simulate import simulate
+
+    params = {"sigma0": 1e5, "sigma1": 316.0}
+    run = simulate("lqr", "lugre", t_final=2.0, friction_params=params)
+    assert run.config["solver"]["method"] == "rodas4"
+    assert run.config["solver"]["counts"]["steps"] < 5000  # DOPRI5 would need ~19 000 for 2 s

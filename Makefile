@@ -16,7 +16,7 @@ synth: venv
 	$(BIN)/synth generate --out generated
 
 test: venv
-	$(BIN)/python -m pytest
+	$(BIN)/python -m pytest --numprocesses=auto --maxprocesses=4 --dist=loadfile
 
 lint: venv
 	$(BIN)/ruff check synth sim hjb_paper tests bench

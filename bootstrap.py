@@ -67,7 +67,10 @@ def main_job() -> None:
 
 
 def tests() -> None:
-    run(PY, "-m", "pytest", "-p", "no:cacheprovider")
+    # one worker per core (at most 4), whole test files per worker so that a module's
+    # expensive fixtures (e.g. the other-machine runs of test_generated_on_any_cpu) run once
+    run(PY, "-m", "pytest", "-p", "no:cacheprovider", "--numprocesses=auto", "--maxprocesses=4",
+        "--dist=loadfile")  # fmt: skip
 
 
 if __name__ == "__main__":

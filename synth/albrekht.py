@@ -123,11 +123,9 @@ def _chop(c: np.ndarray, k: int, scales: np.ndarray) -> np.ndarray:
     the states or inputs (``x = S z`` rescales ``c_a`` and ``s^a`` inversely). Shared by
     the coefficient-plant path (:mod:`synth.polynomial_albrekht`).
     """
-    # the weight s^a as the product over each monomial's sorted index row: no N_k x n
-    # exponent table (a plant given by polynomial coefficients has N_k in the millions)
-    weight = np.ones(poly.count(len(scales), k))
-    for column in poly.multisets(len(scales), k).T:
-        weight *= scales[column]
+    # the weight s^a from the colex blocks: no N_k x n exponent table, no N_k x k index
+    # table (a plant given by polynomial coefficients has N_k in the millions)
+    weight = poly.index_products(np.asarray(scales, dtype=float), k)
     size = np.abs(np.atleast_2d(c)) * weight
     keep = size > CHOP_RELATIVE * size.max(axis=1, initial=0.0)[:, None]
     return np.where(keep.reshape(c.shape), c, 0.0)

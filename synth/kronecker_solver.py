@@ -15,6 +15,9 @@ basis has ``≈ k n N_k`` non-zeros (10¹⁰ at ``n = 128, k = 4``) and is never
     of the graded-colex basis). Memory ``O(n N_{k-1} N_1)`` at most, never ``n^k``; work
     ``Σ_r N_{r+1} N_{k-r-1} n`` multiply-adds, ``(r+1)``-fold less than the full-tensor
     mode product (the monomial-basis analogue of the recursion of Chen & Kressner, 2020).
+    At ``k = 3`` (the value term of feedback degree 2) the same work is arranged as a few
+    large matrix products by the middle index of each sorted triple, without gathers of the
+    partially transformed tensor (:func:`_substitute_cubic`).
 ``solve_modal``
     ``L v = b`` in the eigenbasis of ``A_cl = V Λ V⁻¹``, where ``L`` is the diagonal
     ``z^α ↦ (α · λ) z^α``: two changes of variables (complex when ``A_cl`` has complex
@@ -59,19 +62,29 @@ __all__ = [
 CHUNK_ELEMENTS = 1 << 25
 #: a block of new variables ends where its prefix of transformed rows grows by this factor
 GROWTH = 3.0
+#: a group of middle indices of the cubic substitution is at most 1 / GROUP_SHARE of the
+#: indices below and above it wide (the share of its work wasted on entries not kept)
+GROUP_SHARE = 8
 
 
 class ModalSolveError(SynthesisError):
     """The eigenbasis of ``A_cl`` is too ill-conditioned for the modal solve at this degree."""
 
 
+def _scatter_add(index: np.ndarray, weights: np.ndarray, size: int) -> np.ndarray:
+    """``out[index] += weights`` (repeated indices add up) → ``(size,)``, real or complex
+    (``np.bincount`` takes real weights: a complex scatter is two of them)."""
+    index, weights = index.ravel(), weights.ravel()
+    if np.iscomplexobj(weights):
+        out = np.bincount(index, weights=weights.real, minlength=size).astype(complex)
+        out.imag = np.bincount(index, weights=weights.imag, minlength=size)
+        return out
+    return np.bincount(index, weights=weights, minlength=size)
+
+
 def _raise_sum(H: np.ndarray, n: int, d: int) -> np.ndarray:
     """``Σ_j x_j h_j(x)`` for ``H (n, N_d)`` → degree ``d + 1``."""
-    table = raise_table(n, d)
-    size = poly.count(n, d + 1)
-    if np.iscomplexobj(H):
-        return _raise_sum(H.real, n, d) + 1j * _raise_sum(H.imag, n, d)
-    return np.bincount(table.ravel(), weights=H.ravel(), minlength=size)
+    return _scatter_add(raise_table(n, d), H, poly.count(n, d + 1))
 
 
 def apply(v: np.ndarray, A: np.ndarray, k: int) -> np.ndarray:
@@ -153,7 +166,16 @@ def _mode_block(G, M, j0: int, j1: int, r: int, out, lo: int, hi: int) -> None:
 
 def substitute(c: np.ndarray, M: np.ndarray, k: int) -> np.ndarray:
     """Coefficients of ``p(M y)`` for degree-``k`` ``p`` with coefficients ``c`` (real or
-    complex ``M``, ``n × n``)."""
+    complex ``M``, ``n × n``): :func:`_substitute_cubic` at ``k = 3``, else mode by mode
+    (:func:`_substitute_modes`)."""
+    if k == 3:
+        return _substitute_cubic(c, M)
+    return _substitute_modes(c, M, k)
+
+
+def _substitute_modes(c: np.ndarray, M: np.ndarray, k: int) -> np.ndarray:
+    """:func:`substitute` for any ``k``, one mode at a time through gathers of the partially
+    symmetric storage (module docstring)."""
     n = M.shape[0]
     if k == 0:
         return np.array(c, dtype=np.result_type(c, M))
@@ -177,6 +199,71 @@ def substitute(c: np.ndarray, M: np.ndarray, k: int) -> np.ndarray:
     return Y[:, 0] * multinomials(n, k)
 
 
+def _middle_groups(n: int) -> list[tuple[int, int]]:
+    """Groups ``[b0, b1)`` of middle indices for :func:`_substitute_cubic`: about
+    ``min(b0, n - b0) / GROUP_SHARE`` wide, so that computing the rows ``a < b1`` and the
+    columns ``c >= b0`` for the whole group wastes at most about ``1 / GROUP_SHARE`` of its
+    work, within :data:`CHUNK_ELEMENTS` for the unpacked ``(b1 - b0) n²`` slices."""
+    out, b0 = [], 0
+    most = max(1, CHUNK_ELEMENTS // (n * n))
+    while b0 < n:
+        b1 = min(n, b0 + max(1, min(b0 + 1, n - b0, GROUP_SHARE * most) // GROUP_SHARE))
+        out.append((b0, b1))
+        b0 = b1
+    return out
+
+
+def _substitute_cubic(c: np.ndarray, M: np.ndarray) -> np.ndarray:
+    """:func:`substitute` at ``k = 3`` in large matrix products without gathers of the
+    partially transformed tensor: ``T'[a, b, c] = Σ T[i, j, l] M[i, a] M[j, b] M[l, c]``.
+
+    1. ``Y = M' T₍₁₎`` (``n × n`` times ``n × N_2``), ``T₍₁₎[i, (j ≤ l)] = ∂_i p / (3 mult(j, l))``
+       read off the gradient: ``Y[b, j, l]`` has ``b`` transformed.
+    2. For a group of ``b`` (:func:`_middle_groups`), each ``Y[b]`` unpacked to a full
+       symmetric ``n × n`` matrix ``S_b``; ``M[:, :b1]' S_b`` gives ``T'[a, b, l]`` for the
+       ``a <= b`` (and a few more),
+    3. times ``M[:, b0:]`` gives ``T'[a, b, c]`` for ``a <= b <= c``: every sorted triple
+       once, as ``b`` is its middle index; its colex ranks ``a + C(b+1, 2) + C(c+2, 3)`` are
+       runs of ``b + 1`` consecutive entries.
+
+    Work about ``n²N_2 + n⁴/2 + n⁴/6`` multiply-adds as :func:`_substitute_modes`, but in
+    a few large products (a loop of per-``b`` products of ``b × n × n`` ran at a tenth of the
+    speed on 2 loaded cores), the only gathers being the gradient's and the unpacking of
+    ``Y`` (``n³`` entries read from one row of ``N_2`` at a time).
+    """
+    n = M.shape[0]
+    dtype = np.result_type(c, M, float)
+    c = np.asarray(c, dtype=np.result_type(c, float))
+    table, counts = raise_table(n, 2), poly.exponent_counts(n, 2)
+    pairs = poly.count(n, 2)
+    Y = np.empty((n, pairs), dtype=dtype)
+    step = max(1, CHUNK_ELEMENTS // n)
+    for lo in range(0, pairs, step):
+        hi = min(pairs, lo + step)
+        Y[:, lo:hi] = M.T @ (c[table[:, lo:hi]] * (counts[:, lo:hi] + 1))
+    Y /= 3.0 * multinomials(n, 2)
+    j = np.arange(n)
+    low, high = np.minimum.outer(j, j), np.maximum.outer(j, j)
+    unpack = low + high * (high + 1) // 2  # colex rank of the pair {j, l}
+    tetra = j * (j + 1) * (j + 2) // 6  # C(c + 2, 3)
+    out = np.empty(poly.count(n, 3), dtype=dtype)
+    for b0, b1 in _middle_groups(n):
+        nb = b1 - b0
+        # S[t, j, l] = Y[b0 + t, j, l] (np.take, unlike Y[b0:b1][:, unpack], returns it in
+        # C order); Z[t, a, l] = T'[a, b0 + t, l], one product per t, stacked in C order
+        Z = np.matmul(M[:, :b1].T, np.take(Y[b0:b1], unpack, axis=1))
+        W = (Z.reshape(nb * b1, n) @ M[:, b0:]).reshape(nb, b1, n - b0)  # T'[a, b0 + t, c]
+        for t in range(nb):
+            b = b0 + t
+            V = W[t, : b + 1, t:].T  # (n - b, b + 1): rows c >= b, columns a <= b
+            V = V * 6.0  # the multinomial of a < b < c; 3 with one tie, 1 with two
+            V[0, :] *= 0.5
+            V[:, b] *= 0.5
+            V[0, b] *= 2.0 / 3.0
+            out[(tetra[b:] + b * (b + 1) // 2)[:, None] + j[None, : b + 1]] = V
+    return out
+
+
 # ---------------------------------------------------------------------------------------------
 # The modal solve
 
@@ -194,13 +281,8 @@ def _modal_factors(key: bytes, n: int):
 def _modal_pass(b: np.ndarray, factors, k: int) -> np.ndarray:
     """One solve in the eigenbasis: ``b(V z)``, divided by ``α · λ``, then ``z = V⁻¹ x``."""
     lam, V, Vinv, _ = factors
-    n = V.shape[0]
     z = substitute(b, V, k)
-    ms = poly.multisets(n, k)
-    eig = np.zeros(ms.shape[0], dtype=lam.dtype)
-    for j in range(k):
-        eig += lam[ms[:, j]]
-    z /= eig
+    z /= poly.index_sums(lam, k)
     return substitute(z, Vinv, k).real
 
 
@@ -274,20 +356,13 @@ def _forward_substitution(c: np.ndarray, diag: np.ndarray, U: np.ndarray, k: int
             g = w[table[i, mu]] * (counts[i, mu] + 1)  # ∂_i w_s at μ
             contrib = U[i, :] * g[:, None]  # (μ, j): U[i, j] ∂_i w_s, zero for j <= i
             target = table[:, mu].T  # rank of y_j x^μ
-            pushed += np.bincount(target.ravel(), weights=contrib.real.ravel(), minlength=size)
-            pushed += 1j * np.bincount(target.ravel(), weights=contrib.imag.ravel(), minlength=size)
+            pushed += _scatter_add(target, contrib, size)
     return w
 
 
 def _schur_sweep_pass(b: np.ndarray, T: np.ndarray, Z: np.ndarray, k: int) -> np.ndarray:
-    n = T.shape[0]
     c = substitute(b, Z, k)  # b(Z y)
-    ms = poly.multisets(n, k)
-    diag = np.zeros(ms.shape[0], dtype=complex)
-    lam = np.diag(T)
-    for j in range(k):
-        diag += lam[ms[:, j]]
-    w = _forward_substitution(c, diag, np.triu(T, 1), k)
+    w = _forward_substitution(c, poly.index_sums(np.diag(T), k), np.triu(T, 1), k)
     return substitute(w, Z.conj().T, k).real
 
 

@@ -40,6 +40,8 @@ __all__ = [
     "exponent_counts",
     "raise_table",
     "multinomials",
+    "index_sums",
+    "index_products",
     "gradient",
     "multiply",
     "dot",
@@ -198,6 +200,30 @@ def multinomials(n: int, k: int) -> np.ndarray:
     out = math.factorial(k) / prod
     out.setflags(write=False)
     return out
+
+
+def _fold_indices(values: np.ndarray, k: int, combine: np.ufunc) -> np.ndarray:
+    """``combine`` of ``values[i_1], ..., values[i_k]`` for every degree-``k`` monomial, in rank
+    order, from the colex blocks (degree ``k`` = for each largest index ``m``, degree ``k - 1``
+    in the first ``m + 1`` variables, then ``m``): no ``N_k × k`` index table."""
+    values = np.asarray(values)
+    n = values.shape[0]
+    out = np.full(1, combine.identity, dtype=values.dtype)
+    for d in range(1, k + 1):
+        out = np.concatenate([combine(out[: count(m + 1, d - 1)], values[m]) for m in range(n)])
+    return out
+
+
+def index_sums(values, k: int) -> np.ndarray:
+    """``Σ_j values[i_j]`` for every degree-``k`` monomial ``x_{i_1} ⋯ x_{i_k}`` (rank order):
+    ``α · λ`` for ``values = λ``."""
+    return _fold_indices(values, k, np.add)
+
+
+def index_products(values, k: int) -> np.ndarray:
+    """``Π_j values[i_j]`` for every degree-``k`` monomial (rank order): the monomials'
+    values at the point ``values``."""
+    return _fold_indices(values, k, np.multiply)
 
 
 @cache

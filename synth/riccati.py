@@ -114,10 +114,16 @@ def _newton_refine(A, B, Q, R, P, steps: int = 3) -> np.ndarray:
     """Kleinman-Newton polish of a CARE solution: ``A_cl' dP + dP A_cl = -res(P)``.
 
     One step typically brings the residual from ~1e-12 to rounding level; the iterate with the
-    smallest residual is kept.
+    smallest residual is kept. The steps stop when the residual no longer decreases, or once
+    it is at the rounding level of its own evaluation, :func:`_relative_residual` at most
+    ``n ε`` (each entry sums length-``n`` products): a further step, which costs a Lyapunov
+    solve (1.6 s at n = 512), could not be told from rounding.
     """
+    level = A.shape[0] * np.finfo(float).eps
     best, best_res = P, np.abs(care_residual(A, B, Q, R, P)).max()
     for _ in range(steps):
+        if _relative_residual(A, B, Q, R, best) <= level:
+            break
         A_cl = A - B @ np.linalg.solve(R, B.T @ best)
         if np.linalg.eigvals(A_cl).real.max() >= 0.0:
             break  # not a stabilising iterate: the caller reports it

@@ -101,3 +101,35 @@ def test_modal_solve_takes_one_pass_when_its_backward_error_is_at_the_rounding_l
     backward = np.abs(b - ks.apply(v, A, k)).max() / (norm_L * np.abs(v).max() + np.abs(b).max())
     assert backward <= ks.rounding_level(n, k)
     np.testing.assert_allclose(v, hjb_operator.solve_operator(b, A, k, "lu"), rtol=0, atol=1e-12)
+
+
+@pytest.mark.parametrize("n", [1, 2, 7, 23])
+@pytest.mark.parametrize("kind", ["real", "complex"])
+def test_cubic_substitution_equals_the_mode_by_mode_one_and_the_full_tensor_reference(n, kind):
+    """The k = 3 fast path (large products) against the general mode-by-mode gathers and
+    against the dense n^3 mode products of the small-n solver (one middle index a group)."""
+    rng = np.random.default_rng(n)
+    c = rng.standard_normal(poly.count(n, 3))
+    M = rng.standard_normal((n, n))
+    if kind == "complex":
+        M = M + 1j * rng.standard_normal((n, n))
+    got = ks._substitute_cubic(c, M)
+    slow = ks._substitute_modes(c, M, 3)
+    full = hjb_operator._substitute(c.astype(complex), M, 3)
+    scale = np.abs(full).max()
+    np.testing.assert_allclose(got, slow, rtol=0, atol=1e-13 * scale)
+    np.testing.assert_allclose(got, full, rtol=0, atol=1e-13 * scale)
+    assert np.iscomplexobj(got) == (kind == "complex")
+
+
+def test_cubic_substitution_in_groups_of_middle_indices_is_the_same_polynomial(monkeypatch):
+    monkeypatch.setattr(ks, "GROUP_SHARE", 1)  # groups as wide as the indices below/above
+    monkeypatch.setattr(ks, "CHUNK_ELEMENTS", 4 * 30**2)  # but at most 4 middle indices
+    groups = ks._middle_groups(30)
+    assert [b for b0, b1 in groups for b in range(b0, b1)] == list(range(30))
+    assert max(b1 - b0 for b0, b1 in groups) == 4
+    rng = np.random.default_rng(5)
+    c, M = rng.standard_normal(poly.count(30, 3)), rng.standard_normal((30, 30))
+    y = rng.standard_normal((4, 30))
+    direct = poly.evaluate({3: c}, (M @ y.T).T)  # p(M y) at points
+    np.testing.assert_allclose(poly.evaluate({3: ks._substitute_cubic(c, M)}, y), direct, 1e-12)

@@ -118,3 +118,13 @@ def test_large_basis_paths_never_build_the_dense_exponent_table(monkeypatch):
     assert poly.gradient(ctrl.value_terms[4], n, 4).shape == (n, poly.count(n, 3))
     assert monomial_plan(n, {3: [0, 7]})[-1].degree == 3
     assert poly.format_polynomial({2: ctrl.value_terms[2]}, list("abcde")) != "0"
+
+
+@pytest.mark.parametrize("n,k", [(1, 3), (4, 0), (5, 1), (6, 3), (3, 5)])
+def test_index_sums_and_products_follow_the_exponent_rows(n, k):
+    rng = np.random.default_rng(n + k)
+    lam = rng.standard_normal(n) + 1j * rng.standard_normal(n)
+    s = rng.uniform(0.5, 2.0, n)
+    exps = poly.exponents(n, k)  # the dense exponent table: an independent derivation
+    np.testing.assert_allclose(poly.index_sums(lam, k), exps @ lam, rtol=0, atol=1e-14)
+    np.testing.assert_allclose(poly.index_products(s, k), np.prod(s**exps, axis=1), rtol=1e-14)

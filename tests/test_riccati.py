@@ -77,3 +77,21 @@ def test_fallback_gives_the_pencil_solution_when_the_subspace_is_not_a_graph(mon
     design = riccati.lqr(A, B, Q, R)
     reference = la.solve_continuous_are(A, B, Q, R)
     assert np.abs(design.P - reference).max() <= 1e-11 * np.abs(reference).max()
+
+
+def test_newton_stops_once_the_residual_is_at_its_rounding_level(monkeypatch):
+    """The Hamiltonian solution, polished: one Lyapunov solve reaches ``n ε`` (the rounding
+    level of the residual), so the second step the old rule paid for is not taken."""
+    n = riccati.HAMILTONIAN_MIN_ORDER
+    m = n // 4
+    A, B = _random_plant(n, m, 3)
+    Q, R = np.eye(n), np.eye(m)
+    solves = []
+    real = la.solve_continuous_lyapunov
+    monkeypatch.setattr(la, "solve_continuous_lyapunov", lambda *a: solves.append(1) or real(*a))
+    P = riccati._newton_refine(A, B, Q, R, riccati._hamiltonian_schur(A, B, Q, R))
+    level = n * np.finfo(float).eps
+    assert riccati._relative_residual(A, B, Q, R, P) <= level
+    assert len(solves) == 1
+    reference = la.solve_continuous_are(A, B, Q, R)
+    assert np.abs(P - reference).max() <= 1e-11 * np.abs(reference).max()

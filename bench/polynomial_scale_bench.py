@@ -3,7 +3,9 @@
 Run: ``.venv/bin/python bench/polynomial_scale_bench.py [--cases all] [--repeats 3]``.
 
 Every case runs in its own subprocess, so that its peak resident memory (``ru_maxrss``) is
-its own; the load average of the machine is printed with each row.
+its own; the load average of the machine is printed with each row. ``--threads T`` sets
+``OPENBLAS_NUM_THREADS`` and ``OMP_NUM_THREADS`` of those subprocesses (default: unset, the
+BLAS's own choice, one thread per core); the row says which.
 
 Cases
 -----
@@ -131,6 +133,7 @@ def _row(name: str, n: int, d: int, times: list[float], load0: float, **extra) -
         "cpu": statistics.median(CPU_TIMES) if CPU_TIMES else float("nan"),
         "peak_gb": resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1e6,
         "load": (load0, os.getloadavg()[0]),
+        "threads": os.environ.get("OPENBLAS_NUM_THREADS", "default"),
         **extra,
     }
 
@@ -261,6 +264,7 @@ def main() -> None:
     parser.add_argument("--cases", default="all", help="comma-separated, or 'all'")
     parser.add_argument("--repeats", type=int, default=3, help="runs per case below n = 100")
     parser.add_argument("--today-repeats", type=int, default=1, help="runs of today's path")
+    parser.add_argument("--threads", type=int, help="BLAS threads of each case (default: unset)")
     parser.add_argument("--case", help=argparse.SUPPRESS)  # one case, in this process
     parser.add_argument("--data", help=argparse.SUPPRESS)
     args = parser.parse_args()
@@ -271,11 +275,14 @@ def main() -> None:
         print(json.dumps(_run_case(args.case, args.data)))
         return
     cases = CASES if args.cases == "all" else tuple(args.cases.split(","))
+    env = dict(os.environ)
+    if args.threads:
+        env.update(OPENBLAS_NUM_THREADS=str(args.threads), OMP_NUM_THREADS=str(args.threads))
     print(
         "| case | n | d | unknowns (largest degree) | first (s) | median (s) | runs "
-        "| CPU time, median (s) | peak memory (GB) | load at start / end | target |"
+        "| CPU time, median (s) | peak memory (GB) | load at start / end | BLAS threads | target |"
     )
-    print("|---|---|---|---|---|---|---|---|---|---|---|")
+    print("|---|---|---|---|---|---|---|---|---|---|---|---|")
     rows = {}
     with tempfile.TemporaryDirectory() as tmp:
         data = os.path.join(tmp, "random32.npz")
@@ -285,6 +292,7 @@ def main() -> None:
                 + ["--today-repeats", str(args.today_repeats), "--data", data],
                 capture_output=True,
                 text=True,
+                env=env,
             )
             if proc.returncode:
                 print(f"| {case} | failed: {proc.stderr.strip().splitlines()[-1]} |", flush=True)
@@ -303,7 +311,7 @@ def main() -> None:
                     f"| {r['case']} | {r['n']} | {r['d']} | {r['unknowns']:,} ({r['largest']:,}) "
                     f"| {r['first']:.2f} | {r['median']:.2f} | {r['runs']} | {r['cpu']:.1f} "
                     f"| {r['peak_gb']:.2f} "
-                    f"| {r['load'][0]:.1f} / {r['load'][1]:.1f} | {note} |",
+                    f"| {r['load'][0]:.1f} / {r['load'][1]:.1f} | {r['threads']} | {note} |",
                     flush=True,
                 )
     for d in (3, 4):

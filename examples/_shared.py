@@ -30,22 +30,19 @@ def region_of_attraction(run, n: int, axes: dict, settled: tuple, tolerance: flo
 
 
 def figure(path: Path, a, b, stabilised, labels: tuple[str, str], title: str) -> None:
-    """Stabilised starts green, the others red crosses."""
-    import matplotlib
+    """Stabilised starts green, the others red crosses (drawn by :func:`sim.plotting.figure`:
+    the same bytes on any CPU)."""
+    from sim.plotting import figure as drawn_figure
 
-    matplotlib.use("Agg")
-    from matplotlib.figure import Figure
-
-    fig = Figure(figsize=(5, 4), layout="constrained")
-    ax = fig.subplots()
-    A, B = np.meshgrid(a, b, indexing="ij")
-    ax.scatter(A[stabilised], B[stabilised], c="tab:green", s=18, label="stabilised")
-    ax.scatter(A[~stabilised], B[~stabilised], c="tab:red", marker="x", s=18, label="not")
-    ax.set_xlabel(labels[0])
-    ax.set_ylabel(labels[1])
-    ax.set_title(title, fontsize=9)
-    ax.legend(fontsize=8)
-    fig.savefig(path, dpi=100)
+    with drawn_figure(path, dpi=100, figsize=(5, 4), layout="constrained") as fig:
+        ax = fig.subplots()
+        A, B = np.meshgrid(a, b, indexing="ij")
+        ax.scatter(A[stabilised], B[stabilised], c="tab:green", s=18, label="stabilised")
+        ax.scatter(A[~stabilised], B[~stabilised], c="tab:red", marker="x", s=18, label="not")
+        ax.set_xlabel(labels[0])
+        ax.set_ylabel(labels[1])
+        ax.set_title(title, fontsize=9)
+        ax.legend(fontsize=8)
 
 
 def design(out: Path, plant: str, degree: int) -> Path:

@@ -73,7 +73,7 @@ def _labels(runs) -> list[str]:
 def render_figure(scenario, figure, runs, results, path, *, format: str | None = None) -> None:
     """Draw one ``[[figure]]`` of ``scenario`` from ``results`` (label -> result) into ``path``
     (a file name, or a binary file object with ``format``, e.g. ``"png"``), by
-    :func:`sim.plotting.figure` (rounded data: the same bytes on any CPU)."""
+    :func:`sim.plotting.figure` (quantised pixels: the same bytes on any CPU)."""
     from sim.plotting import figure as plotted_figure
 
     n = len(figure.panels)

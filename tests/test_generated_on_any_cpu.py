@@ -113,7 +113,8 @@ def test_synth_generate_writes_identical_bytes_under_every_blas_kernel_and_simd_
 #: The documents the main job writes from simulations (issue 10), at a small size: the
 #: compensation run's figures 11-15 (30 s instead of 120 s), a LuGre ROA grid and a weight
 #: sweep cell. Their floats and pixels follow the CPU's libm and SIMD paths unless written
-#: to the digits that carry meaning (sim.atomic.SIMULATION, sim.plotting.DIGITS).
+#: to the digits that carry meaning (sim.atomic.SIMULATION) or drawn at quantised pixels
+#: (sim.plotting: a residual chance of a flip, measured by bench/plot_flip_bench.py).
 SIM_COMMANDS = {
     "compensation_run": ["compensate", "--method", "anc-signal", "--signal-only",
                          "--controller", "noc3", "--friction", "lugre", "--q", "100,1,1,1",
@@ -176,11 +177,6 @@ def test_sim_writes_identical_documents_on_another_machines_paths(sim_written):
     assert not differing, f"differ under {other_machine()}: {', '.join(differing)}"
 
 
-@pytest.mark.xfail(
-    reason="issue 10 open: a plotted value near a rounding boundary of sim.plotting still moves "
-    "antialiased pixels (fig12 of this 30 s run, fig14_15 of the 120 s one; docs/benchmarks.md)",
-    strict=False,
-)
 def test_sim_draws_identical_figures_on_another_machines_paths(sim_written):
     assert any(f.endswith(".png") for f in sim_written["default"])
     differing = _differing(sim_written, suffix=True)

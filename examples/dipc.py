@@ -121,7 +121,8 @@ def main(argv=None) -> dict:
         "status": run.status,
         "engine": run.config["solver"]["engine"],
         "contacts": list(run.contact_names),
-        "events": int(run.event_times.size),
+        # mode changes on the output grid (either engine; the compiled one keeps no event list)
+        "mode_switches": int(np.count_nonzero(np.diff(run.mode, axis=0))),
         "final_angles": [float(run.state("theta1")[-1]), float(run.state("phi")[-1])],
         "max_friction": [float(v) for v in np.max(np.abs(run.friction), axis=0)],
         "roa_fraction": float(stabilised.mean()),

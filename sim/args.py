@@ -15,6 +15,8 @@ from synth.cli import join_negative_values  # one rule for both command lines
 
 __all__ = [
     "MAX_WORKERS",
+    "friction_option",
+    "friction_params_option",
     "workers",
     "Parser",
     "UsageError",
@@ -141,3 +143,45 @@ def names(text, option: str) -> list[str]:
     if not all(items):
         raise UsageError(f"{option}: empty name in {text!r}")
     return items
+
+
+def friction_params_option(items: list[str]) -> dict:
+    """``{name: value}`` (no contact named) or ``{contact: {name: value}}`` of
+    ``--friction-param [CONTACT.]NAME=VALUE`` items (both forms together: an error)."""
+    flat, nested = {}, {}
+    for item in items:
+        name, sep, value = item.partition("=")
+        name = name.strip()
+        if not sep or not name:
+            raise UsageError(f"--friction-param: expected [CONTACT.]NAME=VALUE, got {item!r}")
+        contact, dot, param = name.rpartition(".")
+        if dot and not (contact and param):
+            raise UsageError(f"--friction-param: expected CONTACT.NAME=VALUE, got {item!r}")
+        parsed = number(value, f"--friction-param {name}")
+        if dot:
+            nested.setdefault(contact, {})[param] = parsed
+        else:
+            flat[name] = parsed
+    if flat and nested:
+        raise UsageError(
+            "--friction-param: name every contact (CONTACT.NAME=VALUE) or none (NAME=VALUE)"
+        )
+    return nested or flat
+
+
+def friction_option(text: str):
+    """``--friction MODEL`` (a plant with one contact) or ``CONTACT=MODEL[,CONTACT=MODEL...]``."""
+    items = [item.strip() for item in str(text).split(",")]
+    if len(items) == 1 and "=" not in items[0]:
+        if not items[0]:
+            raise UsageError("--friction: expected MODEL or CONTACT=MODEL, got ''")
+        return items[0]
+    out = {}
+    for item in items:
+        contact, sep, model = item.partition("=")
+        if not sep or not contact.strip() or not model.strip():
+            raise UsageError(f"--friction: expected CONTACT=MODEL, got {item!r}")
+        if contact.strip() in out:
+            raise UsageError(f"--friction: contact {contact.strip()!r} given twice")
+        out[contact.strip()] = model.strip()
+    return out

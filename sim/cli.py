@@ -26,7 +26,14 @@ import argparse
 import sys
 
 from sim.args import Parser as _Parser
-from sim.args import UsageError, join_negative_values, number, numbers
+from sim.args import (
+    UsageError,
+    friction_option,
+    friction_params_option,
+    join_negative_values,
+    number,
+    numbers,
+)
 from sim.defaults import PAPER_X0_TEXT
 from synth._version import __version__
 
@@ -34,48 +41,6 @@ __all__ = ["PLUGIN_GROUP", "UsageError", "find_plugins", "main"]
 
 #: Entry point group of the packages that add ``sim`` subcommands (the paper's, hjb_paper).
 PLUGIN_GROUP = "sim.commands"
-
-
-def _friction_params(items: list[str]) -> dict:
-    """``{name: value}`` (no contact named) or ``{contact: {name: value}}`` of
-    ``--friction-param [CONTACT.]NAME=VALUE`` items (both forms together: an error)."""
-    flat, nested = {}, {}
-    for item in items:
-        name, sep, value = item.partition("=")
-        name = name.strip()
-        if not sep or not name:
-            raise UsageError(f"--friction-param: expected [CONTACT.]NAME=VALUE, got {item!r}")
-        contact, dot, param = name.rpartition(".")
-        if dot and not (contact and param):
-            raise UsageError(f"--friction-param: expected CONTACT.NAME=VALUE, got {item!r}")
-        parsed = number(value, f"--friction-param {name}")
-        if dot:
-            nested.setdefault(contact, {})[param] = parsed
-        else:
-            flat[name] = parsed
-    if flat and nested:
-        raise UsageError(
-            "--friction-param: name every contact (CONTACT.NAME=VALUE) or none (NAME=VALUE)"
-        )
-    return nested or flat
-
-
-def _friction(text: str):
-    """``--friction MODEL`` (a plant with one contact) or ``CONTACT=MODEL[,CONTACT=MODEL...]``."""
-    items = [item.strip() for item in str(text).split(",")]
-    if len(items) == 1 and "=" not in items[0]:
-        if not items[0]:
-            raise UsageError("--friction: expected MODEL or CONTACT=MODEL, got ''")
-        return items[0]
-    out = {}
-    for item in items:
-        contact, sep, model = item.partition("=")
-        if not sep or not contact.strip() or not model.strip():
-            raise UsageError(f"--friction: expected CONTACT=MODEL, got {item!r}")
-        if contact.strip() in out:
-            raise UsageError(f"--friction: contact {contact.strip()!r} given twice")
-        out[contact.strip()] = model.strip()
-    return out
 
 
 def _assignments(items: list[str], option: str, positive: bool = False) -> dict:
@@ -203,7 +168,7 @@ def _options(args) -> dict:
         "parameter_scales": scales,
         "disturbance": args.disturbance,
         "disturbance_input": args.disturbance_input,
-        "friction_params": _friction_params(args.friction_param),
+        "friction_params": friction_params_option(args.friction_param),
         "design": args.design,
         "output_step": number(args.output_step, "--output-step", positive=True),
         "engine": args.engine,
@@ -234,7 +199,7 @@ def _cmd_run(args) -> int:
 
     out = Path(args.out)
     check_folder(out)  # before computing: a folder hjb-synth did not write is refused
-    result = run(prepare(args.controller, _friction(args.friction), **_options(args)))
+    result = run(prepare(args.controller, friction_option(args.friction), **_options(args)))
     from sim.output import write_outputs
 
     write_outputs(out, result)

@@ -10,14 +10,15 @@
   else reference. The choice, and the reason for a fallback, are in
   ``result.config["solver"]``.
 
-Today's kernel is the cart-pendulum's (one input, one contact; ``synth`` writes it for the
-SIPC form only): every other plant, and a plant with several contacts, runs on the reference
-engine, and ``"auto"`` says so in ``result.config["solver"]["engine_fallback"]``.
-The kernel runs continuous-time feedback, every friction model of :mod:`sim.friction` (not
-smoothed), at most one disturbance pulse and an actuator limit; it does not run sampled-data
-(zero-order hold) control, smoothed (tanh) friction, or several pulses. A kernel
-that does not build (no compiler, a failing ``$CC``) is one more reason: ``"auto"`` falls back
-to the reference engine and ``"compiled"`` is a ``ValueError``.
+The kernel runs any plant ``synth`` wrote one for (``NAME_closed_loop.c``: contact forces that
+enter the dynamics affinely, any number of inputs, up to 8 contacts), each contact with its own
+friction model of :mod:`sim.friction` (not smoothed) and true stick-slip, continuous-time
+feedback, at most one disturbance pulse and one actuator limit on every input; it does not
+run sampled-data (zero-order hold) control, smoothed (tanh) friction, several pulses, or
+different limits per input. A folder without a kernel, or a kernel that does not build (no
+compiler, a failing ``$CC``), is one more reason: ``"auto"`` falls back to the reference
+engine and says why in ``result.config["solver"]["engine_fallback"]``, ``"compiled"`` is a
+``ValueError``.
 """
 
 from __future__ import annotations
@@ -62,20 +63,15 @@ def compiled_unsupported(
     Parameters
     ----------
     artifact : :class:`sim.artifacts.ControllerArtifact`. models : the friction model of each
-        contact (today's kernel runs one contact). disturbance : :class:`sim.plant.Disturbance`.
-    sample_time : ZOH period or None. method : the reference solver's method name, or None.
-    compensator : a friction compensator (issue 5), None or one of the kernel's
-    (:func:`compensator_unsupported`). plant : the :class:`sim.plant.Plant` (its disturbed
-    input and limits).
+        contact, in the plant's contact order (or one model). disturbance :
+        :class:`sim.plant.Disturbance`. sample_time : ZOH period or None. method : the
+        reference solver's method name, or None. compensator : a friction compensator
+        (issue 5), None or one of the kernel's (:func:`compensator_unsupported`). plant : the
+        :class:`sim.plant.Plant` (its actuator limits).
     """
     from sim.compiled import CompiledError, _friction_arrays, kernel_source, load_kernel
 
     models = list(models) if isinstance(models, list | tuple) else [models]
-    if len(models) != 1:
-        return f"{len(models)} contacts (the kernel runs one)"
-    model = models[0]
-    if plant is not None and plant.facts.m != 1:
-        return f"{plant.facts.m} inputs (the kernel runs one)"
     if sample_time is not None:
         return "sampled-data (zero-order hold) control"
     if compensator is not None:
@@ -86,10 +82,21 @@ def compiled_unsupported(
         return f"solver method {method!r} was requested"
     if len(disturbance.pulses) > 1:
         return "more than one disturbance pulse"
-    try:
-        _friction_arrays(model, None)
-    except ValueError as exc:
-        return str(exc)
+    if plant is not None and _one_limit(plant.saturation) is _PER_INPUT:
+        return "different actuator limits per input (the kernel takes one)"
+    names = plant.facts.contact_names if plant is not None else [None] * len(models)
+    for contact, model in zip(names, models, strict=True):
+        try:
+            _friction_arrays(model, None)
+        except ValueError as exc:
+            return str(exc)
+        if getattr(model, "can_stick", False) and not model.sticks:
+            at = f" at contact {contact}" if contact else ""
+            return (
+                f"a static friction model with no breakaway force{at} (classic with Fc = 0): "
+                "the kernel's stick-slip automaton chatters on it at rest, the reference "
+                "engine runs it as smooth"
+            )
     try:
         kernel_source(artifact.name, artifact.folder)
     except CompiledError:
@@ -131,52 +138,49 @@ def resolve(engine: str, reason: str | None) -> str:
     return "reference"
 
 
-def _modes(model, v: np.ndarray) -> np.ndarray:
-    """Stick-slip modes of :mod:`sim.stick_slip` on the grid (the kernel holds v = 0 exactly
-    while stuck): sign of v for the switching models, ``CONTINUOUS`` otherwise."""
-    from sim import stick_slip
-
-    if model.sticks:
-        return np.sign(v).astype(int)
-    return np.full(v.shape, stick_slip.CONTINUOUS, dtype=int)
+#: :func:`_one_limit`'s answer for limits that differ per input.
+_PER_INPUT = object()
 
 
 def _one_limit(saturation):
-    """The kernel's one actuator limit (a number) from the API's number or one-entry list."""
-    if saturation is None or isinstance(saturation, int | float):
+    """The kernel's one actuator limit on every input (a number or None) from the API's number
+    or sequence, or :data:`_PER_INPUT` when the sequence's limits differ."""
+    if saturation is None or isinstance(saturation, int | float | np.number):
         return saturation
-    (limit,) = saturation
-    return float(limit)
+    limits = {float(v) for v in saturation}
+    return limits.pop() if len(limits) == 1 else _PER_INPUT
 
 
 def compiled_fields(setup) -> dict:
     """Run ``setup`` (:class:`sim.simulate.Setup`) in the kernel; the result's fields.
 
-    The output grid is ``k * output_step`` up to the last time reached, as on the reference
-    path (the kernel's extra sample at the instant of a fall is dropped from the grid and kept
-    as ``t_end``). The kernel's largest step is ``setup.max_step``.
+    Per contact its model (parameters included), as the reference engine takes it; the
+    output grid is ``k * output_step`` up to the last time reached, as on the reference path
+    (the kernel's extra sample at the instant of a fall is dropped from the grid and kept as
+    ``t_end``). The kernel's largest step is ``setup.max_step``.
     """
     from sim.compiled import run_compiled
 
-    plant = setup.plant
-    contact = setup.facts.contacts[0]
+    plant, facts = setup.plant, setup.facts
     name = setup.config["controller"]["name"]
     folder = setup.config["controller"]["folder"]
     h = setup.max_step if math.isfinite(setup.max_step) else 0.0
+    dynamic = [model.n_states > 0 for model in setup.frictions]
     run = run_compiled(
         name,
-        setup.friction,
         setup.x0,
-        setup.t_final,
-        plant_params=dict(plant.parameters),
+        t_final=setup.t_final,
+        parameters=dict(plant.parameters),
+        friction=dict(zip(facts.contact_names, setup.frictions, strict=True)),
+        z0=[setup.z0 if d else 0.0 for d in dynamic],
         disturbance=plant.disturbance,
+        disturbance_input=plant.disturbance_input if facts.m else None,
         saturation=_one_limit(plant.saturation),
         method="auto",
         rtol=setup.rtol,
         atol=setup.atol,
         h=h,
-        out_step=setup.output_step,
-        z0=setup.z0,
+        output_step=setup.output_step,
         generated=folder,
         bound=setup.bound,
         compensator=setup.compensator,
@@ -188,7 +192,7 @@ def compiled_fields(setup) -> dict:
     status = "failed" if run.status in _FAILED else run.status
     if not (np.all(np.isfinite(run.x)) and np.all(np.isfinite(run.x_end))):
         status = "diverged"  # a non-finite state is never reported under another status
-    failure = setup.facts.failure or "the failure predicate"
+    failure = facts.failure or "the failure predicate"
     messages = {
         "ok": f"reached t_final = {setup.t_final:g} s",
         "fell": f"{failure} at t = {run.t_end:.6g} s",
@@ -200,15 +204,18 @@ def compiled_fields(setup) -> dict:
     if extra is not None:
         extra = {k: v[on_grid] for k, v in extra.items()}
         extra["command"] = extra["command"][:, 0]
+    z = None  # the reference engine's z: the dynamic contacts' columns only
+    if run.z is not None and any(dynamic):
+        z = run.z[on_grid][:, np.flatnonzero(dynamic)]
     return dict(
         compensator=extra,
         t=t,
         x=run.x[on_grid],
-        u=run.u[on_grid].reshape(-1, 1),
+        u=run.u[on_grid],
         disturbance=plant.disturbance.values(t),
-        friction=run.F[on_grid].reshape(-1, 1),
-        mode=_modes(setup.friction, run.x[on_grid, contact.velocity_index]).reshape(-1, 1),
-        z=None if run.z is None else run.z[on_grid].reshape(-1, 1),
+        friction=run.F[on_grid],
+        mode=run.mode[on_grid].astype(int),
+        z=z,
         status=status,
         message=messages.get(status, f"compiled kernel stopped: {run.status}"),
         fall_time=run.time_of_fall,

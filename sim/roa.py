@@ -196,7 +196,8 @@ class _Job:
 
     name: str
     folder: str
-    friction: str
+    #: :func:`contact_friction`: ``((contact, model, ((parameter, value), ...)), ...)``
+    friction: tuple
     t_final: float
     rtol: float
     atol: float
@@ -214,32 +215,85 @@ class _Job:
 
 def _run(job: _Job, point: dict):
     """The run from the state with the axes at ``point`` (``{axis: value}``), the other
-    states at 0: in the compiled kernel, or in the reference engine with the friction model
-    at every contact."""
+    states at 0: in the compiled kernel, or in the reference engine, with the job's friction
+    at each contact."""
     x0 = [float(point.get(name, 0.0)) for name in job.states]
+    friction = _contact_friction(job)
     if job.engine == "reference":
         from sim.simulate import simulate
 
-        friction = job.friction
-        if len(job.contacts) != 1:
-            friction = dict.fromkeys(job.contacts, job.friction)
         return simulate(
-            job.name, friction, x0, job.t_final, rtol=job.rtol, atol=job.atol,
-            output_step=job.out_step, generated=job.folder, engine="reference",
+            job.name, {c: model for c, (model, _) in friction.items()}, x0, job.t_final,
+            friction_params={c: params for c, (_, params) in friction.items()},
+            rtol=job.rtol, atol=job.atol, output_step=job.out_step, generated=job.folder,
+            engine="reference",
         )  # fmt: skip
     from sim.compiled import run_compiled
 
     return run_compiled(
         job.name,
-        job.friction,
         x0,
-        job.t_final,
+        t_final=job.t_final,
+        friction=friction,
         rtol=job.rtol,
         atol=job.atol,
-        out_step=job.out_step,
+        output_step=job.out_step,
         generated=job.folder,
         max_steps=job.max_steps,
     )
+
+
+def _contact_friction(job: _Job) -> dict:
+    """``{contact: (model, {parameter: value})}`` of the job (:func:`contact_friction`)."""
+    return {c: (model, dict(params)) for c, model, params in job.friction}
+
+
+def _check_model(model: str) -> str:
+    from sim.compiled import FRICTION_MODELS
+
+    if model not in FRICTION_MODELS:
+        raise ValueError(f"friction: expected one of {', '.join(FRICTION_MODELS)}, got {model!r}")
+    return model
+
+
+def contact_friction(names, friction, friction_params=None) -> tuple:
+    """``((contact, model, ((parameter, value), ...)), ...)`` in the plant's contact order,
+    checked, from ``friction`` (a model name at every contact, or ``{contact: model}``, the
+    contacts not named with none) and ``friction_params`` as ``sim run`` takes them
+    (:func:`sim.simulate.per_contact`). ``names``: :class:`sim.sweep.PlantNames`.
+
+    Raises
+    ------
+    ValueError
+        An unknown contact, model or parameter (one line).
+    """
+    from sim.friction import resolve
+    from sim.simulate import per_contact
+
+    if not isinstance(friction, dict):
+        friction = dict.fromkeys(names.contacts, _check_model(str(friction).strip().lower()))
+    out = []
+    for contact, model, overrides in per_contact(names, friction, friction_params):
+        model = _check_model(str(model).strip().lower())
+        try:
+            resolve(model, overrides)
+        except ValueError as exc:
+            raise ValueError(f"friction at contact {contact}: {exc}") from None
+        out.append((contact, model, tuple((k, float(v)) for k, v in sorted(overrides.items()))))
+    return tuple(out)
+
+
+def friction_label(friction: tuple) -> str:
+    """How the ROA's files name a :func:`contact_friction` setting: the model (``lugre``)
+    when every contact has it without overrides, else ``arm=lugre(Fc=0.002), ...``."""
+    models = {model for _, model, _ in friction}
+    if len(models) == 1 and not any(params for _, _, params in friction):
+        return models.pop()
+    parts = []
+    for contact, model, params in friction:
+        extra = ", ".join(f"{k}={v:g}" for k, v in params)
+        parts.append(f"{contact}={model}" + (f"({extra})" if extra else ""))
+    return ", ".join(parts)
 
 
 def _judged(job: _Job, run) -> bool:
@@ -377,6 +431,9 @@ class ControllerROA:
     (rad), or None if the grid has no thetadot0 = 0 row or its first such cell is not
     stabilised. status_counts : ``{status: cells}``. stable : (n_thetadot, n_theta) booleans.
     seconds : wall time. axis_runs : simulations of the axis scan and bisection.
+    engine : ``"compiled"`` (the controller's closed-loop kernel) or ``"reference"`` (its
+    folder holds none); ``roa.json`` states it only for the latter (so its files read as
+    before).
     """
 
     controller: str
@@ -390,6 +447,7 @@ class ControllerROA:
     stable: list
     seconds: float
     axis_runs: int
+    engine: str = "compiled"
 
 
 @dataclass(frozen=True)
@@ -486,8 +544,9 @@ def _bounds(states: tuple, axes: tuple) -> tuple:
 
 def estimate(
     controllers=("lqr", "noc3", "noc5"),
-    friction: str = "lugre",
+    friction="lugre",
     *,
+    friction_params=None,
     q=None,
     r=None,
     axes=DEFAULT_AXES,
@@ -510,6 +569,9 @@ def estimate(
 ) -> ROAResult:
     """Grid and first-axis estimates for each controller (module docstring).
 
+    ``friction``: a model at every contact, or ``{contact: model}`` (the others none);
+    ``friction_params``: ``{name: value}`` (every contact whose model has it) or ``{contact:
+    {name: value}}`` (:func:`contact_friction`, as ``sim run`` takes them).
     ``axes``: one or two state names of the plant (default the SIPC's ``theta, thetadot``);
     the other states start at 0. ``ranges``: ``[(low, high), ...]`` per axis and ``counts``
     the grid points per axis; by default ``theta_range``, ``thetadot_range`` and
@@ -529,14 +591,11 @@ def estimate(
         A controller or its kernel cannot be made.
     """
     from sim.artifacts import load_controller
-    from sim.compiled import FRICTION_MODELS, load_kernel
+    from sim.compiled import load_kernel
     from sim.sweep import plant_names
 
-    friction = str(friction).strip().lower()
-    if friction not in FRICTION_MODELS:
-        raise ValueError(
-            f"friction: expected one of {', '.join(FRICTION_MODELS)}, got {friction!r}"
-        )
+    if not isinstance(friction, dict):  # a bad name fails before anything is synthesised
+        friction = _check_model(str(friction).strip().lower())
     axes = tuple(axes)
     if not 1 <= len(axes) <= 2 or len(set(axes)) != len(axes):
         raise ValueError(f"axes: one or two different states, got {', '.join(axes) or 'none'}")
@@ -571,6 +630,7 @@ def estimate(
         artifact = load_controller(controller, q, r, generated=generated)
         names = plant_names(artifact.folder)
         check_axes(names, axes)
+        contacts = contact_friction(names, friction, friction_params)
         unit_of = dict(zip(names.states, names.units, strict=True))
         units = tuple(unit_of[a] for a in axes)
         engine = "reference"
@@ -578,7 +638,7 @@ def estimate(
             load_kernel(artifact.name, artifact.folder, max_steps)
             engine = "compiled"
         job = _Job(
-            artifact.name, str(artifact.folder), friction, t_final, rtol, atol, out_step,
+            artifact.name, str(artifact.folder), contacts, t_final, rtol, atol, out_step,
             max_steps, names.states, axes, names.states.index(axes[0]),
             _bounds(names.states, axes), engine, names.contacts,
         )  # fmt: skip
@@ -603,6 +663,7 @@ def estimate(
             stable=stable.tolist(),
             seconds=time.perf_counter() - t0,
             axis_runs=axis.runs,
+            engine=engine,
         )
     if not estimates:
         raise ValueError("controllers: none given")
@@ -612,7 +673,7 @@ def estimate(
     watch = axes[0]
     unit = units[0] if units else ""
     return ROAResult(
-        friction=friction,
+        friction=friction_label(contacts),
         q=None if q is None else [float(v) for v in q],
         r=None if r is None else float(r),
         t_final=float(t_final),
@@ -765,6 +826,8 @@ def _document(result: ROAResult) -> dict:
         doc.pop("thetadot0")
     doc = {_named(k, axes): v for k, v in doc.items()}
     for name, c in doc["controllers"].items():
+        if c["engine"] == "compiled":
+            c.pop("engine")
         doc["controllers"][name] = {_named(k, axes): v for k, v in c.items()}
     if axes != DEFAULT_AXES:
         doc = {"axes": list(axes), **doc}

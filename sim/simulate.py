@@ -209,11 +209,12 @@ def _positive(name, value) -> float:
     return value
 
 
-def _per_contact(facts, friction, friction_params) -> list[tuple[str, object, dict]]:
+def per_contact(facts, friction, friction_params) -> list[tuple[str, object, dict]]:
     """``[(contact, name or model, overrides)]`` in contact order from ``friction`` (a model or
     name for a plant with one contact, or ``{contact: model or name}``; contacts not named
     have no friction) and ``friction_params`` (``{param: value}`` for one contact, or
-    ``{contact: {param: value}}``).
+    ``{contact: {param: value}}``): the rule of ``sim run --friction``, and of ``sim roa``.
+    ``facts``: anything with the plant's ``name`` and ``contact_names``.
 
     Raises
     ------
@@ -389,7 +390,7 @@ def prepare(
     x0 = _x0(facts, x0)
     models = [
         _friction_model(facts.contact(c), f, o, smoothing_width)
-        for c, f, o in _per_contact(facts, friction, friction_params)
+        for c, f, o in per_contact(facts, friction, friction_params)
     ]
     true = true_parameters(facts, artifact.design_parameters, parameters, parameter_scales)
     plant = Plant(
@@ -414,7 +415,7 @@ def prepare(
     )
     friction_config = {}
     for contact, model, (_, given, _) in zip(
-        facts.contacts, models, _per_contact(facts, friction, friction_params), strict=True
+        facts.contacts, models, per_contact(facts, friction, friction_params), strict=True
     ):
         fields = {k: v for k, v in getattr(model, "__dict__", {}).items() if not k.startswith("_")}
         name = given.strip().lower() if isinstance(given, str) else type(model).__name__

@@ -42,8 +42,12 @@ combination is synthesised and compiled once, before the runs), ``x0.<state>`` (
 state, by state name; default the plant's ``initial_state``), ``scale.<parameter>`` (true plant
 parameter over its design value, by parameter name; default 1), the friction model's parameters
 ``Fc``, ``Fs``, ``vs``, ``Fv``, ``sigma0``, ``sigma1`` (a model reads those it has), and
-``saturation``. In TOML, ``x0.theta = {uniform = [-0.5, 0.5]}`` under ``[parameters]`` is the
-dotted key it reads as. Older SIPC names are read as their new ones: ``<state>0`` (``X0``,
+``saturation``. Per contact (the form of ``sim run --friction CONTACT=MODEL``):
+``friction = {arm = "lugre", pendulum = {choice = ["none", "classic"]}}`` gives each contact
+its model (contacts not named: none) and ``arm.Fc = {uniform = [0.002, 0.004]}`` a parameter
+of one contact (over ``Fc``, which applies at every contact); for a plant with one contact
+these read as ``friction`` and ``Fc``, and the results keep their columns. In TOML,
+``x0.theta = {uniform = [-0.5, 0.5]}`` under ``[parameters]`` is the dotted key it reads as. Older SIPC names are read as their new ones: ``<state>0`` (``X0``,
 ``theta0``, ``Xdot0``, ``thetadot0``) as ``x0.<state>``, ``cart_mass_scale`` and
 ``pendulum_mass_scale`` as ``scale.M1`` and ``scale.M2`` (:data:`ALIASES`). Distributions:
 ``uniform = [lo, hi]`` and ``loguniform = [lo, hi]`` (``lo < hi``), ``normal = [mean, std]``
@@ -157,6 +161,11 @@ class PlantNames:
     units: tuple = ()
     contacts: tuple = ()
 
+    @property
+    def contact_names(self) -> tuple:
+        """The contacts, as :class:`sim.facts.PlantFacts` names them."""
+        return self.contacts
+
 
 def plant_names(generated=None, plant: str | None = None) -> PlantNames:
     """The names of ``plant`` (default: the folder's only plant) in ``generated``'s manifest.
@@ -196,13 +205,25 @@ def plant_names(generated=None, plant: str | None = None) -> PlantNames:
     )
 
 
+def _per_contact(names: PlantNames) -> tuple:
+    """The contacts that get parameters of their own: every one of a plant with several (a
+    plant with one reads ``friction.<contact>`` and ``<contact>.<name>`` as ``friction`` and
+    ``<name>``, :func:`_flat_parameters`)."""
+    return names.contacts if len(names.contacts) > 1 else ()
+
+
 def parameter_names(names: PlantNames) -> tuple:
-    """Every sweep parameter of a plant, in the order they are drawn."""
+    """Every sweep parameter of a plant, in the order they are drawn: for a plant with
+    several contacts, ``friction.<contact>`` (its model, default ``friction``) and
+    ``<contact>.<name>`` (its friction parameters, default ``<name>``) too."""
+    contacts = _per_contact(names)
     return (
         *_DISCRETE,
+        *(f"friction.{c}" for c in contacts),
         *(f"scale.{p}" for p in names.parameters),
         *(f"x0.{s}" for s in names.states),
         *_FRICTION_PARAMS,
+        *(f"{c}.{k}" for c in contacts for k in _FRICTION_PARAMS),
         "saturation",
     )
 
@@ -254,11 +275,16 @@ def _number(where: str, value) -> float:
     return value
 
 
+def _is_model(name: str) -> bool:
+    """``friction`` or ``friction.<contact>``: a friction model's name."""
+    return name == "friction" or name.startswith("friction.")
+
+
 def _check_value(name: str, value, where: str, n_states: int):
-    if name in ("controller", "friction"):
+    if name == "controller" or _is_model(name):
         if not isinstance(value, str) or not value.strip():
             raise SweepError(f"{where}: expected a name, got {value!r}")
-        if name == "friction":
+        if _is_model(name):
             from sim.compiled import FRICTION_MODELS
 
             if value.strip().lower() not in FRICTION_MODELS:
@@ -290,7 +316,7 @@ def _parameter_spec(name: str, spec, n_states: int):
         if not isinstance(args, list) or not args:
             raise SweepError(f"{where}: choice needs a non-empty list, got {args!r}")
         return {"choice": [_check_value(name, v, f"{where}.choice", n_states) for v in args]}
-    if name in _DISCRETE:
+    if name in _DISCRETE or _is_model(name):
         raise SweepError(f"{where}: {name} is discrete; give a value or a choice, not {kind}")
     if not isinstance(args, list) or len(args) != 2:
         raise SweepError(f"{where}: {kind} needs [a, b], got {args!r}")
@@ -308,16 +334,24 @@ def _parameter_spec(name: str, spec, n_states: int):
 
 
 def _flat_parameters(given: dict, names: PlantNames) -> dict:
-    """``[parameters]`` with its ``x0`` and ``scale`` tables flattened to dotted names and the
-    older names (:data:`ALIASES`, ``<state>0``) read as the new ones."""
+    """``[parameters]`` with its ``x0``, ``scale``, ``friction`` and ``<contact>`` tables
+    flattened to dotted names, the older names (:data:`ALIASES`, ``<state>0``) read as the new
+    ones, and for a plant with one contact ``friction.<contact>`` and ``<contact>.<name>`` as
+    ``friction`` and ``<name>``."""
+    tables = ("x0", "scale", "friction", *names.contacts)
+    single = {}
+    if len(names.contacts) == 1:
+        (contact,) = names.contacts
+        single = {f"friction.{contact}": "friction"}
+        single.update({f"{contact}.{k}": k for k in _FRICTION_PARAMS})
     out: dict = {}
     for key, value in given.items():
         if (
-            key in ("x0", "scale")
+            key in tables
             and isinstance(value, dict)
             and not (len(value) == 1 and next(iter(value)) in _DISTRIBUTIONS)
         ):
-            items = [(f"{key}.{k}", v) for k, v in value.items()]
+            items = [(single.get(f"{key}.{k}", f"{key}.{k}"), v) for k, v in value.items()]
         elif key in ALIASES:
             items = [(ALIASES[key], value)]
         elif key.endswith("0") and key[:-1] in names.states:
@@ -408,6 +442,8 @@ def parse_config(config: dict, generated=None) -> Sweep:
         **{f"scale.{p}": 1.0 for p in names.parameters},
         **{f"x0.{s}": v for s, v in zip(names.states, names.initial_state, strict=True)},
     }
+    if any(name.startswith("friction.") for name in given) and "friction" not in given:
+        defaults["friction"] = "none"  # {contact: model}: the contacts not named have none
     for name, value in defaults.items():
         parameters.setdefault(name, value)
     canonical = json.dumps(
@@ -505,8 +541,9 @@ def _combinations(sweep: Sweep):
 def prepare_kernels(sweep: Sweep, generated=None) -> dict:
     """``{key: {"name", "folder", "sha256", "design", "engine"}}`` of every controller the
     sweep can draw, synthesised if needed and compiled once (into the shared cache) before any
-    run. A controller whose folder holds no closed-loop kernel (another plant than the SIPC,
-    until the kernel is generic) runs in :func:`sim.simulate`'s reference engine (``engine``
+    run: ``engine`` ``"compiled"``, any number of contacts and inputs. A controller whose
+    folder holds no closed-loop kernel (``synth`` writes none for a plant whose contact forces
+    do not enter affinely) runs in :func:`sim.simulate`'s reference engine (``engine``
     ``"reference"``; its ``sha256`` covers the controller's files).
 
     Raises
@@ -538,6 +575,7 @@ def prepare_kernels(sweep: Sweep, generated=None) -> dict:
             "folder": str(artifact.folder),
             "sha256": hashlib.sha256(kernel.source.read_bytes()).hexdigest(),
             "design": list(kernel.design_parameters),  # the plant parameters of the design
+            "engine": "compiled",
         }
     return kernels
 
@@ -578,7 +616,8 @@ def _row(sweep: Sweep, index: int, params: dict, run=None, status=None) -> dict:
         row[f"final.{state}"] = float(run.x_end[k])
     if run.t.size >= 2:
         row["error_energy"] = metrics.error_energy(run.t, run.x)
-        row["control_energy"] = metrics.control_energy(run.t, run.u)
+        u = run.u.reshape(run.t.size, -1)
+        row["control_energy"] = float(sum(metrics.control_energy(run.t, c) for c in u.T))
         row["max_abs_u"] = metrics.max_abs_u(run.u)
     if run.status == "ok":
         configuration = max(1, len(names.states) // 2)  # positions and angles
@@ -593,15 +632,12 @@ def _row(sweep: Sweep, index: int, params: dict, run=None, status=None) -> dict:
 def _factory(sweep: Sweep, kernels: dict, params: dict) -> _Run:
     """The compiled run of ``params`` (a :class:`_Run`; a rejected one says why)."""
     from sim.compiled import run_compiled
-    from sim.friction import from_name
 
     names = sweep.plant
     kernel = kernels[_kernel_key(params["controller"], params["q"], params["r"])]
-    friction = params["friction"]
-    known = set(vars(from_name(friction)))
-    fp = {k: params[k] for k in _FRICTION_PARAMS if k in params and k in known}
+    friction = _contact_friction(names, params)
     if kernel.get("engine") == "reference":
-        return _reference_run(sweep, kernel, params, fp)
+        return _reference_run(sweep, kernel, params, friction)
     design = kernel["design"]
     plant = tuple(
         value * params[f"scale.{p}"] for p, value in zip(names.parameters, design, strict=True)
@@ -610,22 +646,39 @@ def _factory(sweep: Sweep, kernels: dict, params: dict) -> _Run:
     try:
         run = run_compiled(
             kernel["name"],
-            friction,
             x0,
-            sweep.t_final,
-            plant_params=plant,
-            friction_params=fp,
+            t_final=sweep.t_final,
+            parameters=plant,
+            friction={c: (model, fp) for c, (model, fp) in friction.items()},
             saturation=params.get("saturation"),
             method=sweep.solver["method"],
             rtol=sweep.solver["rtol"],
             atol=sweep.solver["atol"],
-            out_step=sweep.solver["out_step"],
+            output_step=sweep.solver["out_step"],
             generated=kernel["folder"],
             max_steps=sweep.solver["max_steps"],
         )
     except ValueError as exc:
         return _Run(None, " ".join(str(exc).split()))
     return _Run(run, run.status)
+
+
+def _contact_friction(names: PlantNames, params: dict) -> dict:
+    """``{contact: (model, {parameter: value})}`` of one run: the model drawn for the contact
+    (or for every contact) and the parameters it has, ``CONTACT.NAME`` over ``NAME``."""
+    from sim.friction import parameter_names as model_parameters
+
+    out = {}
+    for contact in names.contacts:
+        model = params.get(f"friction.{contact}", params["friction"])
+        known = model_parameters(model)
+        fp = {k: params[k] for k in _FRICTION_PARAMS if k in params and k in known}
+        fp.update(
+            {k: params[f"{contact}.{k}"] for k in _FRICTION_PARAMS
+             if f"{contact}.{k}" in params and k in known}
+        )  # fmt: skip
+        out[contact] = (model, fp)
+    return out
 
 
 @dataclass(frozen=True)
@@ -644,23 +697,19 @@ class _ReferenceRun:
     method: str | None
 
 
-def _reference_run(sweep: Sweep, kernel: dict, params: dict, fp: dict) -> _Run:
-    """The run of ``params`` in the reference engine, the friction model at every contact."""
+def _reference_run(sweep: Sweep, kernel: dict, params: dict, friction: dict) -> _Run:
+    """The run of ``params`` in the reference engine (``friction``: :func:`_contact_friction`)."""
     from sim.simulate import simulate
 
     names = sweep.plant
-    friction, friction_params = params["friction"], fp
-    if len(names.contacts) != 1:
-        friction = dict.fromkeys(names.contacts, friction)
-        friction_params = dict.fromkeys(names.contacts, fp)
     try:
         result = simulate(
             kernel["name"],
-            friction,
+            {c: model for c, (model, _) in friction.items()},
             [params[f"x0.{s}"] for s in names.states],
             sweep.t_final,
             parameter_scales={p: params[f"scale.{p}"] for p in names.parameters},
-            friction_params=friction_params,
+            friction_params={c: fp for c, (_, fp) in friction.items()},
             saturation=params.get("saturation"),
             rtol=sweep.solver["rtol"],
             atol=sweep.solver["atol"],
@@ -747,9 +796,16 @@ _TEXT = ("controller", "friction", "status", "q", "method")
 _INTEGERS = ("index", "n_steps", "n_rhs")
 
 
+def _text_columns(header) -> tuple:
+    """The text columns among ``header``: :data:`_TEXT` and each ``friction.<contact>``."""
+    return (*_TEXT, *(c for c in header if c.startswith("friction.")))
+
+
 def load_results(folder) -> list[dict]:
     """Rows of ``folder/results.csv`` sorted by index, typed (numbers, bools, None)."""
-    return read_rows(folder, _TEXT, _INTEGERS)
+    with open(Path(folder) / "results.csv", newline="") as fh:
+        header = fh.readline().strip().split(",")
+    return read_rows(folder, _text_columns(header), _INTEGERS)
 
 
 def _table(sweep: Sweep) -> Table:
@@ -774,7 +830,7 @@ def _table(sweep: Sweep) -> Table:
         },
         row=lambda record: record[0],
         note=lambda record: record[1],
-        text_columns=_TEXT,
+        text_columns=_text_columns(columns(sweep.plant)),
         integer_columns=_INTEGERS,
     )
 

@@ -4,6 +4,7 @@
     sim sweep sweep.toml --replay INDEX [--out DIR]
     sim sweep RESULTS_DIR --replay INDEX        # the config recorded in RESULTS_DIR/sweep.json
     sim roa --controller lqr,noc3,noc5 --friction lugre [--q 100,1,1,1 --r 1] --out DIR
+            [--friction CONTACT=MODEL,... --friction-param CONTACT.NAME=VALUE ...]
             [--axes theta,thetadot] [--range theta=-1.2,1.2 ...] [--grid 41,41]
 
 The weight sweep of the paper's figures is ``sim weight-sweep`` (:mod:`hjb_paper.cli`).
@@ -40,7 +41,19 @@ def add_commands(commands) -> None:
     sweep.add_argument("--generated", metavar="DIR", help="generated artefacts (generated/)")
     roa = commands.add_parser("roa", help="region of attraction over one or two states")
     roa.add_argument("--controller", default="lqr,noc3,noc5", help="comma-separated (all three)")
-    roa.add_argument("--friction", default="lugre", help="none, classic, exponential, lugre")
+    roa.add_argument(
+        "--friction",
+        default="lugre",
+        help="MODEL at every contact (none, classic, exponential, karnopp, lugre, dahl), or "
+        "CONTACT=MODEL[,CONTACT=MODEL...] as sim run takes it (lugre)",
+    )
+    roa.add_argument(
+        "--friction-param",
+        action="append",
+        default=[],
+        metavar="[CONTACT.]NAME=VALUE",
+        help="a friction parameter (Fc, Fs, vs, Fv, sigma0, sigma1), as sim run takes it",
+    )
     roa.add_argument("--q", help="diagonal of Q, one number per state (all 1)")
     roa.add_argument("--r", help="R (1)")
     roa.add_argument(
@@ -146,10 +159,15 @@ def _roa(args) -> int:
     check_folder(args.out)  # before computing: a folder hjb-synth did not write is refused
     controllers = names(args.controller, "--controller")
     axes = names(args.axes, "--axes")
-    from sim.roa import check_axes
+    from sim.args import friction_option, friction_params_option
+    from sim.roa import check_axes, contact_friction
     from sim.sweep import plant_names
 
-    check_axes(plant_names(args.generated), axes)  # before any synthesis
+    names_of_plant = plant_names(args.generated)
+    check_axes(names_of_plant, axes)  # before any synthesis
+    friction = friction_option(args.friction)
+    friction_params = friction_params_option(args.friction_param)
+    contact_friction(names_of_plant, friction, friction_params)
     counts = [41] * len(axes)
     if args.grid is not None:
         counts = integers(args.grid, "--grid", len(axes), minimum=2)
@@ -161,7 +179,8 @@ def _roa(args) -> int:
     n_workers = workers(args.workers)
     result = estimate(
         controllers,
-        args.friction,
+        friction,
+        friction_params=friction_params,
         q=q,
         r=r,
         axes=axes,

@@ -32,8 +32,8 @@ def test_the_folder_names_the_plant_and_its_contacts(furuta_folder):
     assert result.input_names == ("Vm",) and result.contact_names == ("arm", "pendulum")
     assert result.x.shape == (501, 4) and result.u.shape == (501, 1)
     assert result.friction.shape == result.mode.shape == (501, 2)
-    assert result.config["solver"]["engine"] == "reference"  # no kernel for this plant yet
-    assert result.config["solver"]["engine_fallback"]  # why: two contacts, no kernel
+    assert result.config["solver"]["engine"] == "compiled"  # two contacts: the kernel runs them
+    assert result.config["solver"]["engine_fallback"] is None
     assert result.config["plant"]["coordinates"] == ["theta", "alpha"]
     assert set(result.config["friction"]["contacts"]) == {"arm", "pendulum"}
 
@@ -41,7 +41,9 @@ def test_the_folder_names_the_plant_and_its_contacts(furuta_folder):
 def test_a_viscous_pendulum_joint_is_the_same_plant_as_a_larger_damping_parameter(furuta_folder):
     """Two routes to one physics: Classic(Fc = 0, Fv = b) at the pendulum joint, or the
     parameter Dp raised by b with no friction there (Dp alphadot is in the dynamics)."""
-    common = dict(x0=(0.1, 0.15, 0, 0), t_final=3.0, generated=furuta_folder, rtol=1e-10)
+    common = dict(
+        x0=(0.1, 0.15, 0, 0), t_final=3.0, generated=furuta_folder, rtol=1e-10, engine="reference"
+    )  # one engine: the Fc = 0 joint runs in it (sim.engine)
     viscous = {"Fc": 0.0, "Fv": PENDULUM_FV}
     by_friction = sim.simulate(
         "furuta_noc3",
@@ -66,14 +68,26 @@ def test_a_viscous_pendulum_joint_is_the_same_plant_as_a_larger_damping_paramete
 
 
 def test_the_failure_predicate_of_the_plant_stops_the_run(furuta_folder):
-    """|alpha| > pi/2 (the manifest's failure) ends the run as "fell", at |alpha| = pi/2."""
-    result = sim.simulate(
-        "furuta_noc3", {}, x0=(0, 1.2, 0, 6.0), t_final=5.0,
-        generated=furuta_folder,
-    )  # fmt: skip
+    """|alpha| > pi/2 (the manifest's failure) ends the run as "fell", at |alpha| = pi/2, in
+    both engines at the same time."""
+    runs = {
+        engine: sim.simulate(
+            "furuta_noc3",
+            {},
+            x0=(0, 1.2, 0, 6.0),
+            t_final=5.0,
+            generated=furuta_folder,
+            engine=engine,
+        )  # fmt: skip
+        for engine in ("auto", "reference")
+    }
+    result = runs["reference"]
     assert result.status == "fell" and result.fall_time is not None
     assert abs(result.solution.x[-1, 1]) == pytest.approx(math.pi / 2, abs=1e-9)
     assert result.metrics["fell"] and result.metrics["time_of_fall"] == result.fall_time
+    compiled = runs["auto"]
+    assert compiled.config["solver"]["engine"] == "compiled" and compiled.status == "fell"
+    assert compiled.fall_time == pytest.approx(result.fall_time, rel=1e-6)  # rtol 1e-8
 
 
 def test_sim_run_with_joint_friction_writes_columns_named_after_the_plant(furuta_folder, tmp_path):

@@ -37,6 +37,9 @@ FILES = {
     "sweep_atol.toml": "[sweep]\nruns = 2\n[solver]\natol = 1e300\n",
     "sweep_rtol.toml": "[sweep]\nruns = 2\n[solver]\nrtol = 1e-30\n",
     "sweep_steps.toml": "[sweep]\nruns = 2\n[solver]\nmax_steps = 1e300\n",
+    "sweep_contact.toml": '[sweep]\nruns = 2\n[parameters]\nfriction = {wheel = "lugre"}\n',
+    "sweep_contact_model.toml": '[sweep]\nruns = 2\n[parameters]\nfriction = {cart = "glue"}\n',
+    "sweep_contact_param.toml": "[sweep]\nruns = 2\n[parameters]\ncart = {sigma9 = 1.0}\n",
     "no_manifest/notes.txt": "a folder synth did not write\n",
     # a folder of another plant, with one controller (its files are never reached)
     "other_plant/manifest.json": json.dumps(
@@ -181,6 +184,25 @@ SIM_CASES = {
     "sweep_rtol": (["sweep", "IN/sweep_rtol.toml"], "solver.rtol must be in"),
     "sweep_max_steps": (["sweep", "IN/sweep_steps.toml"], "solver.max_steps: at most 1e+08"),
     "figures_deep_scenario": (["figures", "--scenario", "IN/deep.toml"], "nested deeper"),
+    "sweep_unknown_contact": (["sweep", "IN/sweep_contact.toml"], "unknown friction.wheel"),
+    "sweep_contact_model": (
+        ["sweep", "IN/sweep_contact_model.toml"],
+        "friction 'glue' is not one the compiled engine runs",
+    ),
+    "sweep_contact_param": (["sweep", "IN/sweep_contact_param.toml"], "unknown cart.sigma9"),
+    "roa_unknown_contact": (
+        ["roa", "--friction", "wheel=lugre"],
+        "friction: plant sipc has no contact 'wheel' (contacts: cart)",
+    ),
+    "roa_unknown_model": (["roa", "--friction", "cart=glue"], "got 'glue'"),
+    "roa_unknown_param": (
+        ["roa", "--friction", "cart=classic", "--friction-param", "cart.sigma0=1"],
+        "friction at contact cart: friction model 'classic' has no parameter sigma0",
+    ),
+    "roa_param_of_another_contact": (
+        ["roa", "--friction-param", "arm.Fc=1"],
+        "friction_params: plant sipc has no contact 'arm'",
+    ),
     "roa_grid_huge": (["roa", "--grid", "100000,100000"], "(MAX_GRID_POINTS)"),
     "roa_grid_one": (["roa", "--grid", "1,5"], "must be >= 2"),
     "roa_workers_huge": (["roa", "--workers", "100000"], "--workers: must be <= 256"),

@@ -29,6 +29,7 @@ def test_burgers_degree_3_law_lowers_the_cost_and_its_value_predicts_it():
 
 def test_furuta_example_designs_simulates_with_joint_friction_and_maps_a_region(tmp_path):
     out = _load("furuta").main(["--smoke", "--out", str(tmp_path)])
+    # its pendulum joint is viscous (Classic, Fc = 0): the reference engine runs it (sim.engine)
     assert out["status"] == "ok" and out["engine"] == "reference"
     assert abs(out["final_alpha"]) < 0.05  # from 0.2 rad, with LuGre at the arm joint
     assert 0.0 < out["max_arm_friction"] <= 1.5 * 3e-3  # the arm joint's friction acted
@@ -58,7 +59,7 @@ def test_dipc_in_joint_coordinates_is_bogdanovs_dipc_after_the_change_of_variabl
 def test_dipc_example_sticks_and_slips_at_three_contacts_and_maps_a_region(tmp_path):
     out = _load("dipc").main(["--smoke", "--out", str(tmp_path)])
     assert out["status"] == "ok" and out["contacts"] == ["cart", "joint1", "joint2"]
-    assert out["events"] > 0  # mode switches: true stick-slip somewhere
+    assert out["mode_switches"] > 0  # true stick-slip somewhere
     limits = [0.5, 0.02, 0.02]  # Coulomb at the cart, Fs at the joints
     assert all(
         0.0 < f <= lim * (1 + 1e-9) for f, lim in zip(out["max_friction"], limits, strict=True)

@@ -360,10 +360,10 @@ def test_bad_axes_are_one_line_and_nothing_written(tmp_path, capsys, argv, messa
     assert not out.exists()
 
 
-def test_roa_of_a_furuta_by_its_own_states_in_the_reference_engine(tmp_path):
-    """Another plant (synth design --plant furuta, no closed-loop kernel): ROA over (alpha,
-    alphadot) runs in the reference engine, names the files after the Furuta's states, and
-    each cell's verdict is stabilised() of an independent sim.simulate run from that cell."""
+def test_roa_of_a_furuta_by_its_own_states_runs_compiled_as_the_reference_engine(tmp_path):
+    """Another plant (synth design --plant furuta, two contacts): ROA over (alpha, alphadot)
+    runs in its closed-loop kernel, names the files after the Furuta's states, and each cell's
+    verdict is stabilised() of an independent reference-engine run from that cell."""
     from synth.cli import main as synth
 
     folder = tmp_path / "furuta"
@@ -374,6 +374,7 @@ def test_roa_of_a_furuta_by_its_own_states_in_the_reference_engine(tmp_path):
         workers=1, generated=folder,
     )  # fmt: skip
     c = result.controllers["furuta_lqr"]
+    assert c.engine == "compiled"
     assert result.axes == ("alpha", "alphadot") and result.units == ("rad", "rad/s")
     bounds = ((1, sim.roa.THETA_BOUND),)  # alpha is the Furuta's state 1
     for i, alphadot in enumerate(result.thetadot0):
@@ -387,3 +388,31 @@ def test_roa_of_a_furuta_by_its_own_states_in_the_reference_engine(tmp_path):
     assert doc["axes"] == ["alpha", "alphadot"] and "alpha_max" in doc["controllers"]["furuta_lqr"]
     md = (tmp_path / "roa" / "roa.md").read_text()
     assert "x0 = (0, alpha0, 0, alphadot0)" in md and "|alpha| <= 0.15 rad" in md
+
+
+def test_roa_of_a_furuta_gives_each_joint_its_own_friction(tmp_path, capsys):
+    """``sim roa --friction arm=classic --friction-param arm.Fc=...`` (sim run's options):
+    the arm joint has Coulomb friction, the pendulum joint none; each cell's verdict is
+    stabilised() of an independent reference-engine run with that friction, and the files
+    name the setting."""
+    from synth.cli import main as synth
+
+    folder = tmp_path / "furuta"
+    assert synth(["design", "--plant", "furuta", "--degree", "1", "--out", str(folder)]) == 0
+    out = tmp_path / "roa"
+    argv = ["roa", "--generated", str(folder), "--controller", "furuta_lqr", "--axes", "alpha",
+            "--range", "alpha=-0.3,0.3", "--grid", "3", "--scan-end", "0.3", "--t-final", "4",
+            "--friction", "arm=classic", "--friction-param", "arm.Fc=0.003",
+            "--friction-param", "arm.Fv=0.0001", "--workers", "1", "--out", str(out)]  # fmt: skip
+    assert main(argv) == 0
+    assert "arm=classic(Fc=0.003, Fv=0.0001), pendulum=none" in capsys.readouterr().out
+    doc = json.loads((out / "roa.json").read_text())
+    assert doc["friction"] == "arm=classic(Fc=0.003, Fv=0.0001), pendulum=none"
+    assert "engine" not in doc["controllers"]["furuta_lqr"]  # stated only when not compiled
+    stable = doc["controllers"]["furuta_lqr"]["stable"][0]
+    bounds = ((1, sim.roa.THETA_BOUND),)
+    for alpha, verdict in zip(doc["alpha0"], stable, strict=True):
+        run = simulate("furuta_lqr", {"arm": "classic"}, [0.0, alpha, 0.0, 0.0], 4.0,
+                       friction_params={"arm": {"Fc": 0.003, "Fv": 1e-4}}, generated=folder,
+                       engine="reference", output_step=0.01)  # fmt: skip
+        assert verdict == sim.roa.stabilised(run, 4.0, 1, bounds), alpha

@@ -362,7 +362,7 @@ def test_a_furuta_sweep_draws_by_the_furutas_names(tmp_path):
         parse_config({**config, "parameters": {"x0": {"X": 0.1}}}, folder)
 
 
-def test_a_furuta_sweep_runs_in_the_reference_engine_by_its_names(tmp_path):
+def test_a_furuta_sweep_runs_compiled_by_its_names_as_the_reference_engine(tmp_path):
     """The Furuta by its own names: since issue 13 synth writes its closed-loop kernel, so the
     sweep's runs are the kernel's, and a row's final state is that of an independent run of
     the reference engine with the drawn x0.alpha and scale.mp."""
@@ -392,4 +392,58 @@ def test_a_furuta_sweep_runs_in_the_reference_engine_by_its_names(tmp_path):
     assert row["final.alpha"] == pytest.approx(float(again.x[-1, 1]), abs=1e-9)
     assert row["final.theta"] == pytest.approx(float(again.x[-1, 0]), abs=1e-9)
     kernels = json.loads((tmp_path / "out" / "sweep.json").read_text())["kernels"]
-    assert [k.get("engine", "compiled") for k in kernels.values()] == ["compiled"]  # no key: kernel
+    assert [k["engine"] for k in kernels.values()] == ["compiled"]
+
+
+def test_a_furuta_sweep_gives_each_joint_its_own_friction(tmp_path):
+    """``friction = {contact: model}`` and ``<contact>.<name>`` draws (issue 13): each row is
+    the kernel's run of its drawn per-joint setting, checked against an independent run of
+    the reference engine with that setting; the SIPC's one-contact forms are the same sweep
+    as the plain ones."""
+    from sim.simulate import simulate
+    from synth.cli import main as synth
+
+    folder = tmp_path / "furuta"
+    assert synth(["design", "--plant", "furuta", "--degree", "1", "--out", str(folder)]) == 0
+    config = {
+        "sweep": {"runs": 2, "seed": 5, "t_final": 2.0},
+        "solver": {"out_step": 0.01},
+        "parameters": {
+            "controller": "furuta_lqr",
+            "friction": {"arm": {"choice": ["classic", "lugre"]}, "pendulum": "classic"},
+            "arm": {"Fc": {"uniform": [0.002, 0.004]}, "Fs": 0.005, "vs": 0.1, "Fv": 0.0,
+                    "sigma0": 5.0, "sigma1": 0.01},
+            "pendulum": {"Fc": 0.0, "Fv": 2e-4},
+            "x0": {"alpha": {"uniform": [-0.2, 0.2]}},
+        },
+    }  # fmt: skip
+    sweep = parse_config(config, folder)
+    rows = run_sweep(sweep, tmp_path / "out", workers=1, progress=False, generated=folder)
+    assert {"friction.arm", "friction.pendulum", "arm.Fc", "pendulum.Fv"} <= set(rows[0])
+    assert {row["friction.arm"] for row in rows} == {"classic", "lugre"}  # seed 5 draws both
+    arm_fields = {"classic": ("Fc", "Fv"), "lugre": ("Fc", "Fs", "vs", "Fv", "sigma0", "sigma1")}
+    for row in rows:
+        assert row["friction.pendulum"] == "classic" and row["pendulum.Fc"] == 0.0
+        again = simulate(
+            "furuta_lqr",
+            {"arm": row["friction.arm"], "pendulum": "classic"},
+            [0.0, row["x0.alpha"], 0.0, 0.0],
+            2.0,
+            friction_params={
+                "arm": {k: row[f"arm.{k}"] for k in arm_fields[row["friction.arm"]]},
+                "pendulum": {"Fc": 0.0, "Fv": 2e-4},
+            },
+            generated=folder,
+            engine="reference",
+            output_step=0.01,
+            max_step=1e-3,
+        )
+        assert row["status"] == again.status == "ok"
+        for k, state in enumerate(again.state_names):
+            assert row[f"final.{state}"] == pytest.approx(float(again.x[-1, k]), abs=1e-6)
+    kernels = json.loads((tmp_path / "out" / "sweep.json").read_text())["kernels"]
+    assert [k["engine"] for k in kernels.values()] == ["compiled"]
+    plain = {"sweep": {"runs": 2}, "parameters": {"friction": "classic", "Fc": 0.3}}
+    by_contact = {"sweep": {"runs": 2},
+                  "parameters": {"friction": {"cart": "classic"}, "cart": {"Fc": 0.3}}}  # fmt: skip
+    assert parse_config(by_contact).digest == parse_config(plain).digest

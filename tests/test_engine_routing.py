@@ -1,0 +1,139 @@
+"""Every plant runs in the compiled kernel through :func:`sim.simulate.simulate` (issue 13):
+``engine="auto"`` picks it for the Furuta (two contacts) and the DIPC (three), and it agrees
+with the reference engine (:mod:`sim.stick_slip`, scipy) run for run: the same status, the same
+mode sequence at every contact, the trajectories within a tolerance set by the solver's.
+
+The oracle is the reference engine, an independent integrator (DOP853 / LSODA with its own
+stick-slip events and stuck-set solve). Both get ``max_step`` = 1 ms: the reference resamples
+its steps by cubic Hermite interpolation, whose error grows as ``max_step**4`` (at 10 ms it is
+1e-5 rad/s on the Furuta's fast start, above the solver tolerance).
+"""
+
+import shutil
+
+import numpy as np
+import pytest
+
+from sim.simulate import simulate
+from synth.cli import main as synth_main
+
+pytestmark = pytest.mark.skipif(shutil.which("cc") is None, reason="no C compiler (cc)")
+
+RTOL = 1e-10
+SOLVER = {"rtol": RTOL, "atol": 1e-2 * RTOL, "max_step": 1e-3, "output_step": 0.01}
+#: Trajectory tolerance per state, relative to its range: two integrators each held to RTOL per
+#: step, over a few thousand steps and a few dozen located events, drift apart by at most
+#: (steps x RTOL) of the range on a stable loop.
+DRIFT = 1e3 * RTOL
+#: Joint friction at the Furuta's scale (N m): a few percent of the motor's stall torque.
+ARM = {"Fc": 2e-3, "Fs": 3e-3, "vs": 0.1, "sigma0": 5.0, "sigma1": 0.01, "Fv": 0.0}
+#: The DIPC example's joint friction (examples/dipc.py: FRICTION_PARAMS).
+JOINTS = {"Fc": 0.01, "Fs": 0.02, "vs": 0.05, "Fv": 0.0}
+
+
+@pytest.fixture(scope="module")
+def folders(tmp_path_factory):
+    root = tmp_path_factory.mktemp("routing")
+    plants = {"furuta": "furuta", "dipc": "examples/dipc.py:dipc_joints"}
+    for key, spec in plants.items():
+        argv = ["design", "--plant", spec, "--degree", "1", "--out", str(root / key)]
+        assert synth_main(argv) == 0
+    return {key: root / key for key in plants}
+
+
+def mode_sequence(mode: np.ndarray) -> list[int]:
+    """The modes a contact goes through, each once per stay."""
+    keep = np.r_[True, mode[1:] != mode[:-1]]
+    return mode[keep].tolist()
+
+
+def both_engines(controller, friction, x0, t_final, **options):
+    return {
+        engine: simulate(controller, friction, x0, t_final, engine=engine, **SOLVER, **options)
+        for engine in ("compiled", "reference")
+    }
+
+
+def assert_same_run(runs):
+    compiled, reference = runs["compiled"], runs["reference"]
+    assert compiled.config["solver"]["engine"] == "compiled"
+    assert reference.config["solver"]["engine"] == "reference"
+    assert compiled.status == reference.status
+    assert compiled.t.shape == reference.t.shape
+    assert compiled.contact_names == reference.contact_names
+    for k, contact in enumerate(compiled.contact_names):
+        a, b = mode_sequence(compiled.mode[:, k]), mode_sequence(reference.mode[:, k])
+        assert a == b, contact
+    scale = np.abs(reference.x).max(axis=0)
+    np.testing.assert_array_less(np.abs(compiled.x - reference.x).max(axis=0), DRIFT * scale)
+    u_scale = np.abs(reference.u).max()
+    assert np.abs(compiled.u - reference.u).max() < DRIFT * u_scale
+
+
+def test_auto_runs_the_furuta_and_the_dipc_compiled(folders):
+    furuta = simulate("furuta_lqr", {"arm": "lugre", "pendulum": "classic"}, (0, 0.1, 0, 0),
+                      0.5, generated=folders["furuta"])  # fmt: skip
+    dipc = simulate("dipc_joints_lqr", {"cart": "classic"}, (0, 0.05, 0, 0, 0, 0), 0.5,
+                    generated=folders["dipc"])  # fmt: skip
+    for run in (furuta, dipc):
+        assert run.config["solver"]["engine"] == "compiled"
+        assert run.config["solver"]["engine_fallback"] is None
+    assert furuta.friction.shape == furuta.mode.shape == (501, 2)
+    assert furuta.z.shape == (501, 1)  # the LuGre arm's bristle state only, as the reference
+    assert dipc.friction.shape == (501, 3) and dipc.z is None
+
+
+def test_furuta_lugre_arm_and_sticking_pendulum_agree_with_the_reference(folders):
+    runs = both_engines(
+        "furuta_lqr",
+        {"arm": "lugre", "pendulum": "classic"},
+        (0.0, 0.2, 0.5, 0.0),
+        3.0,
+        friction_params={"arm": ARM, "pendulum": {"Fc": 1e-4, "Fv": 2e-4}},
+        generated=folders["furuta"],
+    )
+    assert_same_run(runs)
+    pendulum = mode_sequence(runs["reference"].mode[:, 1])
+    assert pendulum.count(0) >= 2  # the pendulum joint sticks and breaks away again
+    np.testing.assert_allclose(runs["compiled"].z, runs["reference"].z, rtol=0, atol=DRIFT)
+
+
+def test_furuta_coulomb_arm_and_stribeck_pendulum_agree_with_the_reference(folders):
+    runs = both_engines(
+        "furuta_lqr",
+        {"arm": "classic", "pendulum": "exponential"},
+        (0.0, 0.2, 0.0, 0.0),
+        3.0,
+        friction_params={
+            "arm": {"Fc": 3e-3, "Fv": 1e-4},
+            "pendulum": {"Fc": 1e-4, "Fs": 2e-4, "vs": 0.05, "Fv": 2e-4},
+        },
+        generated=folders["furuta"],
+    )
+    assert_same_run(runs)
+    assert 0 in mode_sequence(runs["reference"].mode[:, 0])  # the arm sticks
+
+
+def test_a_joint_with_no_breakaway_force_runs_in_the_reference_engine(folders):
+    """Classic with Fc = 0 (a viscous joint) is smooth in the reference engine; the kernel's
+    stick-slip automaton would chatter on it at rest (here: from the equilibrium), so "auto"
+    falls back and says why."""
+    run = simulate("furuta_lqr", {"arm": "classic", "pendulum": "classic"}, (0, 0, 0, 0), 0.5,
+                   friction_params={"pendulum": {"Fc": 0.0, "Fv": 2e-4}},
+                   generated=folders["furuta"])  # fmt: skip
+    assert run.status == "ok" and run.config["solver"]["engine"] == "reference"
+    assert "no breakaway force at contact pendulum" in run.config["solver"]["engine_fallback"]
+
+
+def test_dipc_coulomb_cart_and_stribeck_joints_agree_with_the_reference(folders):
+    runs = both_engines(
+        "dipc_joints_lqr",
+        {"cart": "classic", "joint1": "exponential", "joint2": "exponential"},
+        (0.0, 0.1, -0.05, 0.05, 0.1, -0.1),
+        3.0,
+        friction_params={"joint1": JOINTS, "joint2": JOINTS},
+        generated=folders["dipc"],
+    )
+    assert_same_run(runs)
+    switches = [len(mode_sequence(runs["reference"].mode[:, k])) for k in range(3)]
+    assert min(switches) > 2  # every contact switches

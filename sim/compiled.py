@@ -741,33 +741,33 @@ def auto_method(kernel: Kernel, codes, blocks) -> str:
 @functools.cache
 def _compensator_encoders() -> dict:
     """Python compensator class -> the function writing its C block (compensators.h): the
-    block after its code, ``[input, measured state, parameters ...]``, and its name."""
+    block after its code, ``[input, measured state, parameters ...]`` (the object's ``input``
+    and ``measure`` indices), and its name."""
     from sim.compensators import anc, baselines
-    from sim.plant import POSITION_INDEX, VELOCITY_INDEX
 
     def anc_signal(c):
         est, ref = c.estimator, c.reference
-        head = [0, POSITION_INDEX, est.gamma, len(est.frequencies), ref.t.size]
+        head = [c.input, c.measure, est.gamma, len(est.frequencies), ref.t.size]
         return "anc-signal", [*head, float(c.feed_controller), *est.frequencies,
                               *ref.t, *ref.x]  # fmt: skip
 
     def anc_force(c):
         est, ref = c.estimator, c.reference
-        head = [0, POSITION_INDEX, est.gamma, len(est.frequencies), ref.t.size]
+        head = [c.input, c.measure, est.gamma, len(est.frequencies), ref.t.size]
         return "anc-force", [*head, *est.frequencies, *c._gain, *c._phase, *ref.t, *ref.x]
 
     def coulomb_ff(c):
-        return "coulomb-ff", [0, VELOCITY_INDEX, c.Fc, c.Fv, c.width]
+        return "coulomb-ff", [c.input, c.measure, c.Fc, c.Fv, c.width]
 
     def lugre_observer(c):
         names = ("Fc", "Fs", "vs", "Fv", "sigma0", "sigma1", "dv")  # the kernel's block order
         block = [float(getattr(c.model, k, 0.0)) for k in names]
-        return "lugre-observer", [0, VELOCITY_INDEX, *block, 1.0 / c.model.vs]
+        return "lugre-observer", [c.input, c.measure, *block, 1.0 / c.model.vs]
 
     def dob(c):
         params = c.nominal.parameters
         params = params.as_dict() if hasattr(params, "as_dict") else dict(params)
-        return "dob", [0, VELOCITY_INDEX, c.gain, params]  # by name: in the kernel's order
+        return "dob", [c.input, c.measure, c.gain, params]  # by name: in the kernel's order
 
     return {
         anc.SignalCanceller: anc_signal,

@@ -29,7 +29,7 @@ far less error than the solver tolerance. ``u`` is the actuator output ``sat(u(x
 
 Compensator hook (issue 5): ``compensator=`` an object with ``n_states``, ``initial_state()``,
 ``measurement(t, x, w)`` (the state the controller sees), ``force(t, x, w)`` (added to the
-controller's command at the actuator input) and ``derivative(t, x, w, u)`` (``w``: its own
+controller's command on the input ``input``, an index, default the first) and ``derivative(t, x, w, u)`` (``w``: its own
 states, ``u``: the controller's command). Its states are appended to the plant state and
 integrated with it (the bristle states ``z`` after them); it never sees ``z``. The compiled
 engine runs the compensators of :mod:`sim.compensators` (its C table,
@@ -301,20 +301,27 @@ def _x0(facts, x0) -> tuple[float, ...]:
     return values
 
 
-def _coordinates(plant: Plant) -> list[int]:
-    """Indices of the configuration coordinates: states ``q_i`` whose rate is another state
-    (``q_i' = x_j``, the kinematic rows ``q' = qdot`` of a mechanical plant), found at two
-    probe states; all states if there are none. The error signal of the metrics."""
+def kinematic_rows(plant: Plant) -> dict[int, int]:
+    """``{i: j}`` for the states ``q_i`` whose rate is another state ``x_j`` (the kinematic
+    rows ``q' = qdot`` of a mechanical plant: ``x_j`` is the velocity of the position
+    ``q_i``), found at two probe states."""
     n, m, k = plant.facts.n, plant.facts.m, plant.facts.k
     rng = np.random.default_rng(0)
     probes = [rng.uniform(0.1, 0.2, n) * rng.choice([-1.0, 1.0], n) for _ in range(2)]
     rates = [plant.rhs(0.0, p, np.zeros(m), np.zeros(k)) for p in probes]
-    coords = [
-        i
-        for i in range(n)
-        if any(all(r[i] == p[j] for r, p in zip(rates, probes, strict=True)) for j in range(n))
-    ]
-    return coords or list(range(n))
+    rows = {}
+    for i in range(n):
+        for j in range(n):
+            if all(r[i] == p[j] for r, p in zip(rates, probes, strict=True)):
+                rows[i] = j
+                break
+    return rows
+
+
+def _coordinates(plant: Plant) -> list[int]:
+    """Indices of the configuration coordinates (:func:`kinematic_rows`); all states if there
+    are none. The error signal of the metrics."""
+    return sorted(kinematic_rows(plant)) or list(range(plant.facts.n))
 
 
 def prepare(
@@ -749,6 +756,16 @@ def run(setup: Setup) -> SimulationResult:
     return _reference_result(setup, sol, _resample(setup, sol, command), config)
 
 
+def _with_force(comp, command, force):
+    """The controller's ``command`` (m,) or rows (N, m) with the compensator's ``force`` (a
+    number or (N,)) added on its input ``comp.input`` (default the first)."""
+    u = np.array(command, dtype=float)
+    rows = np.ndim(force) > 0
+    u = u.reshape(len(force), -1) if rows else np.atleast_1d(u)
+    u[..., getattr(comp, "input", 0)] += force
+    return u
+
+
 def _compensated_loop(setup: Setup, command, comp):
     """Right-hand side of the plant state augmented by the compensator's states."""
     plant, n = setup.plant, len(setup.x0)
@@ -756,7 +773,7 @@ def _compensated_loop(setup: Setup, command, comp):
     def rhs(t, xa, F):
         x, w = xa[:n], xa[n:]
         uc = command(t, comp.measurement(t, x, w))
-        applied = plant.input_force(t, uc + comp.force(t, x, w))
+        applied = plant.input_force(t, _with_force(comp, uc, comp.force(t, x, w)))
         return np.concatenate([plant.rhs(t, x, applied, F), comp.derivative(t, x, w, uc)])
 
     return rhs
@@ -773,7 +790,7 @@ def _resample_compensated(setup: Setup, sol, command, comp):
         meas = np.array([comp.measurement(times[i], rows[i, :n], rows[i, n:]) for i in k])
         uc = np.asarray(command.at(times, meas), dtype=float)
         fc = np.array([comp.force(times[i], rows[i, :n], rows[i, n:]) for i in k])
-        ua = _actuated(plant, uc + fc)
+        ua = _actuated(plant, _with_force(comp, uc, fc))
         return meas, uc, fc, ua
 
     _, uc_rows, _, ua_rows = loop_values(sided, xa)
@@ -792,7 +809,8 @@ def _resample_compensated(setup: Setup, sol, command, comp):
     grid, xg, zg, mode = _states_on_output_grid(setup, sol, dxa)
     meas, uc, fc, ug = loop_values(grid, xg)
     dg = plant.disturbance.values(grid)
-    fg = _forces_on_rows(setup, grid, xg, zg, mode, ug + _disturbances(plant, grid))
+    # the contact forces of the plant's own state (the compensator's states are not its)
+    fg = _forces_on_rows(setup, grid, xg[:, :n], zg, mode, ug + _disturbances(plant, grid))
     extra = {"states": xg[:, n:], "force": fc, "measured": meas, "command": uc}
     return grid, xg[:, :n], ug, dg, fg, mode, zg, extra
 

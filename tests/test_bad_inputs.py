@@ -210,6 +210,18 @@ SIM_CASES = {
         ["compensate", "--method", "anc-signal", "--count", "1000000000", "--t-final", "1"],
         "--count: must be <= 64",
     ),
+    "compensator_unknown_state": (
+        ["compensate", "--method", "coulomb-ff", "--measure", "Q", "--t-final", "1"],
+        "plant sipc has no state 'Q'",
+    ),
+    "compensator_unknown_input": (
+        ["compensate", "--method", "dob", "--input", "Vm", "--t-final", "1"],
+        "plant sipc has no input 'Vm'",
+    ),
+    "compensator_measures_no_contact_velocity": (
+        ["compensate", "--method", "coulomb-ff", "--measure", "thetadot", "--t-final", "1"],
+        "the measured state thetadot is no contact's velocity",
+    ),
     "dob_bandwidth_huge": (
         ["compensate", "--method", "dob", "--dob-bandwidth", "1e300", "--t-final", "1"],
         "DOB bandwidth must be in (0, 100000] rad/s (MAX_BANDWIDTH)",

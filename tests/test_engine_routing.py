@@ -137,3 +137,39 @@ def test_dipc_coulomb_cart_and_stribeck_joints_agree_with_the_reference(folders)
     assert_same_run(runs)
     switches = [len(mode_sequence(runs["reference"].mode[:, k])) for k in range(3)]
     assert min(switches) > 2  # every contact switches
+
+
+@pytest.mark.parametrize(
+    "method, arm",
+    [("coulomb-ff", ("classic", {"Fc": 3e-3, "Fv": 1e-4})), ("lugre-observer", ("lugre", ARM))],
+)
+def test_a_furuta_arm_compensator_runs_compiled_as_in_the_reference_engine(folders, method, arm):
+    """A compensator on the arm joint, by the Furuta's names (its default: the first contact's
+    velocity thetadot and the first input Vm): compiled and reference agree run for run, and
+    its force is the arm friction it believes, at the measured arm velocity."""
+    from sim.compensators.experiment import compensate
+    from sim.friction import from_name
+
+    model, params = arm
+    friction = {"arm": model, "pendulum": "exponential"}
+    pendulum = {"Fc": 1e-4, "Fs": 2e-4, "vs": 0.05, "Fv": 2e-4}
+    runs = {
+        engine: compensate(method, "furuta_lqr", friction, (0.0, 0.2, 0.5, 0.0), 3.0,
+                           friction_params={"arm": params, "pendulum": pendulum},
+                           generated=folders["furuta"], engine=engine, **SOLVER).result
+        for engine in ("compiled", "reference")
+    }  # fmt: skip
+    assert_same_run(runs)
+    compiled = runs["compiled"]
+    force = compiled.compensator["force"]  # the compiled C, against the Python formula
+    if method == "coulomb-ff":  # Fc tanh(v / width) + Fv v at the arm velocity
+        v = compiled.state("thetadot")
+        believed = params["Fc"] * np.tanh(v / 1e-3) + params["Fv"] * v
+        np.testing.assert_allclose(force, believed, rtol=1e-12, atol=1e-15)
+    else:  # the observer's force is the LuGre force of its own state z_hat at the arm velocity
+        lugre = from_name("lugre", **params)
+        z_hat = compiled.compensator["states"][:, 0]
+        expected = [
+            lugre.force(v, z) for v, z in zip(compiled.state("thetadot"), z_hat, strict=True)
+        ]
+        np.testing.assert_allclose(force, expected, rtol=1e-12, atol=1e-15)

@@ -236,13 +236,17 @@ class SignalCanceller:
     estimator : :class:`NormalizedGradientEstimator`. reference : ``(t, X_ref)`` of the
         frictionless run. feed_controller : if False, the modified position is only formed
         and reported (the controller sees ``X``): the purely signal-level reading.
+    measure : index of the measured position (default the SIPC's cart position ``X``).
+    input : index of the plant input its force acts on (it has none: for the hook's record).
     """
 
-    def __init__(self, estimator: NormalizedGradientEstimator, reference, *, feed_controller=True):
+    def __init__(self, estimator: NormalizedGradientEstimator, reference, *, feed_controller=True,
+                 measure: int = POSITION_INDEX, input: int = 0):  # fmt: skip
         self.estimator = estimator
         self.reference = _Reference(*reference)
         self.feed_controller = bool(feed_controller)
         self.n_states = estimator.n_parameters
+        self.measure, self.input = int(measure), int(input)
 
     def initial_state(self) -> np.ndarray:
         """``theta_hat(0) = 0``."""
@@ -257,7 +261,7 @@ class SignalCanceller:
         if not self.feed_controller:
             return x
         seen = np.array(x, dtype=float)
-        seen[POSITION_INDEX] += self.sns(t, w)
+        seen[self.measure] += self.sns(t, w)
         return seen
 
     def force(self, t, x, w) -> float:
@@ -266,7 +270,7 @@ class SignalCanceller:
 
     def derivative(self, t, x, w, u) -> np.ndarray:
         """Eq. (26) on ``Z = X - X_ref(t)``."""
-        return self.estimator.rate(t, x[POSITION_INDEX] - self.reference(t), w)
+        return self.estimator.rate(t, x[self.measure] - self.reference(t), w)
 
     def describe(self) -> dict:
         """JSON-ready configuration."""
@@ -278,12 +282,14 @@ class SignalCanceller:
         }
 
 
-def closed_loop_response(setup, frequencies, *, step: float = 1e-6) -> np.ndarray:
-    """``G(j w_i)``: force at the plant input to cart position, nominal closed loop at 0.
+def closed_loop_response(setup, frequencies, *, step: float = 1e-6, measure: int = POSITION_INDEX,
+                         input: int = 0) -> np.ndarray:  # fmt: skip
+    """``G(j w_i)``: force at the plant input ``input`` to the state ``measure`` (the SIPC's
+    cart position by default), nominal closed loop at 0.
 
     The closed loop is linearised by central differences of the generated plant (design
     parameters, no friction) under the controller's feedback law: ``A_cl = d/dx f(x, u(x))``,
-    ``B = d/dF f``, ``G(s) = e_X' (s I - A_cl)^-1 B``. No friction model is used.
+    ``B = d/du_input f``, ``G(s) = e_measure' (s I - A_cl)^-1 B``. No friction model is used.
     """
     params = setup.config["plant"]["design_parameters"]
     nominal = setup.plant.with_parameters(params)
@@ -294,11 +300,13 @@ def closed_loop_response(setup, frequencies, *, step: float = 1e-6) -> np.ndarra
         e = np.zeros(n)
         e[j] = step
         a[:, j] = (nominal.rhs(0.0, e, law(e)) - nominal.rhs(0.0, -e, law(-e))) / (2 * step)
-    b = (nominal.rhs(0.0, np.zeros(n), step) - nominal.rhs(0.0, np.zeros(n), -step)) / (2 * step)
+    du = np.zeros(nominal.facts.m)
+    du[input] = step
+    b = (nominal.rhs(0.0, np.zeros(n), du) - nominal.rhs(0.0, np.zeros(n), -du)) / (2 * step)
     out = []
     for f in frequencies:
         s = 2j * np.pi * float(f)
-        out.append(np.linalg.solve(s * np.eye(n) - a, b)[POSITION_INDEX])
+        out.append(np.linalg.solve(s * np.eye(n) - a, b)[measure])
     return np.asarray(out)
 
 
@@ -316,9 +324,13 @@ class ForceCanceller:
     Parameters
     ----------
     estimator : frequencies and ``Gamma``. reference : ``(t, X_ref)``. response : ``G(j w_i)``.
+    measure : index of the measured position (default the SIPC's ``X``). input : index of the
+    plant input the force acts on (default the first).
     """
 
-    def __init__(self, estimator: NormalizedGradientEstimator, reference, response):
+    def __init__(self, estimator: NormalizedGradientEstimator, reference, response, *,
+                 measure: int = POSITION_INDEX, input: int = 0):  # fmt: skip
+        self.measure, self.input = int(measure), int(input)
         self.estimator = estimator
         self.reference = _Reference(*reference)
         self.response = np.asarray(response, dtype=complex)
@@ -352,7 +364,7 @@ class ForceCanceller:
     def derivative(self, t, x, w, u) -> np.ndarray:
         """Filtered-x eq. (26): the estimate of ``N_0`` is ``theta_hat' psi_f``."""
         psi_f = self.filtered_psi(t)
-        z = x[POSITION_INDEX] - self.reference(t) + np.asarray(w) @ psi_f
+        z = x[self.measure] - self.reference(t) + np.asarray(w) @ psi_f
         return normalized_gradient_rate(w, z, psi_f, self.estimator.gamma)
 
     def describe(self) -> dict:

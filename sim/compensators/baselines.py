@@ -72,7 +72,19 @@ def scaled_lugre(model: LuGre, error: float) -> LuGre:
     )
 
 
-class _Stateless:
+class _Channels:
+    """The plant channels a compensator works on, by index (:func:`sim.compensators.channels`
+    resolves the plant's names): ``measure``, the state it measures (a contact's velocity; the
+    SIPC's cart velocity by default), ``input``, the input its force acts on (the first)."""
+
+    measure: int = VELOCITY_INDEX
+    input: int = 0
+
+    def _channels(self, measure, input) -> None:
+        self.measure, self.input = int(measure), int(input)
+
+
+class _Stateless(_Channels):
     n_states = 0
 
     def initial_state(self) -> np.ndarray:
@@ -91,12 +103,14 @@ class _Stateless:
 class CoulombViscousFeedforward(_Stateless):
     """Static feed-forward ``Fc_hat tanh(v / width) + Fv_hat v`` (module docstring)."""
 
-    def __init__(self, Fc: float, Fv: float, width: float = FF_WIDTH):
+    def __init__(self, Fc: float, Fv: float, width: float = FF_WIDTH, *,
+                 measure: int = VELOCITY_INDEX, input: int = 0):  # fmt: skip
         self.Fc, self.Fv, self.width = float(Fc), float(Fv), float(width)
+        self._channels(measure, input)
 
     def force(self, t, x, w) -> float:
         """Estimated friction at the measured velocity, added to the input."""
-        v = x[VELOCITY_INDEX]
+        v = x[self.measure]
         return self.Fc * math.tanh(v / self.width) + self.Fv * v
 
     def describe(self) -> dict:
@@ -104,19 +118,21 @@ class CoulombViscousFeedforward(_Stateless):
         return {"method": "coulomb-ff", "Fc": self.Fc, "Fv": self.Fv, "width": self.width}
 
 
-class LuGreObserver:
+class LuGreObserver(_Channels):
     """Observer-based LuGre compensation, Canudas de Wit et al. 1995 (module docstring).
 
     Parameters
     ----------
     model : the LuGre parameters the compensator believes (:func:`scaled_lugre`).
-    z0 : initial observer state.
+    z0 : initial observer state. measure, input : the velocity and input (:class:`_Channels`).
     """
 
     n_states = 1
 
-    def __init__(self, model: LuGre, z0: float = 0.0):
+    def __init__(self, model: LuGre, z0: float = 0.0, *, measure: int = VELOCITY_INDEX,
+                 input: int = 0):  # fmt: skip
         self.model, self.z0 = model, float(z0)
+        self._channels(measure, input)
 
     def initial_state(self) -> np.ndarray:
         """``z_hat(0)``."""
@@ -128,29 +144,33 @@ class LuGreObserver:
 
     def force(self, t, x, w) -> float:
         """``sigma0 z_hat + sigma1 z_hat' + Fv v``, eq. (4) on the observer state."""
-        return float(self.model.force(x[VELOCITY_INDEX], w[0]))
+        return float(self.model.force(x[self.measure], w[0]))
 
     def derivative(self, t, x, w, u) -> np.ndarray:
         """Eq. (5) driven by the measured velocity."""
-        return np.array([float(self.model.state_derivative(x[VELOCITY_INDEX], w[0]))])
+        return np.array([float(self.model.state_derivative(x[self.measure], w[0]))])
 
     def describe(self) -> dict:
         """JSON-ready configuration."""
         return {"method": "lugre-observer", **self.model.__dict__, "z0": self.z0}
 
 
-class DisturbanceObserver:
+class DisturbanceObserver(_Channels):
     """Nonlinear disturbance observer on the nominal plant (module docstring).
 
     Parameters
     ----------
     nominal : :class:`sim.plant.Plant` with the design parameters (no friction).
     bandwidth : ``L b(0)`` (rad/s), the estimation bandwidth at the upright origin.
+    measure, input : the velocity whose disturbance it estimates and the input its force
+        acts on (:class:`_Channels`).
     """
 
     n_states = 1
 
-    def __init__(self, nominal: Plant, bandwidth: float = 100.0):
+    def __init__(self, nominal: Plant, bandwidth: float = 100.0, *,
+                 measure: int = VELOCITY_INDEX, input: int = 0):  # fmt: skip
+        self._channels(measure, input)
         bandwidth = float(bandwidth)
         if not (math.isfinite(bandwidth) and 0 < bandwidth <= MAX_BANDWIDTH):
             raise ValueError(
@@ -158,19 +178,20 @@ class DisturbanceObserver:
                 f"got {bandwidth!r}"
             )
         self.nominal, self.bandwidth = nominal, bandwidth
-        zero = np.zeros(4)
+        zero, unit = np.zeros(nominal.facts.n), np.zeros(nominal.facts.m)
+        unit[self.input] = 1.0
         b0 = (
-            nominal.rhs(0.0, zero, 1.0)[VELOCITY_INDEX]
-            - nominal.rhs(0.0, zero, 0.0)[VELOCITY_INDEX]
+            nominal.rhs(0.0, zero, unit)[self.measure]
+            - nominal.rhs(0.0, zero, 0.0 * unit)[self.measure]
         )
         self.gain = bandwidth / b0
 
     @classmethod
-    def from_setup(cls, setup, bandwidth: float = 100.0) -> DisturbanceObserver:
+    def from_setup(cls, setup, bandwidth: float = 100.0, **channels) -> DisturbanceObserver:
         """The observer on the design parameters of ``setup`` (:func:`sim.simulate.prepare`)."""
         params = setup.config["plant"]["design_parameters"]
         nominal = setup.plant.with_parameters(params)
-        return cls(nominal, bandwidth)
+        return cls(nominal, bandwidth, **channels)
 
     def initial_state(self) -> np.ndarray:
         """``xi(0) = -L v(0)``, so ``d_hat(0) = 0`` (set by :meth:`start`)."""
@@ -178,14 +199,14 @@ class DisturbanceObserver:
 
     def start(self, x0) -> DisturbanceObserver:
         """Initialise for the initial state ``x0``; returns self."""
-        self._xi0 = -self.gain * float(x0[VELOCITY_INDEX])
+        self._xi0 = -self.gain * float(x0[self.measure])
         return self
 
     _xi0 = 0.0
 
     def estimate(self, x, w) -> float:
         """``d_hat = xi + L v``: the unknown force on the cart (N)."""
-        return float(w[0] + self.gain * x[VELOCITY_INDEX])
+        return float(w[0] + self.gain * x[self.measure])
 
     def measurement(self, t, x, w):
         """The controller sees the true state."""
@@ -197,7 +218,7 @@ class DisturbanceObserver:
 
     def derivative(self, t, x, w, u) -> np.ndarray:
         """``xi' = -L (a(x) + b(x) u)`` (the cancellation folded in)."""
-        return np.array([-self.gain * self.nominal.rhs(t, x, u)[VELOCITY_INDEX]])
+        return np.array([-self.gain * self.nominal.rhs(t, x, u)[self.measure]])
 
     def describe(self) -> dict:
         """JSON-ready configuration."""

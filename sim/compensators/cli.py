@@ -2,7 +2,12 @@
 
     sim compensate --method anc-signal --controller lqr --friction lugre \
         --x0 0,0.3488,0,0 --t-final 120 --out DIR [--count 4 --gamma 50 --signal-only]
-        [--parameter-error 0.2] [--dob-bandwidth 100] [all options of sim run]
+        [--parameter-error 0.2] [--dob-bandwidth 100] [--measure STATE --input INPUT]
+        [all options of sim run]
+
+``--measure`` and ``--input`` name the compensator's measured state and the input its force
+acts on, by the plant's names (default: the first contact's velocity, its position for the
+ANC methods, and the first input; the SIPC's ``Xdot`` / ``X`` and ``F``).
 
 (The paper's comparison table, ``sim compensate-report``, is :mod:`hjb_paper.cli`'s.) Without
 ``--q``/``--r``, it uses ``Q = diag(100, 1, 1, 1), R = 1``: the weights where LQR and
@@ -14,7 +19,7 @@ Only the standard library is imported at module level; bad input is one line and
 
 from __future__ import annotations
 
-from sim.args import UsageError, integer, number
+from sim.args import UsageError, friction_option, integer, number
 from sim.compensators import METHODS
 from sim.defaults import COMPENSATION_Q, COMPENSATION_R, MAX_FREQUENCIES, PAPER_X0
 
@@ -42,6 +47,15 @@ def add_commands(commands, run_parser) -> None:
     )
     comp.add_argument("--dob-bandwidth", default="100", help="DOB bandwidth in rad/s (100)")
     comp.add_argument("--transient", help="start of the amplitude window in s (t_final / 2)")
+    comp.add_argument(
+        "--measure",
+        metavar="STATE",
+        help="the state the compensator measures (the first contact's velocity; its position "
+        "for anc-signal and anc-force)",
+    )
+    comp.add_argument(
+        "--input", metavar="INPUT", help="the input the compensator's force acts on (the first)"
+    )
 
 
 def run_command(args, options) -> int:
@@ -73,12 +87,14 @@ def _compensate(args, options) -> int:
     run = compensate(
         args.method,
         args.controller,
-        args.friction,
+        friction_option(args.friction),
         x0,
         t_final,
         count=count,
         gamma=gamma,
         feed_controller=not args.signal_only,
+        measure=args.measure,
+        input=args.input,
         **extra,
         **opts,
     )

@@ -32,6 +32,7 @@ __all__ = [
     "Identification",
     "METHODS",
     "build",
+    "channels",
     "compensate",
     "half_peak_to_peak",
     "identify",
@@ -68,15 +69,76 @@ def _transient(t_final: float, transient: float | None) -> float:
     return transient
 
 
-def identify(controller, friction, x0, t_final, *, count=4, transient=None, **options):
-    """Run the loop with and without friction from ``x0``; ``N``, its frequencies (Fig. 11)."""
+#: Compensators that measure a position (the others a contact's velocity).
+POSITION_METHODS = ("anc-signal", "anc-force")
+
+
+def channels(method, setup, measure=None, input=None) -> tuple[int, int]:
+    """``(measured state, input)`` indices of ``method``'s compensator on the loop ``setup``,
+    from the plant's names: ``measure`` a state, default the first contact's velocity (for
+    the ANC methods its position, the state whose rate it is); ``input`` an input, default the
+    first. The SIPC's defaults are ``X`` (ANC) or ``Xdot``, and ``F``.
+
+    Raises
+    ------
+    ValueError
+        An unknown state or input, or no default (a plant with no contact, a contact velocity
+        that is no position's rate): name it.
+    """
+    from sim.simulate import kinematic_rows
+
+    facts = setup.facts
+    u = 0 if input is None else facts.input_index(str(input))
+    if measure is not None:
+        return facts.state_index(str(measure)), u
+    if not facts.contacts:
+        raise ValueError(f"{method}: plant {facts.name} has no contact; name the measured state")
+    v = facts.contacts[0].velocity_index
+    if method not in POSITION_METHODS:
+        return v, u
+    positions = [i for i, j in kinematic_rows(setup.plant).items() if j == v]
+    if not positions:
+        raise ValueError(
+            f"{method}: no state of plant {facts.name} has the rate {facts.state_names[v]}; "
+            "name the measured position"
+        )
+    return positions[0], u
+
+
+def _contact_model(setup, measure: int):
+    """The friction model of the contact whose velocity is the state ``measure``."""
+    for contact, model in zip(setup.facts.contacts, setup.frictions, strict=True):
+        if contact.velocity_index == measure:
+            return model
+    raise ValueError(
+        f"the measured state {setup.facts.state_names[measure]} is no contact's velocity "
+        f"(contacts: {', '.join(c.velocity for c in setup.facts.contacts) or 'none'})"
+    )
+
+
+def _position(setup, method, measure, input) -> int:
+    """The state whose amplitude a run reports: the ANC's measured position, else the first
+    contact's position (:func:`channels` of anc-signal; the SIPC's ``X``)."""
+    if method in POSITION_METHODS:
+        return channels(method, setup, measure, input)[0]
+    try:
+        return channels("anc-signal", setup, None, input)[0]
+    except ValueError:
+        return channels(method, setup, measure, input)[0]
+
+
+def identify(controller, friction, x0, t_final, *, count=4, transient=None,
+             measure: int = POSITION_INDEX, **options):  # fmt: skip
+    """Run the loop with and without friction from ``x0``; ``N``, its frequencies (Fig. 11),
+    on the state ``measure`` (an index; the SIPC's cart position by default)."""
     from sim.simulate import simulate
 
     transient = _transient(float(t_final), transient)
     if int(count) != count or count < 1:
         raise ValueError(f"number of frequencies must be an integer >= 1, got {count!r}")
     rough = simulate(controller, friction, x0, t_final, **options)
-    clean = simulate(controller, "none", x0, t_final, **options)
+    clean_friction = {c: "none" for c in friction} if isinstance(friction, dict) else "none"
+    clean = simulate(controller, clean_friction, x0, t_final, **options)
     n = min(rough.t.size, clean.t.size)
     if rough.status != "ok" or clean.status != "ok":
         raise ValueError(
@@ -84,7 +146,7 @@ def identify(controller, friction, x0, t_final, *, count=4, transient=None, **op
             f"without {clean.status}"
         )
     t = rough.t[:n]
-    noise = rough.x[:n, POSITION_INDEX] - clean.x[:n, POSITION_INDEX]
+    noise = rough.x[:n, measure] - clean.x[:n, measure]
     from sim.metrics import limit_cycle
 
     period = limit_cycle(t, noise, transient).period
@@ -96,8 +158,8 @@ def identify(controller, friction, x0, t_final, *, count=4, transient=None, **op
             f"(period {'not measurable' if not math.isfinite(period) else f'{period:.3g} s'})"
         )
     pick = anc.pick_frequencies(t, noise, count, start=transient)
-    amp = half_peak_to_peak(t, rough.x[:n, POSITION_INDEX], transient)
-    return Identification(t, noise, clean.x[:n, POSITION_INDEX], rough, pick, amp)
+    amp = half_peak_to_peak(t, rough.x[:n, measure], transient)
+    return Identification(t, noise, clean.x[:n, measure], rough, pick, amp)
 
 
 def build(
@@ -110,23 +172,29 @@ def build(
     error=0.0,
     bandwidth=100.0,
     feed_controller=True,
+    measure=None,
+    input=None,
 ):
-    """The compensator object of ``method`` for the loop ``setup`` (:func:`sim.simulate.prepare`)."""
+    """The compensator object of ``method`` for the loop ``setup`` (:func:`sim.simulate.prepare`)
+    on the state ``measure`` and the input ``input`` (names, :func:`channels`)."""
     if method not in METHODS:
         raise ValueError(f"unknown method {method!r} (known: {', '.join(METHODS)})")
-    model = setup.friction
     if method == "none":
         return None
+    at, u = channels(method, setup, measure, input)
+    where = dict(measure=at, input=u)
     if method in ("anc-signal", "anc-force"):
         gamma = DEFAULT_GAMMA[method] if gamma is None else gamma
         freqs = identification.pick.frequencies if frequencies is None else frequencies
         est = anc.NormalizedGradientEstimator(freqs, gamma)
         ref = (identification.t, identification.reference)
         if method == "anc-signal":
-            return anc.SignalCanceller(est, ref, feed_controller=feed_controller)
-        return anc.ForceCanceller(est, ref, anc.closed_loop_response(setup, est.frequencies))
+            return anc.SignalCanceller(est, ref, feed_controller=feed_controller, **where)
+        response = anc.closed_loop_response(setup, est.frequencies, **where)
+        return anc.ForceCanceller(est, ref, response, **where)
     if method == "dob":
-        return baselines.DisturbanceObserver.from_setup(setup, bandwidth).start(setup.x0)
+        return baselines.DisturbanceObserver.from_setup(setup, bandwidth, **where).start(setup.x0)
+    model = _contact_model(setup, at)
     if method == "coulomb-ff":
         # needs only Fc and Fv: any model that has them (classic, exponential, LuGre)
         if not (hasattr(model, "Fc") and hasattr(model, "Fv")):
@@ -135,12 +203,12 @@ def build(
                 f"{type(model).__name__}"
             )
         k = baselines.believed_factor(error)
-        return baselines.CoulombViscousFeedforward(model.Fc * k, model.Fv * k)
+        return baselines.CoulombViscousFeedforward(model.Fc * k, model.Fv * k, **where)
     from sim.friction import LuGre
 
     if not isinstance(model, LuGre):  # Dahl has sigma0 but no Fs, vs or sigma1
         raise ValueError(f"{method} needs the LuGre parameters; friction is {type(model).__name__}")
-    return baselines.LuGreObserver(baselines.scaled_lugre(model, error), z0=setup.z0)
+    return baselines.LuGreObserver(baselines.scaled_lugre(model, error), z0=setup.z0, **where)
 
 
 @dataclass(frozen=True)
@@ -198,11 +266,11 @@ def _signals(method, comp, result, ident):
         est = np.einsum("ij,ij->i", theta, psi)
         ref = np.interp(t, ident.t, ident.reference)
         out["theta"] = theta
-        out["noise"] = result.x[:, POSITION_INDEX] - ref
+        out["noise"] = result.x[:, comp.measure] - ref
         if method == "anc-signal":
             out["sns"] = -est
             out["residual"] = out["noise"] + out["sns"]
-            out["modified_position"] = result.x[:, POSITION_INDEX] + out["sns"]
+            out["modified_position"] = result.x[:, comp.measure] + out["sns"]
     return out
 
 
@@ -221,6 +289,8 @@ def compensate(
     feed_controller=True,
     max_reidentifications=2,
     identification=None,
+    measure=None,
+    input=None,
     **options,
 ) -> CompensationRun:
     """Simulate ``controller`` on the plant with ``friction`` and the compensator ``method``.
@@ -233,6 +303,10 @@ def compensate(
     bandwidth : DOB bandwidth (rad/s). transient : start of the amplitude window (s).
     feed_controller : anc-signal, whether the controller sees the modified position.
     identification : reuse an :class:`Identification` (same loop and ``x0``).
+    measure, input : the compensator's measured state and input by name (:func:`channels`;
+    default the first contact's velocity, or its position for the ANC methods, and the
+    first input). The amplitudes are those of the measured state (ANC) or of the first
+    contact's position.
     options : as :func:`sim.simulate.simulate` (q, r, friction_params, ...).
     """
     from sim.simulate import prepare, run
@@ -246,17 +320,19 @@ def compensate(
     t_final = float(t_final)
     transient = _transient(t_final, transient)
     setup = prepare(controller, friction, x0, t_final, **options)
+    position = _position(setup, method, measure, input)
     ident = identification
-    if method in ("anc-signal", "anc-force") and ident is None:
-        ident = identify(
-            controller, friction, x0, t_final, count=count, transient=transient, **options
-        )
+    if method in POSITION_METHODS and ident is None:
+        ident = identify(controller, friction, x0, t_final, count=count, transient=transient,
+                         measure=position, **options)  # fmt: skip
     kw = dict(
         identification=ident,
         gamma=gamma,
         error=error,
         bandwidth=bandwidth,
         feed_controller=feed_controller,
+        measure=measure,
+        input=input,
     )
     freqs = None if ident is None else ident.pick.frequencies
     history = []
@@ -265,7 +341,7 @@ def compensate(
         result = run(setup if comp is None else replace(setup, compensator=comp))
         if method != "anc-force" or result.status != "ok":
             break
-        residual = result.x[:, POSITION_INDEX] - np.interp(result.t, ident.t, ident.reference)
+        residual = result.x[:, position] - np.interp(result.t, ident.t, ident.reference)
         amp = half_peak_to_peak(result.t, residual, transient)
         step = {"frequencies": list(freqs), "physical_amplitude": amp}
         try:
@@ -285,7 +361,7 @@ def compensate(
         freqs = tuple(freqs) + tuple(
             f for f in new.frequencies if min(abs(f - g) for g in freqs) > 1.5 * new.resolution
         )
-    x = result.x[:, POSITION_INDEX]
+    x = result.x[:, position]
     signals = _signals(method, comp, result, ident)
     signal_amp = None
     if method == "anc-signal":

@@ -875,9 +875,9 @@ def _write_files(result: ROAResult, out: Path) -> list[Path]:
     with open(paths[3], "w") as fh:
         fh.write(f"controller,{','.join(names)},stabilised\n")
         for c in result.controllers.values():
-            # the values as numpy floats (their repr, np.float64(...)), as the files have had
-            for i, b in enumerate(np.array(result.thetadot0) if result.thetadot0 else [None]):
-                for j, a in enumerate(th):
-                    cell = f"{a!r}" if b is None else f"{a!r},{b!r}"
+            # plain decimals, the shortest repr that reads back as the same double
+            for i, b in enumerate(result.thetadot0 or [None]):
+                for j, a in enumerate(result.theta0):
+                    cell = repr(float(a)) if b is None else f"{float(a)!r},{float(b)!r}"
                     fh.write(f"{c.controller},{cell},{str(c.stable[i][j]).lower()}\n")
     return paths

@@ -4,6 +4,7 @@ outputs and CLI."""
 
 import json
 import math
+import re
 import shutil
 from types import SimpleNamespace
 
@@ -56,7 +57,15 @@ def test_sim_roa_writes_plot_summary_and_grid(tmp_path, capsys):
     doc = json.loads((out / "roa.json").read_text())
     assert doc["controllers"]["lqr"]["stable"] and doc["definition"].startswith("stabilised")
     assert (out / "roa.png").stat().st_size > 0 and "| lqr |" in (out / "roa.md").read_text()
-    assert len((out / "roa_grid.csv").read_text().splitlines()) == 1 + 9
+    lines = (out / "roa_grid.csv").read_text().splitlines()
+    assert len(lines) == 1 + 9
+    cells = [line.split(",") for line in lines[1:]]
+    grid = [(a, b) for b in doc["thetadot0"] for a in doc["theta0"]]  # the first axis fastest
+    for (name, a, b, flag), (ga, gb) in zip(cells, grid, strict=True):
+        for text, value in ((a, ga), (b, gb)):  # plain decimals, each the double's shortest repr
+            assert re.fullmatch(r"-?\d+\.\d+(e-?\d+)?", text), text
+            assert text == repr(float(text)) and float(text) == pytest.approx(value, abs=1e-12)
+        assert name == "lqr" and flag in ("true", "false")
 
 
 def test_sim_roa_bad_friction_is_exit_2(tmp_path, capsys):

@@ -12,7 +12,8 @@ Run: ``python examples/furuta.py [--out build/furuta] [--degree 3] [--grid 9] [-
   figures below are illustrative, a few percent of the motor's stall torque
   (``kt Vm / Rm = 0.05 N m`` at 10 V): ``Fc = 2 mN m``, ``Fs = 3 mN m``.
 - Simulation: :func:`sim.simulate` from ``alpha0 = 0.2 rad`` (the reference engine: the
-  compiled kernel is the cart-pendulum's until the generic kernel lands).
+  viscous pendulum joint has no breakaway force, which the compiled kernel does not run,
+  :mod:`sim.engine`).
 - ROA: a grid over ``(alpha0, alphadot0)`` with the arm at rest, each start run through the
   public API; stabilised where the run ends ``ok`` with ``|alpha| < 0.05`` rad. Figure
   ``OUT/roa.png``.

@@ -37,6 +37,7 @@
 #define IT (NY - 1)   /* the clock (SIPC_NOC3_CLOSED_LOOP_COMPENSATED) */
 #define DOP853_STIFF_CAP 2.0 /* largest h * (bristle relaxation rate) of a DOP853 step */
 #define EPS 2.220446049250313e-16
+#define TINY 2.2250738585072014e-308 /* DBL_MIN: an event value of 0 lowered below 0 */
 
 #define BACKWARD SIPC_NOC3_CLOSED_LOOP_BACKWARD
 #define STUCK SIPC_NOC3_CLOSED_LOOP_STUCK
@@ -1688,30 +1689,44 @@ enum { EV_SLIP_END, EV_BREAK_FORWARD, EV_BREAK_BACKWARD };
 #define EV_FAIL 0
 #define N_EVENTS (1 + 3 * NK)
 
-/* The force that holds contact c at rest at y (its velocity taken as 0, the other contacts in
- * their modes): F_req. */
-static double required_force(const loop_t *s, const int *mode, int c, double d, const double *y)
+/* The acceleration of sticking contact c at y if it slipped in direction dir (FORWARD or
+ * BACKWARD) from rest: its velocity taken as 0, its force the slip force there (+-Fc, +-Fs: the
+ * breakaway limit), the other contacts in their modes. The same evaluation the slip mode
+ * integrates from, so a slip entered because dir * a > 0 gets under way. */
+static double slip_acceleration(const loop_t *s, const int *mode, int c, int dir, double d,
+                                const double *y)
 {
-    double at_rest[NY], dy[NY], F[NKA];
+    double at_rest[NY], dy[NY];
     int m[NKA];
     memcpy(at_rest, y, sizeof at_rest);
     memcpy(m, mode, sizeof m);
-    at_rest[sipc_noc3_closed_loop_contacts[c].velocity] = 0.0;
-    m[c] = STUCK;
-    evaluate(s, m, d, at_rest, dy, NULL, F);
-    return F[c];
+    const int iv = sipc_noc3_closed_loop_contacts[c].velocity;
+    at_rest[iv] = 0.0;
+    m[c] = dir;
+    evaluate(s, m, d, at_rest, dy, NULL, NULL);
+    return dy[iv];
 }
 
-/* Mode of sticking contact c at rest: STUCK iff |F_req| < limit (strict, sim/stick_slip.py
- * _decide), else slipping the way F_req pushes. */
+/* Mode of sticking contact c at rest: slipping in direction dir iff its slip would accelerate
+ * it that way (dir * slip_acceleration > 0, strict), else STUCK. Mathematically the rule of
+ * sim/stick_slip.py (STUCK iff |F_req| < limit, else slip the way F_req pushes: the slip
+ * acceleration at rest is |dvdot/dF| (F_req - dir limit)), but decided on the slip mode's own
+ * right-hand side: a holding force solved to within rounding of the limit can no longer send
+ * the contact into a slip whose acceleration is 0 or of the wrong sign, which ended at once,
+ * was decided again the same way at the same instant and so on (a zero-time loop that ended
+ * as CHATTERING). A contact at exactly the limit (acceleration 0 both ways) stays STUCK, as
+ * in Modelica's friction element (breakaway only when the force exceeds the limit). */
 static int at_rest_mode(const loop_t *s, int c, double d, const double *y)
 {
-    const double f_req = required_force(s, s->mode, c, d, y);
-    if (fabs(f_req) < model_of(s, c)->breakaway(s->fp[c])) return STUCK;
-    return f_req >= 0.0 ? FORWARD : BACKWARD;
+    if (slip_acceleration(s, s->mode, c, FORWARD, d, y) > 0.0) return FORWARD;
+    if (slip_acceleration(s, s->mode, c, BACKWARD, d, y) < 0.0) return BACKWARD;
+    return STUCK;
 }
 
-/* Event functions, each negative inside the current modes and >= 0 once it has fired. */
+/* Event functions, each negative inside the current modes and >= 0 once it has fired. A stuck
+ * contact breaks away in direction dir when its slip acceleration in that direction turns
+ * positive (strictly: 0, the force exactly at the limit, has not fired; at_rest_mode's rule),
+ * i.e. when F_req crosses dir limit. */
 static double event_value(const loop_t *s, int ev, const int *mode, double d, const double *y)
 {
 #if SIPC_NOC3_CLOSED_LOOP_HAS_FAILURE
@@ -1719,10 +1734,9 @@ static double event_value(const loop_t *s, int ev, const int *mode, double d, co
 #endif
     const int c = (ev - 1) / 3, kind = (ev - 1) % 3;
     if (kind == EV_SLIP_END) return -mode[c] * y[sipc_noc3_closed_loop_contacts[c].velocity];
-    const double limit = model_of(s, c)->breakaway(s->fp[c]);
-    double F[NKA], dy[NY];
-    evaluate(s, mode, d, y, dy, NULL, F);
-    return (kind == EV_BREAK_FORWARD ? F[c] : -F[c]) - limit;
+    const int dir = kind == EV_BREAK_FORWARD ? FORWARD : BACKWARD;
+    const double a = dir * slip_acceleration(s, mode, c, dir, d, y);
+    return a > 0.0 ? a : a - TINY; /* a NaN stays NaN: it fires */
 }
 
 static int event_active(const loop_t *s, int ev, const int *mode)
@@ -2046,10 +2060,14 @@ static int integrate(loop_t *s, double t_stop, output_t *o)
             if (s->kind[c] == SIPC_NOC3_CLOSED_LOOP_KIND_DYNAMIC) {
                 record_reversal(s, c, -s->mode[c]);
                 reversed = c;
-            } else if (kind == EV_SLIP_END) {
-                record_switch(s, c, at_rest_mode(s, c, d, s->y));
             } else {
-                record_switch(s, c, kind == EV_BREAK_FORWARD ? FORWARD : BACKWARD);
+                /* At rest: the next mode decided on the state the (redone) step reached. A
+                 * breakaway located on the dense output need not hold at that step's end
+                 * (the slip acceleration within rounding of 0): then the contact stays STUCK
+                 * and the event is located again from there, rather than slipping into an
+                 * acceleration of the wrong sign and sticking again at the same instant. */
+                const int m = at_rest_mode(s, c, d, s->y);
+                if (kind == EV_SLIP_END || m != STUCK) record_switch(s, c, m);
             }
         }
         if (fired != EV_FAIL)

@@ -59,11 +59,17 @@
  * (v_i held at 0). The contact accelerations are affine in the forces, vdot = a + B F (B: the
  * columns of f at unit forces); with S the stuck contacts the holding forces solve
  * B_SS F_S = -(a_S + B_S,rest F_rest) (Gaussian elimination with partial pivoting, at most
- * SIPC_NOC3_CLOSED_LOOP_NK contacts). A slipping contact sticks when its velocity reaches 0 and its
- * |F_req| < limit (strict), limit = Fc (classic) or Fs (exponential); else it slips on in the
- * direction of F_req. A stuck contact leaves STUCK when its F_req crosses +limit (to FORWARD)
- * or -limit (to BACKWARD). Switches happen at step level: after each accepted step the event
- * functions are checked at its end; a sign change is located on the step's dense output by the
+ * SIPC_NOC3_CLOSED_LOOP_NK contacts). A contact at rest slips in the direction dir = +-1 in which its slip
+ * would accelerate it (dir * vdot > 0, strict; vdot its acceleration at v = 0 in that slip
+ * mode, with the force dir limit, limit = Fc (classic) or Fs (exponential)), else it is
+ * STUCK: this is |F_req| <= limit for STUCK, the slip the way F_req pushes otherwise
+ * (vdot = |dvdot/dF| (F_req - dir limit)), decided on the slip mode's own right-hand side so
+ * that a slip entered always gets under way; at exactly the limit the contact is held
+ * (Modelica's friction element). A slipping contact comes to rest when its velocity reaches 0;
+ * a stuck one breaks away when the slip acceleration in a direction turns positive (F_req
+ * crosses +-limit), decided again on the state the step reached. Switches happen at step
+ * level: after each accepted step the event functions are checked at its end; a sign change
+ * is located on the step's dense output by the
  * Illinois variant of regula falsi (to ~1e-15 s), and the step is redone from its start to the
  * located instant, so no step straddles a switch. Steps never cross the pulse's breakpoints; at
  * a breakpoint the stuck contacts are re-decided under the new input. SIPC_NOC3_CLOSED_LOOP_CHATTER_EVENTS

@@ -228,11 +228,12 @@ class ControllerRequest:
 
 @functools.cache
 def synth_source_digest() -> str:
-    """sha256 of every ``synth/**/*.py`` (relative path and bytes, sorted): what generated a
-    cached artefact. Read once per process."""
+    """sha256 of every ``synth/**/*.py`` and of the kernel's fixed C (``synth/kernel/*.c``,
+    ``*.h``; relative path and bytes, sorted): what generated a cached artefact. Read once per
+    process."""
     digest = hashlib.sha256()
     root = _REPO / "synth"
-    for path in sorted(root.rglob("*.py")):
+    for path in sorted(p for p in root.rglob("*") if p.suffix in (".py", ".c", ".h")):
         digest.update(path.relative_to(root).as_posix().encode() + b"\0")
         digest.update(path.read_bytes() + b"\0")
     return digest.hexdigest()

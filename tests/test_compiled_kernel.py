@@ -201,6 +201,28 @@ def test_stuck_cart_stays_exactly_at_rest_under_sub_breakaway_force():
     assert np.allclose(run.F, run.u, rtol=0, atol=1e-15)  # friction balances the push
 
 
+@pytest.mark.parametrize("side", [-1, 0, 1])
+def test_a_push_at_the_breakaway_limit_holds_the_cart_and_one_ulp_more_slips_it(side):
+    """The stick-slip transition at its boundary. Cart at rest, pendulum upright (the law
+    gives u = 0 there and the pendulum exerts no force): a pulse d on the cart from t = 0 needs
+    F_req = d to hold it. d one ulp below Fc: stuck; d = Fc exactly: the slip would not
+    accelerate (d - Fc = 0), so the cart is held (as Modelica's friction element holds it:
+    breakaway only above the limit); the generic kernel before the fix sent it into that slip,
+    which ended at once, was decided the same way at the same instant, and so on: 20
+    switches at t = 0, "chattering". d one ulp above Fc: it slips forward."""
+
+    Fc = from_name("classic").breakaway_force
+    d = np.nextafter(Fc, side * np.inf) if side else Fc
+    run = run_compiled("lqr", (0.0, 0.0, 0.0, 0.0), t_final=0.5, friction={"cart": "classic"},
+                       disturbance=(0.0, 1.0, float(d)))  # fmt: skip
+    assert run.status == "ok"
+    if side <= 0:
+        assert run.n_switches == 0 and np.all(run.mode == 0) and np.all(run.x == 0.0)
+        assert np.all(run.F[:, 0] == d)  # friction balances the push exactly
+    else:  # under way (the law then brings the cart to rest again)
+        assert run.mode[0, 0] == run.mode[1, 0] == 1 and run.x[1, 2] > 0.0
+
+
 def test_c_program_drives_the_kernel_and_matches_python_reference(dynamics, tmp_path):
     """The embedded use case: a C program, no Python inside, against Python's reference."""
     cases = []

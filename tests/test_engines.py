@@ -8,6 +8,7 @@ LQR with Q = diag(100, 1, 1, 1), R = 1 under classic and LuGre friction.
 import json
 import shutil
 
+import numpy as np
 import pytest
 
 from sim import metrics
@@ -96,13 +97,29 @@ def test_an_explicit_reference_engine_records_no_fallback():
     assert setup.config["solver"]["engine_fallback"] is None
 
 
-@pytest.mark.xfail(
-    strict=False,  # the chatter may hinge on last bits: an XPASS is reported, never a failure
-    reason="known regression of the generic kernel (session 5): this weight-sweep cell "
-    "(docs/weight_sweep.json) chatters at t = 11 s in the kernel; the reference engine and "
-    "the previous kernel hold it stuck with one mode switch",
-)
+def _switches(run, rest, floor):
+    """Mode switches on the output grid, ``(time, new mode)``, taken while the state is farther
+    than ``floor`` from ``rest`` (row 0 left out: the engines report the initial mode there
+    differently)."""
+    mode = run.mode[:, 0]
+    rows = [i for i in range(1, len(mode) - 1) if mode[i + 1] != mode[i]]
+    return [
+        (float(run.t[i + 1]), int(mode[i + 1]))
+        for i in rows
+        if np.max(np.abs(run.x[i + 1] - rest)) > floor
+    ]
+
+
 def test_high_gain_viscous_design_on_exponential_friction_sticks_alike_in_both_engines():
+    """The weight-sweep cell that the generic kernel reported as chattering at t = 11 s
+    (docs/weight_sweep.json, session 5). The cart slides backward into rest at the edge of the
+    stick set: X -> X* = -Fs / K_X (the law balances the breakaway force, closed form), v -> 0-.
+    Both engines reach X* with the same single reversal on the way. By 10.9 s both states are
+    within 1e-16 of that rest point, where whether v touches 0 (the cart sticks; the upright
+    pendulum over a stuck cart then drifts off, 1e-9 by 15 s, until the cart breaks away near
+    18 s) is decided by the last bits of each engine's arithmetic: a switch there is allowed,
+    chattering is not (the kernel's former zero-time loop at |F_req| = limit, pinned in
+    tests/test_compiled_kernel.py)."""
     runs = {
         engine: simulate(
             "lqr",
@@ -116,4 +133,16 @@ def test_high_gain_viscous_design_on_exponential_friction_sticks_alike_in_both_e
         )
         for engine in ("compiled", "reference")
     }
-    assert runs["compiled"].status == runs["reference"].status == "ok"
+    compiled, reference = runs["compiled"], runs["reference"]
+    assert compiled.status == reference.status == "ok"
+    K_X = compiled.config["controller"]["K"][0]
+    Fs = from_name("exponential").breakaway_force
+    rest = np.array([-Fs / K_X, 0.0, 0.0, 0.0])
+    for run in runs.values():  # at rest there (to rounding), and still near it at 15 s
+        distance = np.max(np.abs(run.x - rest), axis=1)
+        assert distance.min() < 1e-12 and distance[-1] < 1e-6
+    a, b = _switches(compiled, rest, 1e-12), _switches(reference, rest, 1e-12)
+    assert len(a) == len(b) >= 1
+    for (ta, ma), (tb, mb) in zip(a, b, strict=True):
+        assert ma == mb and ta == pytest.approx(tb, abs=2e-3)
+    assert compiled.config["solver"]["counts"]["switches"] <= len(a) + 2

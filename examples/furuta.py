@@ -11,9 +11,8 @@ Run: ``python examples/furuta.py [--out build/furuta] [--degree 3] [--grid 9] [-
   The QUBE's documents give only the viscous ``Dr``, ``Dp`` (already in the model); the LuGre
   figures below are illustrative, a few percent of the motor's stall torque
   (``kt Vm / Rm = 0.05 N m`` at 10 V): ``Fc = 2 mN m``, ``Fs = 3 mN m``.
-- Simulation: :func:`sim.simulate` from ``alpha0 = 0.2 rad`` (the reference engine: the
-  viscous pendulum joint has no breakaway force, which the compiled kernel does not run,
-  :mod:`sim.engine`).
+- Simulation: :func:`sim.simulate` from ``alpha0 = 0.2 rad``, in the compiled kernel (every
+  contact with its own model, :mod:`sim.engine`).
 - ROA: a grid over ``(alpha0, alphadot0)`` with the arm at rest, each start run through the
   public API; stabilised where the run ends ``ok`` with ``|alpha| < 0.05`` rad. Figure
   ``OUT/roa.png``.

@@ -84,19 +84,11 @@ def compiled_unsupported(
         return "more than one disturbance pulse"
     if plant is not None and _one_limit(plant.saturation) is _PER_INPUT:
         return "different actuator limits per input (the kernel takes one)"
-    names = plant.facts.contact_names if plant is not None else [None] * len(models)
-    for contact, model in zip(names, models, strict=True):
+    for model in models:
         try:
             _friction_arrays(model, None)
         except ValueError as exc:
             return str(exc)
-        if getattr(model, "can_stick", False) and not model.sticks:
-            at = f" at contact {contact}" if contact else ""
-            return (
-                f"a static friction model with no breakaway force{at} (classic with Fc = 0): "
-                "the kernel's stick-slip automaton chatters on it at rest, the reference "
-                "engine runs it as smooth"
-            )
     try:
         kernel_source(artifact.name, artifact.folder)
     except CompiledError:

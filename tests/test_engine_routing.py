@@ -114,15 +114,20 @@ def test_furuta_coulomb_arm_and_stribeck_pendulum_agree_with_the_reference(folde
     assert 0 in mode_sequence(runs["reference"].mode[:, 0])  # the arm sticks
 
 
-def test_a_joint_with_no_breakaway_force_runs_in_the_reference_engine(folders):
-    """Classic with Fc = 0 (a viscous joint) is smooth in the reference engine; the kernel's
-    stick-slip automaton would chatter on it at rest (here: from the equilibrium), so "auto"
-    falls back and says why."""
-    run = simulate("furuta_lqr", {"arm": "classic", "pendulum": "classic"}, (0, 0, 0, 0), 0.5,
-                   friction_params={"pendulum": {"Fc": 0.0, "Fv": 2e-4}},
-                   generated=folders["furuta"])  # fmt: skip
-    assert run.status == "ok" and run.config["solver"]["engine"] == "reference"
-    assert "no breakaway force at contact pendulum" in run.config["solver"]["engine_fallback"]
+@pytest.mark.parametrize("x0", [(0, 0, 0, 0), (0, 0.2, 0, 0)], ids=["at-rest", "swinging"])
+def test_a_joint_with_no_breakaway_force_runs_compiled_as_the_reference_engine(folders, x0):
+    """Classic with Fc = 0 (a viscous joint): the reference engine integrates it as smooth; the
+    kernel holds it at rest with zero force and lets it slip as soon as anything pushes (its
+    at-rest rule: slip iff the slip would accelerate). Same status and states, from the
+    equilibrium (where it once chattered at t = 0) and from a swing."""
+    runs = both_engines("furuta_lqr", {"arm": "lugre", "pendulum": "classic"}, x0, 0.5,
+                        friction_params={"arm": ARM, "pendulum": {"Fc": 0.0, "Fv": 2e-4}},
+                        generated=folders["furuta"])  # fmt: skip
+    compiled, reference = runs["compiled"], runs["reference"]
+    assert compiled.config["solver"]["engine"] == "compiled"
+    assert compiled.status == reference.status == "ok"
+    scale = np.maximum(np.abs(reference.x).max(axis=0), 1e-12)
+    np.testing.assert_array_less(np.abs(compiled.x - reference.x).max(axis=0), DRIFT * scale)
 
 
 def test_dipc_coulomb_cart_and_stribeck_joints_agree_with_the_reference(folders):

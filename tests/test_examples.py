@@ -29,8 +29,8 @@ def test_burgers_degree_3_law_lowers_the_cost_and_its_value_predicts_it():
 
 def test_furuta_example_designs_simulates_with_joint_friction_and_maps_a_region(tmp_path):
     out = _load("furuta").main(["--smoke", "--out", str(tmp_path)])
-    # its pendulum joint is viscous (Classic, Fc = 0): the reference engine runs it (sim.engine)
-    assert out["status"] == "ok" and out["engine"] == "reference"
+    # LuGre at the arm, a viscous pendulum joint (Classic, Fc = 0): the kernel runs both
+    assert out["status"] == "ok" and out["engine"] == "compiled"
     assert abs(out["final_alpha"]) < 0.05  # from 0.2 rad, with LuGre at the arm joint
     assert 0.0 < out["max_arm_friction"] <= 1.5 * 3e-3  # the arm joint's friction acted
     assert out["roa_origin"] and 0.0 < out["roa_fraction"] <= 1.0

@@ -39,6 +39,7 @@ __all__ = [
     "NoFriction",
     "from_name",
     "parameter_names",
+    "physical_parameter_names",
     "resolve",
     "lugre_figures",
     "stribeck_curve",
@@ -419,6 +420,19 @@ def parameter_names(name: str) -> tuple[str, ...]:
             f"unknown friction model {name!r}; expected one of: {', '.join(MODEL_NAMES)}"
         )
     return tuple(f.name for f in dataclasses.fields(_MODELS[key]))
+
+
+#: Numerical widths of a model (the tanh smoothing, Karnopp's stick band), not a contact's
+#: physics: their defaults hold at any contact.
+_NUMERICAL = frozenset({"smoothing_width", "dv"})
+
+
+def physical_parameter_names(name: str) -> tuple[str, ...]:
+    """The parameters of model ``name`` that describe a contact (forces, coefficients, the
+    Stribeck velocity, bristle stiffness): :func:`parameter_names` less the numerical widths.
+    Their Table 2 defaults are the paper's cart's, in N; at another plant's contact they must
+    come from the contact or the user (:func:`sim.simulate.simulate`)."""
+    return tuple(p for p in parameter_names(name) if p not in _NUMERICAL)
 
 
 def from_name(name: str, **overrides):

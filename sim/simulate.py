@@ -267,11 +267,20 @@ def per_contact(facts, friction, friction_params) -> list[tuple[str, object, dic
 def _friction_model(contact, friction, overrides, smoothing_width):
     """The model at ``contact`` (:class:`sim.facts.ContactFacts`): by name with the contact's
     manifest parameters as defaults (those the model has) and ``overrides``, or as given."""
-    from sim.friction import parameter_names
+    from sim.friction import parameter_names, physical_parameter_names
 
     if isinstance(friction, str):
         known = parameter_names(friction)
         defaults = {k: v for k, v in contact.parameters.items() if k in known}
+        missing = [
+            p for p in physical_parameter_names(friction) if p not in {**defaults, **overrides}
+        ]
+        if missing:
+            raise ValueError(
+                f"friction at contact {contact.name}: model {friction.strip().lower()!r} needs "
+                f"{', '.join(missing)}, which the contact does not declare: give them "
+                f"(e.g. --friction-param {contact.name}.{missing[0]}=VALUE)"
+            )
         model = resolve_friction(friction, {**defaults, **overrides})
     else:
         model = resolve_friction(friction, overrides)

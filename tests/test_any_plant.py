@@ -133,3 +133,23 @@ def test_the_readme_furuta_walkthrough_runs(furuta_folder, tmp_path, monkeypatch
     assert sim_main(run) == 0
     metrics = json.loads((tmp_path / "build" / "furuta_run" / "metrics.json").read_text())
     assert metrics["status"] == "ok"
+
+
+def test_a_contact_without_declared_friction_needs_every_physical_parameter(
+    furuta_folder, tmp_path, capsys
+):
+    """The Furuta's joints declare no friction parameters: the Table 2 defaults (the paper's
+    cart, in N) must not fill in at a joint in N m. One line, exit 2; the numerical widths
+    (smoothing, Karnopp's band) keep their defaults."""
+    argv = ["run", "--generated", str(furuta_folder), "--controller", "furuta_noc3",
+            "--friction", "arm=lugre", "--friction-param", "arm.Fc=0.002",
+            "--x0", "0,0.1,0,0", "--t-final", "0.1", "--out", str(tmp_path / "run")]  # fmt: skip
+    assert sim_main(argv) == 2
+    assert not (tmp_path / "run").exists()
+    err = capsys.readouterr().err.strip()
+    assert len(err.splitlines()) == 1
+    assert "contact arm" in err and "Fs, vs, sigma0, sigma1, Fv" in err
+    karnopp = {"Fc": 2e-3, "Fs": 3e-3, "Fv": 0.0}  # dv left to its default
+    run = sim.simulate("furuta_noc3", {"arm": "karnopp"}, friction_params={"arm": karnopp},
+                       x0=(0, 0.1, 0, 0), t_final=0.1, generated=furuta_folder)  # fmt: skip
+    assert run.status == "ok"

@@ -27,6 +27,8 @@ SOLVER = {"rtol": RTOL, "atol": 1e-2 * RTOL, "max_step": 1e-3, "output_step": 0.
 DRIFT = 1e3 * RTOL
 #: Joint friction at the Furuta's scale (N m): a few percent of the motor's stall torque.
 ARM = {"Fc": 2e-3, "Fs": 3e-3, "vs": 0.1, "sigma0": 5.0, "sigma1": 0.01, "Fv": 0.0}
+#: The DIPC's cart friction: Table 2's Coulomb and viscous coefficients (the paper's cart).
+CART = {"Fc": 0.431, "Fv": 3.0}
 #: The DIPC example's joint friction (examples/dipc.py: FRICTION_PARAMS).
 JOINTS = {"Fc": 0.01, "Fs": 0.02, "vs": 0.05, "Fv": 0.0}
 
@@ -72,9 +74,10 @@ def assert_same_run(runs):
 
 def test_auto_runs_the_furuta_and_the_dipc_compiled(folders):
     furuta = simulate("furuta_lqr", {"arm": "lugre", "pendulum": "classic"}, (0, 0.1, 0, 0),
-                      0.5, generated=folders["furuta"])  # fmt: skip
+                      0.5, friction_params={"arm": ARM, "pendulum": {"Fc": 0.0, "Fv": 2e-4}},
+                      generated=folders["furuta"])  # fmt: skip
     dipc = simulate("dipc_joints_lqr", {"cart": "classic"}, (0, 0.05, 0, 0, 0, 0), 0.5,
-                    generated=folders["dipc"])  # fmt: skip
+                    friction_params={"cart": CART}, generated=folders["dipc"])  # fmt: skip
     for run in (furuta, dipc):
         assert run.config["solver"]["engine"] == "compiled"
         assert run.config["solver"]["engine_fallback"] is None
@@ -136,7 +139,7 @@ def test_dipc_coulomb_cart_and_stribeck_joints_agree_with_the_reference(folders)
         {"cart": "classic", "joint1": "exponential", "joint2": "exponential"},
         (0.0, 0.1, -0.05, 0.05, 0.1, -0.1),
         3.0,
-        friction_params={"joint1": JOINTS, "joint2": JOINTS},
+        friction_params={"cart": CART, "joint1": JOINTS, "joint2": JOINTS},
         generated=folders["dipc"],
     )
     assert_same_run(runs)

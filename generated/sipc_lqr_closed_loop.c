@@ -56,6 +56,7 @@ static double smaller(double a, double b) { return a < b ? a : b; }
 
 /* plant_dynamics(x, uf, p, xdot): xdot = f(x, u, p, F), uf = [u (NU), F (NK)];
  * plant_jacobian(x, uf, p, A, B): A = df/dx (NX x NX), B = df/d(u, F) (NX x (NU + NK));
+ * plant_columns(x, uf, p, xdot, C): xdot = f(x, u, p, F) and C = df/dF (NX x NK) in one call;
  * feedback_law(x, u); feedback_gradient(x, G): G[j NX + i] = du_j/dx_i;
  * failure_value(x): g(x), failure when >= 0 (SIPC_LQR_CLOSED_LOOP_HAS_FAILURE);
  * PARAMETER_SIGN[NP]: 1 a parameter must be > 0, 2 >= 0, 0 any finite value;
@@ -163,6 +164,47 @@ static void plant_jacobian(const double *x, const double *u, const double *p, do
     B[5] = -t15;
     B[6] = -t16;
     B[7] = t16;
+}
+
+/* plant_columns, as generated for sipc_dynamics_columns: plant dynamics xdot = f(x, u, p) and its contact columns C = df/dF.
+ *
+ * generator:  synth.emit.c._plant_function (synth.emit.closed_loop._columns_c)
+ * versions:   hjb-synth 0.1.0, sympy 1.14.0, casadi 3.8.2, numpy 2.4.6, scipy 1.17.1
+ * plant:      sipc
+ * states:     x = [X, theta, Xdot, thetadot]
+ * inputs:     u = [u, F]
+ * parameters: p[0] = M1 (default 0.815), p[1] = M2 (default 0.21), p[2] = l (default 0.305), p[3] = g (default 9.81)
+ */
+
+static void plant_columns(const double *x, const double *u, const double *p, double *xdot, double *C)
+{
+    const double theta = x[1];
+    const double Xdot = x[2];
+    const double thetadot = x[3];
+    const double u_ = u[0];
+    const double F = u[1];
+    const double M1 = p[0];
+    const double M2 = p[1];
+    const double l = p[2];
+    const double g = p[3];
+
+    const double inv_l = 1.0/l;
+    const double t0 = sin(theta);
+    const double t1 = 3*M2;
+    const double t2 = 1.0/(4*M1 + M2 + pow(t0, 2)*t1);
+    const double t3 = cos(theta);
+    const double t4 = g*t0;
+    const double t5 = pow(thetadot, 2);
+    const double t6 = 3*inv_l*t2;
+
+    xdot[0] = Xdot;  /* dX/dt */
+    xdot[1] = thetadot;  /* dtheta/dt */
+    xdot[2] = t2*(-4*F + 4*M2*l*t0*t5 - t1*t3*t4 + 4*u_);  /* dXdot/dt */
+    xdot[3] = t6*(-t3*(-F + M2*l*t0*t5 + u_) + t4*(M1 + M2));  /* dthetadot/dt */
+    C[0] = 0;
+    C[1] = 0;
+    C[2] = -4*t2;
+    C[3] = t3*t6;
 }
 
 /* feedback_law, as generated for sipc_lqr: polynomial state feedback u = u(x), degree 1.
@@ -790,27 +832,22 @@ static int solve_small(double A[NKA][NKA], double *b, int n)
     return 1;
 }
 
-/* The held contacts idx[0..n): their forces F and the plant's xdot. f is affine in F, so with
- * the held forces at 0 (f0) and each at 1 (f_b), the contact accelerations are
- * vdot_a = f0[iv_a] + sum_b (f_b - f0)[iv_a] F_b, and the holding forces solve
- * B F = -f0[iv] (B_ab = (f_b - f0)[iv_a]). A Karnopp force is clipped to +-Fs and the stuck
- * contacts' forces solved again with it fixed. Stuck contacts are held exactly: their v and
- * its integral do not move. A singular B gives NaN rates (the step is rejected, or the run
- * ends as DIVERGED). */
+/* The held contacts idx[0..n): their forces F and the plant's xdot. f is affine in F:
+ * f = f0 + C F with f0 the plant at the held forces 0 and C = df/dF its contact columns (one
+ * call of plant_columns), so the contact accelerations are vdot_a = f0[iv_a] + sum_b
+ * C[iv_a][b] F_b and the holding forces solve B F = -f0[iv] (B_ab = C[iv_a][idx_b]). A
+ * Karnopp force is clipped to +-Fs and the stuck contacts' forces solved again with it fixed.
+ * Stuck contacts are held exactly: their v and its integral do not move. A singular B gives
+ * NaN rates (the step is rejected, or the run ends as DIVERGED). */
 static void holding_forces(const loop_t *s, const double *y, double *uf, const int *idx, int n,
                            double *dy)
 {
-    double f0[NX], fb[NKA][NX], B[NKA][NKA], F[NKA];
+    double f0[NX], C[NX * NKA], B[NKA][NKA], F[NKA];
     double *force = uf + NU;
-    plant_dynamics(y, uf, s->p, f0);
-    for (int b = 0; b < n; ++b) {
-        force[idx[b]] = 1.0;
-        plant_dynamics(y, uf, s->p, fb[b]);
-        force[idx[b]] = 0.0;
-    }
+    plant_columns(y, uf, s->p, f0, C);
     for (int a = 0; a < n; ++a) {
         const int iv = sipc_lqr_closed_loop_contacts[idx[a]].velocity;
-        for (int b = 0; b < n; ++b) B[a][b] = fb[b][iv] - f0[iv];
+        for (int b = 0; b < n; ++b) B[a][b] = C[iv * NK + idx[b]];
         F[a] = -f0[iv];
     }
     double A[NKA][NKA];
@@ -846,7 +883,7 @@ static void holding_forces(const loop_t *s, const double *y, double *uf, const i
     }
     for (int i = 0; i < NX; ++i) {
         dy[i] = f0[i];
-        for (int b = 0; b < n; ++b) dy[i] += F[b] * (fb[b][i] - f0[i]);
+        for (int b = 0; b < n; ++b) dy[i] += F[b] * C[i * NK + idx[b]];
     }
     for (int b = 0; b < n; ++b) {
         force[idx[b]] = F[b];

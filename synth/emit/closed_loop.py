@@ -31,6 +31,7 @@ from synth import polynomials as poly
 from synth.emit.base import c_identifiers, float_literal
 from synth.emit.c import (
     _comment,
+    _plant_function,
     _provenance_lines,
     _version_line,
     controller_c,
@@ -304,7 +305,7 @@ def plant_part(controller, plant, controller_name: str, *, law_c: str | None = N
             f"controller {controller_name} is not designed for the states and inputs of "
             f"plant {plant.name}"
         )
-    dyn_src, jac_src = plant_sources(plant) if plant_c is None else plant_c
+    dyn_src, jac_src, col_src = plant_sources(plant) if plant_c is None else plant_c
     law_src = controller_c(controller, controller_name)[0] if law_c is None else law_c
     names = lambda items: ", ".join(items) or "none"  # noqa: E731
     dims = "\n".join(
@@ -334,6 +335,8 @@ def plant_part(controller, plant, controller_name: str, *, law_c: str | None = N
         "",
         _static_body(jac_src, jacobian, "plant_jacobian").rstrip("\n"),
         "",
+        _static_body(col_src, f"{plant.name}_dynamics_columns", "plant_columns").rstrip("\n"),
+        "",
         _static_body(law_src, controller_name, "feedback_law").rstrip("\n"),
         "",
         _law_gradient_c(controller),
@@ -346,14 +349,47 @@ def plant_part(controller, plant, controller_name: str, *, law_c: str | None = N
     return dims, "\n".join(parts)
 
 
-def plant_sources(plant) -> tuple[str, str]:
-    """C of ``plant``'s dynamics ``f(x, [u, F], p)`` and its Jacobians as a closed-loop kernel
-    embeds them (the same for every controller on ``plant``: emit once per build, pass to
-    :func:`closed_loop_c`)."""
+def _columns_c(kernel_plant, forces, name: str) -> str:
+    """C of ``void <name>(x, uf, p, xdot, C)``: ``xdot = f(x, uf, p)`` and the contact columns
+    ``C = df/dF`` (``n x k``, ``C[i k + c] = df_i/dF_c``) in one function (one set of common
+    subexpressions: the mass matrix and its trigonometry once). ``f`` is affine in ``F``, so
+    the holding forces of the stuck contacts take this one call instead of ``1 + |S|``
+    evaluations of ``f``."""
+    k = len(forces)
+    if k == 0:  # never called (no contact is ever held): the dynamics, C unused
+        return "\n".join([
+            f"/* {name}: no contacts, the dynamics alone. */",
+            f"void {name}(const double *x, const double *u, const double *p, double *xdot,",
+            "             double *C)",
+            "{",
+            "    (void)C;",
+            "    plant_dynamics(x, u, p, xdot);",
+            "}",
+            "",
+        ])  # fmt: skip
+    f = sp.Matrix(kernel_plant.rhs)
+    C = f.jacobian(sp.Matrix(list(forces)))
+    outputs = [(f"xdot[{i}]", e, f"d{kernel_plant.state_names[i]}/dt") for i, e in enumerate(f)]
+    outputs += [(f"C[{i * k + c}]", C[i, c], None) for i in range(f.rows) for c in range(k)]
+    prototype = (
+        f"void {name}(const double *x, const double *u, const double *p, double *xdot, double *C)"
+    )
+    return _plant_function(
+        kernel_plant, name, prototype, outputs,
+        "plant dynamics xdot = f(x, u, p) and its contact columns C = df/dF",
+        "_plant_function (synth.emit.closed_loop._columns_c)", f"{name}: dynamics and columns.",
+    )[0]  # fmt: skip
+
+
+def plant_sources(plant) -> tuple[str, str, str]:
+    """C of ``plant``'s dynamics ``f(x, [u, F], p)``, its Jacobians and the dynamics with the
+    contact columns (:func:`_columns_c`) as a closed-loop kernel embeds them (the same for
+    every controller on ``plant``: emit once per build, pass to :func:`closed_loop_c`)."""
     kernel_plant = _kernel_plant(plant)
     return (
         dynamics_c(kernel_plant, f"{plant.name}_dynamics")[0],
         dynamics_jacobian_c(kernel_plant, f"{plant.name}_dynamics_jacobian")[0],
+        _columns_c(kernel_plant, plant.contact_forces, f"{plant.name}_dynamics_columns"),
     )
 
 

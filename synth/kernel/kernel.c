@@ -43,6 +43,7 @@ static double smaller(double a, double b) { return a < b ? a : b; }
 
 /* plant_dynamics(x, uf, p, xdot): xdot = f(x, u, p, F), uf = [u (NU), F (NK)];
  * plant_jacobian(x, uf, p, A, B): A = df/dx (NX x NX), B = df/d(u, F) (NX x (NU + NK));
+ * plant_columns(x, uf, p, xdot, C): xdot = f(x, u, p, F) and C = df/dF (NX x NK) in one call;
  * feedback_law(x, u); feedback_gradient(x, G): G[j NX + i] = du_j/dx_i;
  * failure_value(x): g(x), failure when >= 0 (KERNEL_HAS_FAILURE);
  * PARAMETER_SIGN[NP]: 1 a parameter must be > 0, 2 >= 0, 0 any finite value;
@@ -139,27 +140,22 @@ static int solve_small(double A[NKA][NKA], double *b, int n)
     return 1;
 }
 
-/* The held contacts idx[0..n): their forces F and the plant's xdot. f is affine in F, so with
- * the held forces at 0 (f0) and each at 1 (f_b), the contact accelerations are
- * vdot_a = f0[iv_a] + sum_b (f_b - f0)[iv_a] F_b, and the holding forces solve
- * B F = -f0[iv] (B_ab = (f_b - f0)[iv_a]). A Karnopp force is clipped to +-Fs and the stuck
- * contacts' forces solved again with it fixed. Stuck contacts are held exactly: their v and
- * its integral do not move. A singular B gives NaN rates (the step is rejected, or the run
- * ends as DIVERGED). */
+/* The held contacts idx[0..n): their forces F and the plant's xdot. f is affine in F:
+ * f = f0 + C F with f0 the plant at the held forces 0 and C = df/dF its contact columns (one
+ * call of plant_columns), so the contact accelerations are vdot_a = f0[iv_a] + sum_b
+ * C[iv_a][b] F_b and the holding forces solve B F = -f0[iv] (B_ab = C[iv_a][idx_b]). A
+ * Karnopp force is clipped to +-Fs and the stuck contacts' forces solved again with it fixed.
+ * Stuck contacts are held exactly: their v and its integral do not move. A singular B gives
+ * NaN rates (the step is rejected, or the run ends as DIVERGED). */
 static void holding_forces(const loop_t *s, const double *y, double *uf, const int *idx, int n,
                            double *dy)
 {
-    double f0[NX], fb[NKA][NX], B[NKA][NKA], F[NKA];
+    double f0[NX], C[NX * NKA], B[NKA][NKA], F[NKA];
     double *force = uf + NU;
-    plant_dynamics(y, uf, s->p, f0);
-    for (int b = 0; b < n; ++b) {
-        force[idx[b]] = 1.0;
-        plant_dynamics(y, uf, s->p, fb[b]);
-        force[idx[b]] = 0.0;
-    }
+    plant_columns(y, uf, s->p, f0, C);
     for (int a = 0; a < n; ++a) {
         const int iv = kernel_contacts[idx[a]].velocity;
-        for (int b = 0; b < n; ++b) B[a][b] = fb[b][iv] - f0[iv];
+        for (int b = 0; b < n; ++b) B[a][b] = C[iv * NK + idx[b]];
         F[a] = -f0[iv];
     }
     double A[NKA][NKA];
@@ -195,7 +191,7 @@ static void holding_forces(const loop_t *s, const double *y, double *uf, const i
     }
     for (int i = 0; i < NX; ++i) {
         dy[i] = f0[i];
-        for (int b = 0; b < n; ++b) dy[i] += F[b] * (fb[b][i] - f0[i]);
+        for (int b = 0; b < n; ++b) dy[i] += F[b] * C[i * NK + idx[b]];
     }
     for (int b = 0; b < n; ++b) {
         force[idx[b]] = F[b];

@@ -139,11 +139,15 @@ def _schur_solve(b: np.ndarray, A_cl: np.ndarray, k: int) -> np.ndarray:
 SOLVERS = ("auto", "lu", "schur", "modal")
 
 
-def solve_operator(b: np.ndarray, A_cl: np.ndarray, k: int, method: str = "auto") -> np.ndarray:
+def solve_operator(
+    b: np.ndarray, A_cl: np.ndarray, k: int, method: str = "auto", split=None
+) -> np.ndarray:
     """Solve ``L v = b`` for homogeneous ``v`` of degree ``k``.
 
     ``method``: ``"lu"``, ``"schur"``, ``"modal"`` or ``"auto"`` (``lu`` up to ``LU_LIMIT``
     unknowns, else ``modal``, else the Schur-form sweep if the modal solve is refused).
+    ``split``: ``A_cl`` as :class:`synth.kronecker_solver.SplitClosedLoop` (sparse plus low
+    rank), used by the matrix-free solves' backward-error checks.
     """
     n = A_cl.shape[0]
     N = poly.count(n, k)
@@ -152,15 +156,15 @@ def solve_operator(b: np.ndarray, A_cl: np.ndarray, k: int, method: str = "auto"
         from synth.kronecker_solver import ModalSolveError, solve_modal, solve_schur_sweep
 
         try:
-            return solve_modal(b, A_cl, k)
+            return solve_modal(b, A_cl, k, split=split)
         except ModalSolveError:
-            return solve_schur_sweep(b, A_cl, k)
+            return solve_schur_sweep(b, A_cl, k, split=split)
     if method == "auto":
         method = "lu"
     if method == "modal":
         from synth.kronecker_solver import solve_modal
 
-        return solve_modal(b, A_cl, k)
+        return solve_modal(b, A_cl, k, split=split)
     if method == "lu":
         return spla.splu(operator_matrix(A_cl, k)).solve(b)
     if method != "schur":

@@ -6,7 +6,10 @@ basis has ``≈ k n N_k`` non-zeros (10¹⁰ at ``n = 128, k = 4``) and is never
 
 ``apply``
     ``L v`` as one dense product ``A_cl' · ∇v`` (``n × n`` times ``n × N_{k-1}``, BLAS-3)
-    followed by one scatter-add through the *raise table* (rank of ``x_j · x^μ``).
+    followed by one scatter-add through the *raise table* (rank of ``x_j · x^μ``). Given the
+    closed loop as ``A + B K`` with a sparse ``A`` (:class:`SplitClosedLoop`, e.g. a PDE's
+    stencil and ``m`` actuators), the product is ``A' ∇v + K' (B' ∇v)``: ``nnz(A) + 2 m n``
+    instead of ``n²`` multiply-adds per column (at ``n = 512``, ``k = 3``: 3.4·10¹⁰ → 5·10⁸).
 ``substitute``
     the change of variables ``p(x) ↦ p(M y)`` mode by mode on partially symmetric storage:
     after ``r`` modes the coefficients form an ``N_{k-r} × N_r`` array (symmetric in the
@@ -36,9 +39,11 @@ basis has ``≈ k n N_k`` non-zeros (10¹⁰ at ``n = 128, k = 4``) and is never
 from __future__ import annotations
 
 import math
+from dataclasses import dataclass
 from functools import lru_cache
 
 import numpy as np
+import scipy.sparse as sp
 
 from synth import polynomials as poly
 from synth.errors import SynthesisError
@@ -46,6 +51,7 @@ from synth.polynomials import gradient, multinomials, raise_table
 
 __all__ = [
     "ModalSolveError",
+    "SplitClosedLoop",
     "apply",
     "gradient",
     "multinomials",
@@ -87,10 +93,42 @@ def _raise_sum(H: np.ndarray, n: int, d: int) -> np.ndarray:
     return _scatter_add(raise_table(n, d), H, poly.count(n, d + 1))
 
 
-def apply(v: np.ndarray, A: np.ndarray, k: int) -> np.ndarray:
-    """``L v = ∇v · A x`` on degree-``k`` ``v``: ``Σ_j x_j (A' ∇v)_j`` (matrix-free)."""
+#: :meth:`SplitClosedLoop.of` keeps the split when the sparse part has at most this share of
+#: the ``n²`` entries (its product then costs at most about that share of the dense one)
+SPLIT_DENSITY = 0.125
+
+
+@dataclass(frozen=True)
+class SplitClosedLoop:
+    """The closed loop ``A + B K`` kept apart: ``A`` sparse (CSR, ``n × n``), ``B`` (``n × m``),
+    ``K`` (``m × n``), so that ``(A + B K)' G = A' G + K' (B' G)`` never takes the dense
+    ``n × n`` product. The same linear map as the dense ``A + B K`` up to rounding: the
+    backward error of a solve checked through it is that of the operator itself."""
+
+    A: sp.csr_matrix
+    B: np.ndarray
+    K: np.ndarray
+
+    @classmethod
+    def of(cls, A, B, K) -> SplitClosedLoop | None:
+        """The split, or None when ``A`` is too dense for it to pay (:data:`SPLIT_DENSITY`)."""
+        A = sp.csr_matrix(A)
+        n = A.shape[0]
+        if A.nnz + 2 * np.shape(B)[1] * n > SPLIT_DENSITY * n * n:
+            return None
+        return cls(A, np.asarray(B, dtype=float), np.asarray(K, dtype=float))
+
+    def transpose_times(self, G: np.ndarray) -> np.ndarray:
+        """``(A + B K)' G`` for ``G (n, cols)``."""
+        return np.asarray(self.A.T @ G) + self.K.T @ (self.B.T @ G)
+
+
+def apply(v: np.ndarray, A: np.ndarray, k: int, split: SplitClosedLoop | None = None) -> np.ndarray:
+    """``L v = ∇v · A x`` on degree-``k`` ``v``: ``Σ_j x_j (A' ∇v)_j`` (matrix-free); ``A'
+    ∇v`` through ``split`` when given (the same ``A`` as ``split.A + split.B split.K``)."""
     n = A.shape[0]
-    return _raise_sum(A.T @ gradient(v, n, k), n, k - 1)
+    G = gradient(v, n, k)
+    return _raise_sum(A.T @ G if split is None else split.transpose_times(G), n, k - 1)
 
 
 # ---------------------------------------------------------------------------------------------
@@ -366,9 +404,11 @@ def _schur_sweep_pass(b: np.ndarray, T: np.ndarray, Z: np.ndarray, k: int) -> np
     return substitute(w, Z.conj().T, k).real
 
 
-def solve_schur_sweep(b: np.ndarray, A: np.ndarray, k: int, tol: float = 1e-11) -> np.ndarray:
+def solve_schur_sweep(
+    b: np.ndarray, A: np.ndarray, k: int, tol: float = 1e-11, split: SplitClosedLoop | None = None
+) -> np.ndarray:
     """Solve ``L v = b`` by the Schur-form sweep (module docstring), refined against the exact
-    :func:`apply` like :func:`solve_modal`."""
+    :func:`apply` like :func:`solve_modal` (through ``split`` when given)."""
     import scipy.linalg as la
 
     A = np.asarray(A, dtype=float)
@@ -377,7 +417,7 @@ def solve_schur_sweep(b: np.ndarray, A: np.ndarray, k: int, tol: float = 1e-11) 
     best, best_v = refine(
         b,
         lambda rhs: _schur_sweep_pass(rhs, T, Z, k),
-        lambda v: apply(v, A, k),
+        lambda v: apply(v, A, k, split),
         A,
         k,
         steps=8,
@@ -391,9 +431,15 @@ def solve_schur_sweep(b: np.ndarray, A: np.ndarray, k: int, tol: float = 1e-11) 
     return best_v
 
 
-def solve_modal(b: np.ndarray, A: np.ndarray, k: int, tol: float = 1e-11) -> np.ndarray:
+def solve_modal(
+    b: np.ndarray, A: np.ndarray, k: int, tol: float = 1e-11, split: SplitClosedLoop | None = None
+) -> np.ndarray:
     """Solve ``L v = b`` (degree ``k``) in the eigenbasis of ``A``, refined to a backward error
-    ``‖b - Lv‖ / (‖L‖ ‖v‖ + ‖b‖) <= tol`` (else :class:`ModalSolveError`)."""
+    ``‖b - Lv‖ / (‖L‖ ‖v‖ + ‖b‖) <= tol`` (else :class:`ModalSolveError`).
+
+    The backward error is measured by :func:`apply` in the original coordinates (through
+    ``split`` when given), independent of the eigenbasis: a wrong ``V``, ``Λ`` or change of
+    variables shows as a large error and is refined or refused, never returned."""
     A = np.ascontiguousarray(A, dtype=float)
     n = A.shape[0]
     b = np.asarray(b, dtype=float)
@@ -407,7 +453,7 @@ def solve_modal(b: np.ndarray, A: np.ndarray, k: int, tol: float = 1e-11) -> np.
     best, best_v = refine(
         b,
         lambda rhs: _modal_pass(rhs, factors, k),
-        lambda v: apply(v, A, k),
+        lambda v: apply(v, A, k, split),
         A,
         k,
         steps=10,

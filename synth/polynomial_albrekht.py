@@ -57,6 +57,8 @@ def synthesize_polynomial(
     design = lqr(data.A, B, Q, R)
     K, P, A_cl = design.K, design.P, design.closed_loop
     Rinv = np.linalg.inv(R)
+    # A_cl = A + B K with a sparse A (a PDE's stencil): the solves' checks skip the n x n product
+    split = ks.SplitClosedLoop.of(F[1], B, K) if 1 in F else None
 
     V: dict = {2: poly.from_kronecker(P.ravel(), n, 2)}
     U: dict = {1: K.copy()}
@@ -95,7 +97,7 @@ def synthesize_polynomial(
         if method == "paper-eq19":
             V[k] = -r
         else:
-            V[k] = solve_operator(-r, A_cl, k, solver)
+            V[k] = solve_operator(-r, A_cl, k, solver, split)
         grads[k] = ks.gradient(V[k], n, k)
         g = B.T @ grads[k]  # (m, N_{k-1}): the a = 0 term, j = k
         for j in range(2, k):

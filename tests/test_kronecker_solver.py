@@ -133,3 +133,53 @@ def test_cubic_substitution_in_groups_of_middle_indices_is_the_same_polynomial(m
     y = rng.standard_normal((4, 30))
     direct = poly.evaluate({3: c}, (M @ y.T).T)  # p(M y) at points
     np.testing.assert_allclose(poly.evaluate({3: ks._substitute_cubic(c, M)}, y), direct, 1e-12)
+
+
+def _stencil(n: int, diagonal: float) -> sps.csr_matrix:
+    return sps.diags(
+        [np.ones(n - 1), diagonal * np.ones(n), np.ones(n - 1)], [-1, 0, 1], format="csr"
+    )
+
+
+def test_the_closed_loop_is_split_only_when_its_sparse_part_is_sparse_enough():
+    rng = np.random.default_rng(0)
+    B, K = rng.standard_normal((64, 2)), rng.standard_normal((2, 64))
+    assert ks.SplitClosedLoop.of(_stencil(64, -2.0), B, K) is not None  # 446 of 4096 entries
+    assert ks.SplitClosedLoop.of(_stencil(9, -2.0), B[:9], K[:, :9]) is None  # 61 of 81
+    assert ks.SplitClosedLoop.of(rng.standard_normal((64, 64)), B, K) is None
+
+
+@pytest.mark.parametrize("k", [3, 4])
+def test_split_closed_loop_applies_the_same_operator_as_the_dense_one(k, monkeypatch):
+    """``(A + B K)' ∇v`` as ``A' ∇v + K' (B' ∇v)`` with a sparse stencil ``A``: the same ``L v``
+    as the dense product and as the operator matrix of the small-n solver."""
+    monkeypatch.setattr(ks, "SPLIT_DENSITY", 1.0)  # split at this small n too
+    n, m = 9, 2
+    rng = np.random.default_rng(k)
+    A = _stencil(n, -2.0)
+    B, K = rng.standard_normal((n, m)), rng.standard_normal((m, n))
+    split = ks.SplitClosedLoop.of(A, B, K)
+    A_cl = A.toarray() + B @ K
+    v = rng.standard_normal(poly.count(n, k))
+    expected = hjb_operator.apply_operator(v, A_cl, k)
+    got = ks.apply(v, A_cl, k, split)
+    np.testing.assert_allclose(got, expected, rtol=0, atol=1e-12 * np.abs(expected).max())
+
+
+def test_modal_solve_checked_through_the_split_catches_a_wrong_solve(monkeypatch):
+    """The backward error through the split is the operator's own: the modal solve with it
+    equals the LU solve, and a modal pass for the wrong closed loop is refused."""
+    monkeypatch.setattr(ks, "SPLIT_DENSITY", 1.0)
+    n, m, k = 10, 2, 3
+    rng = np.random.default_rng(5)
+    A = _stencil(n, -3.0)
+    B, K = rng.standard_normal((n, m)), -0.1 * rng.standard_normal((m, n))
+    A_cl = A.toarray() + B @ K
+    split = ks.SplitClosedLoop.of(A, B, K)
+    b = rng.standard_normal(poly.count(n, k))
+    v = ks.solve_modal(b, A_cl, k, split=split)
+    np.testing.assert_allclose(v, hjb_operator.solve_operator(b, A_cl, k, "lu"), rtol=0, atol=1e-12)
+    wrong = ks._modal_factors((3.0 * A_cl).tobytes(), n)  # each pass solves 3 L w = r
+    monkeypatch.setattr(ks, "_modal_factors", lambda key, n: wrong)
+    with pytest.raises(ks.ModalSolveError):
+        ks.solve_modal(b, A_cl, k, split=split)

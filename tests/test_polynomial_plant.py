@@ -124,6 +124,30 @@ def test_scalar_cubic_from_coefficients_equals_the_closed_form(sign):
         assert ctrl.feedback_terms[k][0, 0] == pytest.approx(float(u_exact.coeff(x, k)), abs=1e-12)
 
 
+def test_burgers_solves_are_checked_through_the_split_closed_loop_with_the_same_result(
+    monkeypatch,
+):
+    """At n = 64 the stencil is sparse enough: the modal solves' checks take ``A + B K``
+    apart (kronecker_solver.SplitClosedLoop), and the controller is the one the dense check
+    gives."""
+    from synth import kronecker_solver as ks
+
+    n = 64
+    plant = burgers(n)
+    Q, R = np.eye(n) / (n + 1), 0.1 * np.eye(2)
+    used = []
+    real = ks.SplitClosedLoop.transpose_times
+    monkeypatch.setattr(
+        ks.SplitClosedLoop, "transpose_times", lambda self, G: used.append(1) or real(self, G)
+    )
+    split = synthesize(plant, Q, R, 2)
+    assert used
+    monkeypatch.setattr(ks.SplitClosedLoop, "of", classmethod(lambda cls, A, B, K: None))
+    dense = synthesize(plant, Q, R, 2)
+    for k, c in dense.value_terms.items():
+        np.testing.assert_allclose(split.value_terms[k], c, rtol=0, atol=1e-12 * np.abs(c).max())
+
+
 def test_hjb_residual_vanishes_to_order_d_plus_2_at_n_64():
     n, d = 64, 2
     plant = burgers(n)

@@ -119,8 +119,14 @@ class SplitClosedLoop:
         return cls(A, np.asarray(B, dtype=float), np.asarray(K, dtype=float))
 
     def transpose_times(self, G: np.ndarray) -> np.ndarray:
-        """``(A + B K)' G`` for ``G (n, cols)``."""
-        return np.asarray(self.A.T @ G) + self.K.T @ (self.B.T @ G)
+        """``(A + B K)' G`` for ``G (n, cols)``: the sparse part added in column chunks (one
+        result array beside ``G``, not three)."""
+        out = self.K.T @ (self.B.T @ G)
+        At = self.A.T.tocsr()
+        step = max(1, CHUNK_ELEMENTS // max(1, G.shape[0]))
+        for lo in range(0, G.shape[1], step):
+            out[:, lo : lo + step] += At @ G[:, lo : lo + step]
+        return out
 
 
 def apply(v: np.ndarray, A: np.ndarray, k: int, split: SplitClosedLoop | None = None) -> np.ndarray:

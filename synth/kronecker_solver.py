@@ -89,8 +89,73 @@ def _scatter_add(index: np.ndarray, weights: np.ndarray, size: int) -> np.ndarra
 
 
 def _raise_sum(H: np.ndarray, n: int, d: int) -> np.ndarray:
-    """``Σ_j x_j h_j(x)`` for ``H (n, N_d)`` → degree ``d + 1``."""
+    """``Σ_j x_j h_j(x)`` for ``H (n, N_d)`` → degree ``d + 1`` (:func:`_raise_quadratic` at
+    ``d = 2``)."""
+    if d == 2 and H.ndim == 2 and H.dtype == float:
+        return _raise_quadratic(H, n)
     return _scatter_add(raise_table(n, d), H, poly.count(n, d + 1))
+
+
+# The colex ranks of degree 3: a sorted triple (a <= b <= c) has rank a + C(b+1, 2) + C(c+2, 3),
+# so the triples of largest index c are the run [C(c+2, 3), C(c+3, 3)), a packed symmetric
+# (c+1) x (c+1) matrix (the pair (a, b) at a + C(b+1, 2)); and a pair (a <= b) has rank
+# a + C(b+1, 2), so the pairs of largest index b are the run [C(b+1, 2), C(b+2, 2)).
+
+
+def _pair_unpack(n: int) -> np.ndarray:
+    """``U[x, y]`` = colex rank of the pair ``{x, y}`` (``n × n``): its top-left ``(c+1)²``
+    corner unpacks the run of triples of largest index ``c``."""
+    j = np.arange(n)
+    low, high = np.minimum.outer(j, j), np.maximum.outer(j, j)
+    return low + high * (high + 1) // 2
+
+
+def _gradient_cubic(c: np.ndarray, n: int, b0: int = 0, b1: int | None = None) -> np.ndarray:
+    """Columns ``[C(b0+1, 2), C(b1+1, 2))`` (the pairs of largest index ``b0 <= b < b1``) of
+    :func:`gradient` of cubic ``c`` without the ``n × N_2`` raise-table gather.
+
+    ``∂_i`` at the pair ``μ = (a <= b)`` reads the triple ``sort(i, a, b)``: for ``i > b`` the
+    triple ``(a, b, i)``, ranks ``C(i+2, 3) + rank(μ)``: one contiguous copy per row ``i``; for
+    ``i <= b`` the triple of largest index ``b``, entry ``[i, a]`` of its unpacked run: one
+    ``(b+1) × (b+1)`` block per ``b``, times ``1 + [i = a] + [i = b]`` (the exponent of
+    ``x_i`` in ``x^μ``, plus one). About ``n`` slice operations in all, each reading one
+    contiguous run, where the table gather reads ``n N_2`` scattered entries."""
+    b1 = n if b1 is None else b1
+    lo, hi = b0 * (b0 + 1) // 2, b1 * (b1 + 1) // 2
+    G = np.empty((n, hi - lo), dtype=c.dtype)
+    for i in range(b0 + 1, n):  # rows i > b: the pairs of largest index < i in the range
+        top = min(hi, i * (i + 1) // 2)
+        start = i * (i + 1) * (i + 2) // 6
+        G[i, : top - lo] = c[start + lo : start + top]
+    unpack = _pair_unpack(b1)
+    for b in range(b0, b1):
+        start = b * (b + 1) * (b + 2) // 6
+        block = c[start + unpack[: b + 1, : b + 1]]  # [i, a] = T[i, a, b], i, a <= b
+        diagonal = np.arange(b + 1)
+        block[diagonal, diagonal] *= 2.0  # i = a
+        block[b] *= 2.0  # i = b
+        block[b, b] *= 0.75  # i = a = b: 3, not 4
+        G[: b + 1, b * (b + 1) // 2 - lo : (b + 1) * (b + 2) // 2 - lo] = block
+    return G
+
+
+def _raise_quadratic(H: np.ndarray, n: int) -> np.ndarray:
+    """``Σ_j x_j h_j(x)`` for quadratic ``h`` (``H (n, N_2)``) → cubic: the adjoint of the
+    index map of :func:`_gradient_cubic` (without its factors), each run added at once."""
+    out = np.zeros(poly.count(n, 3))
+    for j in range(1, n):  # rows j > b: contiguous adds
+        start, width = j * (j + 1) * (j + 2) // 6, j * (j + 1) // 2
+        out[start : start + width] += H[j, :width]
+    rows, cols = np.tril_indices(n)  # the pairs (a <= y) in colex order, as (y, a)
+    for b in range(n):
+        start, col = b * (b + 1) * (b + 2) // 6, b * (b + 1) // 2
+        block = H[: b + 1, col : col + b + 1]  # [i, a] → the triple sort(i, a, b)
+        folded = block + block.T
+        diagonal = np.arange(b + 1)
+        folded[diagonal, diagonal] *= 0.5
+        size = (b + 1) * (b + 2) // 2
+        out[start : start + size] += folded[rows[:size], cols[:size]]
+    return out
 
 
 #: :meth:`SplitClosedLoop.of` keeps the split when the sparse part has at most this share of
@@ -123,7 +188,7 @@ class SplitClosedLoop:
         result array beside ``G``, not three)."""
         out = self.K.T @ (self.B.T @ G)
         At = self.A.T.tocsr()
-        step = max(1, CHUNK_ELEMENTS // max(1, G.shape[0]))
+        step = max(1, CHUNK_ELEMENTS // (16 * max(1, G.shape[0])))  # scipy copies the slice
         for lo in range(0, G.shape[1], step):
             out[:, lo : lo + step] += At @ G[:, lo : lo + step]
         return out
@@ -133,7 +198,7 @@ def apply(v: np.ndarray, A: np.ndarray, k: int, split: SplitClosedLoop | None = 
     """``L v = ∇v · A x`` on degree-``k`` ``v``: ``Σ_j x_j (A' ∇v)_j`` (matrix-free); ``A'
     ∇v`` through ``split`` when given (the same ``A`` as ``split.A + split.B split.K``)."""
     n = A.shape[0]
-    G = gradient(v, n, k)
+    G = _gradient_cubic(v, n) if k == 3 and v.dtype == float else gradient(v, n, k)
     return _raise_sum(A.T @ G if split is None else split.transpose_times(G), n, k - 1)
 
 
@@ -262,7 +327,8 @@ def _substitute_cubic(c: np.ndarray, M: np.ndarray) -> np.ndarray:
     partially transformed tensor: ``T'[a, b, c] = Σ T[i, j, l] M[i, a] M[j, b] M[l, c]``.
 
     1. ``Y = M' T₍₁₎`` (``n × n`` times ``n × N_2``), ``T₍₁₎[i, (j ≤ l)] = ∂_i p / (3 mult(j, l))``
-       read off the gradient: ``Y[b, j, l]`` has ``b`` transformed.
+       read off the gradient (:func:`_gradient_cubic`, in column chunks): ``Y[b, j, l]`` has
+       ``b`` transformed.
     2. For a group of ``b`` (:func:`_middle_groups`), each ``Y[b]`` unpacked to a full
        symmetric ``n × n`` matrix ``S_b``; ``M[:, :b1]' S_b`` gives ``T'[a, b, l]`` for the
        ``a <= b`` (and a few more),
@@ -278,17 +344,17 @@ def _substitute_cubic(c: np.ndarray, M: np.ndarray) -> np.ndarray:
     n = M.shape[0]
     dtype = np.result_type(c, M, float)
     c = np.asarray(c, dtype=np.result_type(c, float))
-    table, counts = raise_table(n, 2), poly.exponent_counts(n, 2)
-    pairs = poly.count(n, 2)
-    Y = np.empty((n, pairs), dtype=dtype)
-    step = max(1, CHUNK_ELEMENTS // n)
-    for lo in range(0, pairs, step):
-        hi = min(pairs, lo + step)
-        Y[:, lo:hi] = M.T @ (c[table[:, lo:hi]] * (counts[:, lo:hi] + 1))
+    Y = np.empty((n, poly.count(n, 2)), dtype=dtype)
+    b0 = 0
+    while b0 < n:  # the gradient's columns of the pairs of largest index in [b0, b1)
+        b1 = b0 + 1
+        while b1 < n and n * ((b1 + 1) * (b1 + 2) - b0 * (b0 + 1)) // 2 <= CHUNK_ELEMENTS:
+            b1 += 1
+        Y[:, b0 * (b0 + 1) // 2 : b1 * (b1 + 1) // 2] = M.T @ _gradient_cubic(c, n, b0, b1)
+        b0 = b1
     Y /= 3.0 * multinomials(n, 2)
     j = np.arange(n)
-    low, high = np.minimum.outer(j, j), np.maximum.outer(j, j)
-    unpack = low + high * (high + 1) // 2  # colex rank of the pair {j, l}
+    unpack = _pair_unpack(n)  # colex rank of the pair {j, l}
     tetra = j * (j + 1) * (j + 2) // 6  # C(c + 2, 3)
     out = np.empty(poly.count(n, 3), dtype=dtype)
     for b0, b1 in _middle_groups(n):

@@ -47,7 +47,7 @@ import scipy.sparse as sp
 
 from synth import polynomials as poly
 from synth.errors import SynthesisError
-from synth.polynomials import gradient, multinomials, raise_table
+from synth.polynomials import multinomials, raise_table
 
 __all__ = [
     "ModalSolveError",
@@ -86,6 +86,15 @@ def _scatter_add(index: np.ndarray, weights: np.ndarray, size: int) -> np.ndarra
         out.imag = np.bincount(index, weights=weights.imag, minlength=size)
         return out
     return np.bincount(index, weights=weights, minlength=size)
+
+
+def gradient(c: np.ndarray, n: int, k: int) -> np.ndarray:
+    """:func:`synth.polynomials.gradient`, by :func:`_gradient_cubic` for one cubic of
+    numbers."""
+    c = np.asarray(c)
+    if k == 3 and c.ndim == 1 and c.dtype.kind in "fc":
+        return _gradient_cubic(c, n)
+    return poly.gradient(c, n, k)
 
 
 def _raise_sum(H: np.ndarray, n: int, d: int) -> np.ndarray:
@@ -198,7 +207,7 @@ def apply(v: np.ndarray, A: np.ndarray, k: int, split: SplitClosedLoop | None = 
     """``L v = ∇v · A x`` on degree-``k`` ``v``: ``Σ_j x_j (A' ∇v)_j`` (matrix-free); ``A'
     ∇v`` through ``split`` when given (the same ``A`` as ``split.A + split.B split.K``)."""
     n = A.shape[0]
-    G = _gradient_cubic(v, n) if k == 3 and v.dtype == float else gradient(v, n, k)
+    G = gradient(v, n, k)
     return _raise_sum(A.T @ G if split is None else split.transpose_times(G), n, k - 1)
 
 

@@ -150,8 +150,13 @@ def raise_table(n: int, d: int) -> np.ndarray:
 
     Inserting ``i`` at position ``p`` (the number of entries of ``μ`` below ``i``) of the
     sorted multiset keeps the combinatorial-number terms before ``p`` and shifts those after
-    it by one place (module docstring of :mod:`synth.polynomials`): no sorting.
+    it by one place (module docstring of :mod:`synth.polynomials`): no sorting. At ``d = 2``
+    the table is a few runs of consecutive ranks (:func:`_raise_table_pairs`).
     """
+    if d == 2:
+        out = _raise_table_pairs(n)
+        out.setflags(write=False)
+        return out
     ms = multisets(n, d).astype(np.int64)
     N = ms.shape[0]
     binom = _binomials(n + d + 1, d + 1)
@@ -173,6 +178,25 @@ def raise_table(n: int, d: int) -> np.ndarray:
         at = base + p
         out[i] = np.take(prefix, at) + np.take(suffix, at) + binom[i + p, p + 1]
     out.setflags(write=False)
+    return out
+
+
+def _raise_table_pairs(n: int) -> np.ndarray:
+    """:func:`raise_table` at ``d = 2`` from the colex runs: the triple ``(a <= b <= c)`` has
+    rank ``a + C(b+1, 2) + C(c+2, 3)`` and the pair ``(a <= b)`` rank ``a + C(b+1, 2)``, so
+    row ``i`` at the pairs of largest index ``b < i`` is ``C(i+2, 3)`` plus their ranks, and
+    the rows ``i <= b`` at the pairs ``(a, b)`` are ``C(b+2, 3)`` plus the rank of ``{i, a}``:
+    ``2n`` slice assignments instead of ``n`` passes over ``N_2`` gathers."""
+    out = np.empty((n, count(n, 2)), dtype=_index_dtype(count(n, 3)))
+    j = np.arange(n, dtype=np.int64)
+    low, high = np.minimum.outer(j, j), np.maximum.outer(j, j)
+    pair = low + high * (high + 1) // 2  # rank of the pair {x, y}
+    for i in range(1, n):
+        width = i * (i + 1) // 2
+        out[i, :width] = i * (i + 1) * (i + 2) // 6 + np.arange(width)
+    for b in range(n):
+        col = b * (b + 1) // 2
+        out[: b + 1, col : col + b + 1] = b * (b + 1) * (b + 2) // 6 + pair[: b + 1, : b + 1]
     return out
 
 

@@ -9,7 +9,7 @@ from synth import kronecker_solver as ks
 from synth import polynomials as poly
 
 
-@pytest.mark.parametrize("n, d", [(1, 3), (3, 0), (4, 2), (6, 3), (5, 4)])
+@pytest.mark.parametrize("n, d", [(1, 3), (3, 0), (4, 2), (1, 2), (23, 2), (6, 3), (5, 4)])
 def test_raise_table_equals_sorted_product_ranks(n, d):
     expected = poly._product_table(n, 1, d).reshape(n, -1)
     np.testing.assert_array_equal(ks.raise_table(n, d), expected)

@@ -193,13 +193,15 @@ class SplitClosedLoop:
         return cls(A, np.asarray(B, dtype=float), np.asarray(K, dtype=float))
 
     def transpose_times(self, G: np.ndarray) -> np.ndarray:
-        """``(A + B K)' G`` for ``G (n, cols)``: the sparse part added in column chunks (one
-        result array beside ``G``, not three)."""
+        """``(A + B K)' G`` for ``G (n, cols)``: the low-rank product, then each row ``j`` of
+        the sparse part added as the combination of the few rows of ``G`` that column ``j``
+        of ``A`` touches (one result array beside ``G``; no copies of column slices)."""
         out = self.K.T @ (self.B.T @ G)
         At = self.A.T.tocsr()
-        step = max(1, CHUNK_ELEMENTS // (16 * max(1, G.shape[0])))  # scipy copies the slice
-        for lo in range(0, G.shape[1], step):
-            out[:, lo : lo + step] += At @ G[:, lo : lo + step]
+        for j in range(At.shape[0]):
+            lo, hi = At.indptr[j], At.indptr[j + 1]
+            if hi > lo:
+                out[j] += At.data[lo:hi] @ G[At.indices[lo:hi]]
         return out
 
 

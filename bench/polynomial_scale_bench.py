@@ -92,7 +92,7 @@ def _random_plant_data(path: str) -> dict:
             lambda d=d: synthesize(sym, np.eye(n), np.eye(m), d, solver="schur", validity=False),
             TODAY_REPEATS,
         )
-        results[d] = times
+        results[d] = (times, list(CPU_TIMES))  # CPU_TIMES is reset by the next _timed
         for k, c in ctrl.value_terms.items():
             arrays[f"d{d}_value{k}"] = c
         for k, c in ctrl.feedback_terms.items():
@@ -119,8 +119,9 @@ def _timed(fn, repeats: int | None = None) -> tuple[object, list[float]]:
     return out, times
 
 
-def _row(name: str, n: int, d: int, times: list[float], load0: float, **extra) -> dict:
+def _row(name: str, n: int, d: int, times: list[float], load0: float, cpu=None, **extra) -> dict:
     total, largest = _unknowns(n, d)
+    cpu = CPU_TIMES if cpu is None else cpu
     return {
         "case": name,
         "n": n,
@@ -130,7 +131,7 @@ def _row(name: str, n: int, d: int, times: list[float], load0: float, **extra) -
         "first": times[0],
         "median": statistics.median(times),
         "runs": len(times),
-        "cpu": statistics.median(CPU_TIMES) if CPU_TIMES else float("nan"),
+        "cpu": statistics.median(cpu) if cpu else float("nan"),
         "peak_gb": resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1e6,
         "load": (load0, os.getloadavg()[0]),
         "threads": os.environ.get("OPENBLAS_NUM_THREADS", "default"),
@@ -241,8 +242,8 @@ def _run_case(name: str, data: str) -> list[dict]:
     if name == "random32_today":
         info = _random_plant_data(data)
         return [
-            _row(f"random32_d{d}_today", 32, d, t, load0, build=info["build"])
-            for d, t in info["times"].items()
+            _row(f"random32_d{d}_today", 32, d, t, load0, cpu, build=info["build"])
+            for d, (t, cpu) in info["times"].items()
         ]
     d = int(name[-1])
     arrays = np.load(data)

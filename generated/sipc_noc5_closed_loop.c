@@ -1297,6 +1297,11 @@ static inline double moving_force(const loop_t *s, const int *mode, int i, const
  * x to b. 0 if singular. */
 static int solve_small(double A[NKA][NKA], double *b, int n)
 {
+    if (n == 1) { /* one held contact: the same division, without the elimination's loops */
+        if (A[0][0] == 0.0) return 0;
+        b[0] /= A[0][0];
+        return 1;
+    }
     for (int k = 0; k < n; ++k) {
         int p = k;
         for (int i = k + 1; i < n; ++i)
@@ -1425,16 +1430,27 @@ static void closed_loop(loop_t *s, const int *mode, double d, const double *y, d
     evaluate(s, mode, d, y, dy, u_out, F_out);
 }
 
+/* loop_forces with a held contact: a whole evaluation (kept out of line, so that the common
+ * case inlines into the output rows). */
+#if defined(__GNUC__)
+__attribute__((noinline))
+#endif
+static void held_loop_forces(const loop_t *s, const int *mode, double d, const double *y,
+                             double *u, double *F)
+{
+    double dy[NY];
+    evaluate(s, mode, d, y, dy, u, F);
+}
+
 /* Command and contact forces at y for an output row, without the plant dynamics unless a
  * held contact needs them for its force. */
 static void loop_forces(const loop_t *s, const int *mode, double d, const double *y, double *u,
                         double *F)
 {
     double uf[NU + NKA], zdot;
-    for (int i = 0; i < NK; ++i)
+    for (int i = 0; s->n_holding && i < NK; ++i)
         if (held(s, mode, i, y)) {
-            double dy[NY];
-            evaluate(s, mode, d, y, dy, u, F);
+            held_loop_forces(s, mode, d, y, u, F);
             return;
         }
     input_forces(s, d, y, uf, u, NULL);
@@ -2239,7 +2255,7 @@ static void write_row(const loop_t *s, output_t *o, const int *mode, double d, d
                       const double *y)
 {
     if (o->n < o->max) {
-        double u[NU] = {0.0}, F[NKA] = {0.0};
+        double u[NU], F[NKA] = {0.0};
         if (o->u || o->F) loop_forces(s, mode, d, y, u, F);
         if (o->t) o->t[o->n] = t;
         if (o->x) memcpy(o->x + NY * o->n, y, sizeof(double) * NY);
@@ -2407,11 +2423,13 @@ static int integrate(loop_t *s, double t_stop, output_t *o)
         }
         const double err = method->step(s, mode, d, t, s->y, s->k1, h, y1, k7, &q);
         if (method->adaptive) {
-            /* err^a as exp(a log err): one log and one exp a step instead of two pows. */
+            /* err^a as exp(a log err): one log and one exp a step instead of two pows (the exp of
+             * err^exponent only where it is used: a rejection, or a method without beta). */
             const double log_err = log(err);
-            const double fac11 = exp(method->exponent * log_err);
             if (!(err <= 1.0)) {
-                const double shrink = (err == err) ? smaller(method->fac_max, fac11 / 0.9) : 10.0;
+                const double shrink =
+                    (err == err) ? smaller(method->fac_max, exp(method->exponent * log_err) / 0.9)
+                                 : 10.0;
                 s->h = h / shrink;
                 s->n_rejected++;
                 s->rejected_last = 1;
@@ -2420,7 +2438,7 @@ static int integrate(loop_t *s, double t_stop, output_t *o)
             }
             double fac = method->beta > 0.0
                              ? exp(method->exponent * log_err - method->beta * s->log_err_old)
-                             : fac11;
+                             : exp(method->exponent * log_err);
             fac = larger(method->fac_min, smaller(method->fac_max, fac / 0.9));
             double h_new = smaller(h / fac, s->h_max);
             if (s->rejected_last) h_new = smaller(h_new, h);

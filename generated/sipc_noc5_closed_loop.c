@@ -46,6 +46,15 @@
 
 typedef sipc_noc5_closed_loop_t loop_t;
 
+/* Inlining hints where the compiler's own choice costs instructions per right-hand side. */
+#if defined(__GNUC__)
+#define ALWAYS_INLINE inline __attribute__((always_inline))
+#define NOINLINE __attribute__((noinline))
+#else
+#define ALWAYS_INLINE inline
+#define NOINLINE
+#endif
+
 /* max and min of the step control and error norms: fmax and fmin without their NaN rules, so
  * the compiler emits one instruction instead of a libm call (a NaN error norm is rejected
  * either way). */
@@ -1274,7 +1283,7 @@ static void input_forces(const loop_t *s, double d, const double *y, double *uf,
             if (uf[j] < -s->saturation) uf[j] = -s->saturation;
         }
     if (u_out) memcpy(u_out, uf, sizeof(double) * NU);
-    uf[s->disturbance_input] += d;
+    uf[NU == 1 ? 0 : s->disturbance_input] += d; /* one input: the index known here */
 }
 
 /* Does contact i's force hold it (a stuck sticking contact, a Karnopp contact in its band)? */
@@ -1394,8 +1403,9 @@ static void holding_forces(const loop_t *s, const double *y, double *uf, const i
 
 /* The closed loop's right-hand side ydot at y in the contacts' modes under disturbance d:
  * the command and the contact forces to u_out and F_out (may be NULL). Not counted. */
-static void evaluate(const loop_t *s, const int *mode, double d, const double *y, double *dy,
-                     double *u_out, double *F_out)
+static ALWAYS_INLINE void right_hand_side(const loop_t *s, const int *mode, double d,
+                                          const double *y, double *dy, double *u_out,
+                                          double *F_out)
 {
     double uf[NU + NKA], zdot[NKA], command[NU];
     int idx[NKA], n_held = 0;
@@ -1422,20 +1432,24 @@ static void evaluate(const loop_t *s, const int *mode, double d, const double *y
     if (F_out) memcpy(F_out, F, sizeof(double) * NK);
 }
 
-/* evaluate, counted as a right-hand side of the integration. */
+/* right_hand_side, out of line: the evaluations outside the integrators' stages. */
+static NOINLINE void evaluate(const loop_t *s, const int *mode, double d, const double *y,
+                              double *dy, double *u_out, double *F_out)
+{
+    right_hand_side(s, mode, d, y, dy, u_out, F_out);
+}
+
+/* right_hand_side, counted as one of the integration (inlined: the integrators' stages). */
 static void closed_loop(loop_t *s, const int *mode, double d, const double *y, double *dy,
                         double *u_out, double *F_out)
 {
     s->n_rhs++;
-    evaluate(s, mode, d, y, dy, u_out, F_out);
+    right_hand_side(s, mode, d, y, dy, u_out, F_out);
 }
 
 /* loop_forces with a held contact: a whole evaluation (kept out of line, so that the common
  * case inlines into the output rows). */
-#if defined(__GNUC__)
-__attribute__((noinline))
-#endif
-static void held_loop_forces(const loop_t *s, const int *mode, double d, const double *y,
+static NOINLINE void held_loop_forces(const loop_t *s, const int *mode, double d, const double *y,
                              double *u, double *F)
 {
     double dy[NY];

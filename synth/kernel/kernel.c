@@ -164,16 +164,14 @@ static int solve_small(double A[NKA][NKA], double *b, int n)
 static void holding_forces(const loop_t *s, const double *y, double *uf, const int *idx, int n,
                            double *dy)
 {
-    double f0[NX], C[NX * NKA], B[NKA][NKA], F[NKA];
+    double f0[NX], C[NX * NKA], B[NKA][NKA], A[NKA][NKA], F[NKA];
     double *force = uf + NU;
     plant_columns(y, uf, s->p, f0, C);
-    for (int a = 0; a < n; ++a) {
+    for (int a = 0; a < n; ++a) { /* B, and A the copy solve_small works on */
         const int iv = kernel_contacts[idx[a]].velocity;
-        for (int b = 0; b < n; ++b) B[a][b] = C[iv * NK + idx[b]];
+        for (int b = 0; b < n; ++b) A[a][b] = B[a][b] = C[iv * NK + idx[b]];
         F[a] = -f0[iv];
     }
-    double A[NKA][NKA];
-    memcpy(A, B, sizeof A);
     if (!solve_small(A, F, n))
         for (int a = 0; a < n; ++a) F[a] = NAN;
     int clipped = 0, stuck = 0;

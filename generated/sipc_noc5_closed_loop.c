@@ -2267,7 +2267,7 @@ static void write_row(const loop_t *s, output_t *o, const int *mode, double d, d
                       const double *y)
 {
     if (o->n < o->max) {
-        double u[NU], F[NKA] = {0.0};
+        double u[NU] = {0.0}, F[NKA] = {0.0};
         if (o->u || o->F) loop_forces(s, mode, d, y, u, F);
         if (o->t) o->t[o->n] = t;
         if (o->x) memcpy(o->x + NY * o->n, y, sizeof(double) * NY);

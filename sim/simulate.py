@@ -271,17 +271,15 @@ def _friction_model(contact, friction, overrides, smoothing_width):
 
     if isinstance(friction, str):
         known = parameter_names(friction)
-        defaults = {k: v for k, v in contact.parameters.items() if k in known}
-        missing = [
-            p for p in physical_parameter_names(friction) if p not in {**defaults, **overrides}
-        ]
+        given = {**{k: v for k, v in contact.parameters.items() if k in known}, **overrides}
+        missing = [p for p in physical_parameter_names(friction) if p not in given]
         if missing:
             raise ValueError(
                 f"friction at contact {contact.name}: model {friction.strip().lower()!r} needs "
                 f"{', '.join(missing)}, which the contact does not declare: give them "
                 f"(e.g. --friction-param {contact.name}.{missing[0]}=VALUE)"
             )
-        model = resolve_friction(friction, {**defaults, **overrides})
+        model = resolve_friction(friction, given)
     else:
         model = resolve_friction(friction, overrides)
     if smoothing_width is not None:

@@ -153,20 +153,24 @@ def column_extremes(x: np.ndarray, y: np.ndarray) -> np.ndarray:
     return keep
 
 
+def _quantised_data(transform, xy: np.ndarray, reduce: bool) -> np.ndarray:
+    """Data points ``xy`` moved to their :func:`pixel_path` under ``transform`` and mapped
+    back: that lands within 1e-12 px of the cell centres, far from Agg's 1/256-px rounding."""
+    device = transform.transform(xy)
+    x, y = pixel_path(device[:, 0], device[:, 1], reduce=reduce)
+    with np.errstate(all="ignore"):
+        return transform.inverted().transform(np.column_stack([x, y]))
+
+
 def _quantise_line(line, reduce: bool) -> None:
-    """Set ``line``'s data to its :func:`pixel_path` (``reduce`` for a plain line: no markers,
-    no steps), mapped back through its transform: that lands within 1e-12 px of the cell
-    centres, far from Agg's 1/256-px rounding."""
+    """Set ``line``'s data to its :func:`_quantised_data` (``reduce`` for a plain line: no
+    markers, no steps)."""
     xy = line.get_xydata()
     if len(xy) == 0:
         return
-    transform = line.get_transform()
-    device = transform.transform(xy)
     plain = line.get_marker() in (None, "", " ", "None", "none")
     plain = plain and line.get_drawstyle() == "default"
-    x, y = pixel_path(device[:, 0], device[:, 1], reduce=reduce and plain)
-    with np.errstate(all="ignore"):
-        data = transform.inverted().transform(np.column_stack([x, y]))
+    data = _quantised_data(line.get_transform(), xy, reduce and plain)
     line.set_data(data[:, 0], data[:, 1])
 
 
@@ -232,11 +236,7 @@ def _figure_class():
             default = best and legend._loc_used_default
             try:
                 for c, offsets in scattered:
-                    transform = c.get_offset_transform()
-                    device = transform.transform(offsets)
-                    q = pixel_path(device[:, 0], device[:, 1], reduce=False)
-                    with np.errstate(all="ignore"):
-                        c.set_offsets(transform.inverted().transform(np.column_stack(q)))
+                    c.set_offsets(_quantised_data(c.get_offset_transform(), offsets, False))
                 # a legend at "best" is placed from every (quantised) vertex, as matplotlib
                 # places it from every vertex it is given; only then are the lines cut
                 if best:

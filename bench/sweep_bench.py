@@ -29,10 +29,8 @@ CONFIG = {
     "parameters": {
         "controller": {"choice": ["lqr", "noc3", "noc5"]},
         "friction": {"choice": ["lugre", "classic"]},
-        "cart_mass_scale": {"uniform": [0.8, 1.2]},
-        "pendulum_mass_scale": {"uniform": [0.9, 1.1]},
-        "theta0": {"uniform": [-0.5, 0.5]},
-        "thetadot0": {"uniform": [-0.5, 0.5]},
+        "scale": {"M1": {"uniform": [0.8, 1.2]}, "M2": {"uniform": [0.9, 1.1]}},
+        "x0": {"theta": {"uniform": [-0.5, 0.5]}, "thetadot": {"uniform": [-0.5, 0.5]}},
         "Fc": {"uniform": [0.35, 0.5]},
         "sigma0": {"loguniform": [60.0, 240.0]},
     },

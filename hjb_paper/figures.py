@@ -26,7 +26,6 @@ __all__ = ["RESULTS", "render_figure", "run_scenario", "write_figures"]
 #: Name of the metrics file written beside the PNGs.
 RESULTS = "results.json"
 
-_STATE_COLUMNS = {"X": 0, "theta": 1, "Xdot": 2, "thetadot": 3}
 _YLABELS = {
     "X": "X (m)",
     "theta": "θ (rad)",
@@ -41,18 +40,23 @@ _YLABELS = {
 
 
 def _signal(result, panel: str) -> np.ndarray:
+    """The samples of a panel (:data:`hjb_paper.scenarios.PANELS`): a state by its name, the
+    input ``u``, the friction force, or a running error energy of the paper's
+    (:data:`hjb_paper.names.ENERGY_PANELS`, over the states it names)."""
+    from hjb_paper.names import ENERGY_PANELS
     from sim import metrics
 
-    if panel in _STATE_COLUMNS:
-        return result.x[:, _STATE_COLUMNS[panel]]
+    if panel in result.state_names:
+        return result.state(panel)
     if panel == "u":
         return result.u[:, 0]
     if panel == "friction":
         return result.friction[:, 0]
     if result.t.size < 2:
         return np.zeros(result.t.size)
-    which = {"cart_error_energy": "cart", "pendulum_error_energy": "pendulum"}
-    return metrics.cumulative_error_energy(result.t, result.x, which.get(panel, "total"))
+    return metrics.cumulative_error_energy(
+        result.t, result.x, ENERGY_PANELS[panel], names=result.state_names
+    )
 
 
 def _labels(runs) -> list[str]:
@@ -110,8 +114,8 @@ def _draw(fig, axes, scenario, figure, runs, results) -> None:
     subtitle = (
         f"x0 = {list(scenario.x0)}, Q = diag({q}), R = {scenario.r:g}, design {scenario.design}"
     )
-    if scenario.cart_mass_scale != 1.0 or scenario.pendulum_mass_scale != 1.0:
-        subtitle += f"\nM1 x {scenario.cart_mass_scale:g}, M2 x {scenario.pendulum_mass_scale:g}"
+    if scenario.scaled:
+        subtitle += "\n" + scenario.scales_text()
     if scenario.disturbance:
         subtitle += f", disturbance {scenario.disturbance}"
     head = f"{figure.paper}: {scenario.title}" if figure.paper else scenario.title
@@ -132,6 +136,7 @@ def run_scenario(scenario, progress: Progress | None = None) -> dict:
 
 
 def _record(scenario, runs, results) -> dict:
+    from hjb_paper.names import paper_metrics
     from hjb_paper.scenarios import FOLDER
     from hjb_paper.weight_sweep import classify
 
@@ -159,7 +164,7 @@ def _record(scenario, runs, results) -> dict:
             "status": res.status,
             "fall_time": res.fall_time,
             "outcome": outcome.__dict__,
-            "metrics": res.metrics,
+            "metrics": paper_metrics(res.metrics),
             "engine": res.config.get("solver", {}).get("engine"),
             "solver": res.config.get("solver"),
             "controller_config": {

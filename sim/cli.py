@@ -10,8 +10,8 @@
 Any plant ``synth`` wrote: ``--x0`` takes its n states, ``--friction CONTACT=MODEL`` and
 ``--friction-param CONTACT.NAME=VALUE`` name its contacts (for a plant with one contact
 ``CONTACT=`` and ``CONTACT.`` may be left out), ``--param`` / ``--parameter-scale NAME=VALUE``
-its parameters. ``--cart-mass-scale`` and ``--pendulum-mass-scale`` are the SIPC's
-``--parameter-scale M1=`` and ``M2=``.
+its parameters (the SIPC's cart mass ``--parameter-scale M1=1.2``). Options of the SIPC's that
+were removed (:data:`RENAMED_OPTIONS`) get one line naming what to write instead.
 
 writes into ``DIR``: ``trajectory.csv``, ``trajectory.npz``, ``metrics.json``,
 ``trajectory.png`` and ``config.json`` (the resolved configuration with versions and artefact
@@ -34,13 +34,21 @@ from sim.args import (
     number,
     numbers,
 )
-from sim.defaults import PAPER_X0_TEXT
 from synth._version import __version__
 
-__all__ = ["PLUGIN_GROUP", "UsageError", "find_plugins", "main"]
+__all__ = ["PLUGIN_GROUP", "RENAMED_OPTIONS", "UsageError", "find_plugins", "main"]
 
 #: Entry point group of the packages that add ``sim`` subcommands (the paper's, hjb_paper).
 PLUGIN_GROUP = "sim.commands"
+#: Options that were removed (they named the SIPC's bodies and states, not the plant's), and
+#: what to write instead: given one, ``sim`` says so in one line (exit 2). Never read as the
+#: new ones.
+RENAMED_OPTIONS = {
+    "--cart-mass-scale": "--parameter-scale M1=VALUE",
+    "--pendulum-mass-scale": "--parameter-scale M2=VALUE",
+    "--theta-range": "--range theta=LOW,HIGH",
+    "--thetadot-range": "--range thetadot=LOW,HIGH",
+}
 
 
 def _assignments(items: list[str], option: str, positive: bool = False) -> dict:
@@ -90,7 +98,7 @@ def _parser(extra=()) -> argparse.ArgumentParser:
     )
     run.add_argument(
         "--x0",
-        help=f"initial state, the plant's n states (its initial_state; SIPC {PAPER_X0_TEXT})",
+        help="initial state, the plant's n states (default: its initial_state)",
     )
     run.add_argument("--t-final", default="30", help="end time in s (30)")
     run.add_argument("--q", help="diagonal of Q, n numbers (generated set: 1,1,1,1)")
@@ -111,8 +119,6 @@ def _parser(extra=()) -> argparse.ArgumentParser:
         metavar="NAME=VALUE",
         help="true / design value of a plant parameter (M1=1.2); repeatable",
     )
-    run.add_argument("--cart-mass-scale", help="SIPC: --parameter-scale M1=VALUE")
-    run.add_argument("--pendulum-mass-scale", help="SIPC: --parameter-scale M2=VALUE")
     run.add_argument("--disturbance", help="pulse:START:END:AMPLITUDE, '+' joins several")
     run.add_argument("--disturbance-input", help="input the disturbance adds to (the first)")
     run.add_argument("--saturation", help="actuator limit, one for all inputs or one each")
@@ -154,13 +160,6 @@ def _parser(extra=()) -> argparse.ArgumentParser:
 
 def _options(args) -> dict:
     scales = _assignments(args.parameter_scale, "--parameter-scale", positive=True)
-    for option, key in (("cart_mass_scale", "M1"), ("pendulum_mass_scale", "M2")):
-        text = getattr(args, option)
-        if text is not None:
-            flag = "--" + option.replace("_", "-")
-            if key in scales:
-                raise UsageError(f"{flag} and --parameter-scale {key}= both given")
-            scales[key] = number(text, flag, positive=True)
     opts = {
         "t_final": number(args.t_final, "--t-final", positive=True),
         "delay": args.delay,
@@ -229,6 +228,17 @@ def _is_bad_input(exc: BaseException) -> bool:
     return False
 
 
+def _refuse_renamed(argv: list[str]) -> None:
+    """One :class:`UsageError` naming the replacement of the first removed option in ``argv``
+    (:data:`RENAMED_OPTIONS`; ``--flag VALUE`` or ``--flag=VALUE``)."""
+    for arg in argv:
+        if arg == "--":
+            return
+        flag = arg.partition("=")[0]
+        if flag in RENAMED_OPTIONS:
+            raise UsageError(f"{flag} was removed: write {RENAMED_OPTIONS[flag]}")
+
+
 def _dispatch(args, extra=()) -> int:
     if args.command is None:
         raise UsageError("no command given (try 'sim run --help')")
@@ -259,6 +269,7 @@ def main(argv: list[str] | None = None, plugins=None) -> int:
     """
     argv = join_negative_values(sys.argv[1:] if argv is None else list(argv))
     try:
+        _refuse_renamed(argv)
         extra = find_plugins(plugins or ())
         return _dispatch(_parser(extra).parse_args(argv), extra)
     except KeyboardInterrupt:

@@ -2,8 +2,9 @@
 
 Every function is pure and takes the samples as given: times ``t`` (non-decreasing; uniform or
 not; a repeated instant, as :mod:`sim.stick_slip` writes at mode switches, is allowed) and
-states ``x`` of shape ``(N, n)``, one row per time, in the order ``[X, theta, Xdot, thetadot]``.
-The reference is the upright origin, so the error signal of the paper is the state itself.
+states ``x`` of shape ``(N, n)``, one row per time, in the plant's state order. The reference is
+the origin, so the error signal is the state itself (for the SIPC, the upright pendulum of the
+paper).
 
 Integrals use the trapezoid rule on the given samples. Spectra and autocorrelations need a
 uniform grid: a non-uniform ``t`` (relative spread of the steps above ``1e-6``) is first
@@ -12,7 +13,9 @@ resampled by linear interpolation onto ``N`` equally spaced instants spanning th
 
 Definitions (constants below are the defaults):
 
-- Error energy, section 3C ("energy of error signal"): ``int (X^2 + theta^2) dt``.
+- Error energy ("energy of error signal", the paper's section 3C): ``int sum_i x_i^2 dt`` over
+  the chosen states, by default the configuration coordinates (the first half of a mechanical
+  state ``[q, qdot]``: the SIPC's ``int (X^2 + theta^2) dt``).
 - Settling time: the time after which the piecewise-linear interpolant of the samples stays
   inside the band ``|y| <= max(tolerance, relative * max|y|)`` up to the end of the record;
   ``t[0]`` if it never leaves the band, ``inf`` if the last sample is outside it (or any sample
@@ -36,7 +39,7 @@ __all__ = [
     "SUSTAIN_RTOL",
     "LimitCycle",
     "SpectralPeaks",
-    "cart_error_energy",
+    "configuration",
     "control_energy",
     "cumulative_error_energy",
     "cumulative_signal_energy",
@@ -44,16 +47,15 @@ __all__ = [
     "error_energy",
     "limit_cycle",
     "max_abs_u",
-    "pendulum_error_energy",
     "settling_time",
     "signal_energy",
     "spectral_peaks",
     "summary",
 ]
 
-#: Absolute settling band (m for X, rad for theta).
+#: Absolute settling band (in the signal's units: m, rad, ...).
 SETTLING_TOLERANCE = 1e-3
-#: Smallest half peak-to-peak of X (m) counted as an oscillation.
+#: Smallest half peak-to-peak (in the signal's units) counted as an oscillation.
 AMPLITUDE_FLOOR = 1e-6
 #: Largest relative change of peak-to-peak (and of the mean, relative to peak-to-peak)
 #: between the last two windows for an oscillation to count as sustained.
@@ -62,7 +64,6 @@ SUSTAIN_RTOL = 0.02
 PEAK_FLOOR = 1e-3
 
 _UNIFORM_RTOL = 1e-6
-_ERROR_COLUMNS = {"total": (0, 1), "cart": (0,), "pendulum": (1,)}
 
 
 # ----------------------------------------------------------------------------- input checks
@@ -92,12 +93,44 @@ def _signal(t: np.ndarray, y, name: str = "y") -> np.ndarray:
 
 def _states(t: np.ndarray, x) -> np.ndarray:
     x = np.asarray(x, dtype=float)
-    if x.ndim != 2 or x.shape[0] != t.size or x.shape[1] < 2:
-        raise ValueError(
-            f"x must have shape ({t.size}, n >= 2), one row per time "
-            f"[X, theta, Xdot, thetadot], got {x.shape}"
-        )
+    if x.ndim != 2 or x.shape[0] != t.size or x.shape[1] < 1:
+        raise ValueError(f"x must have shape ({t.size}, n), one row per time, got {x.shape}")
     return x
+
+
+def configuration(n: int) -> list[int]:
+    """Default error signal of an ``n``-state plant: the first half of the states (at least
+    one), the positions ``q`` of a mechanical state ``[q, qdot]`` (the SIPC's ``X, theta``).
+    A caller that knows the plant's coordinates (:func:`sim.simulate.kinematic_rows`) passes
+    them instead."""
+    return list(range(max(1, n // 2)))
+
+
+def _columns(x: np.ndarray, states, names) -> list[int]:
+    """Column indices of ``states`` (indices, or names of ``names``); default
+    :func:`configuration`."""
+    n = x.shape[1]
+    if states is None:
+        return configuration(n)
+    if isinstance(states, str | int):
+        states = (states,)
+    names = None if names is None else tuple(names)
+    if names is not None and len(names) != n:
+        raise ValueError(f"{len(names)} state names for x with {n} columns")
+    out = []
+    for s in states:
+        if isinstance(s, str):
+            if names is None or s not in names:
+                known = ", ".join(names) if names else "none: pass names="
+                raise ValueError(f"unknown state {s!r} (states: {known})")
+            out.append(names.index(s))
+        elif isinstance(s, int | np.integer) and not isinstance(s, bool) and 0 <= s < n:
+            out.append(int(s))
+        else:
+            raise ValueError(f"state index {s!r} outside 0..{n - 1}")
+    if not out:
+        raise ValueError("states must name at least one state")
+    return out
 
 
 # ----------------------------------------------------------------------------- energies
@@ -124,33 +157,24 @@ def cumulative_signal_energy(t, y) -> np.ndarray:
     return _cumtrapz(t, y * y)
 
 
-def cumulative_error_energy(t, x, signal: str = "total") -> np.ndarray:
-    """Running error energy of figs. 5b/6b: ``int_{t_0}^{t_k} e^2 dt`` at every sample.
+def cumulative_error_energy(t, x, states=None, *, names=None) -> np.ndarray:
+    """Running error energy ``int_{t_0}^{t_k} sum_i x_i^2 dt`` at every sample (trapezoid rule).
 
-    ``signal`` selects ``e^2``: ``"total"`` ``X^2 + theta^2``, ``"cart"`` ``X^2``,
-    ``"pendulum"`` ``theta^2``.
+    ``states``: the states ``i`` of the error signal, as column indices or, with ``names``
+    (the plant's state names, one per column), by name; one index or name, or several. Default
+    :func:`configuration`. The paper's figs. 5b/6b are ``states=("X",)`` and
+    ``states=("theta",)`` of the SIPC, its section 3C ``("X", "theta")``.
     """
-    if signal not in _ERROR_COLUMNS:
-        raise ValueError(f"signal must be one of {sorted(_ERROR_COLUMNS)}, got {signal!r}")
     t = _times(t)
     x = _states(t, x)
-    cols = x[:, list(_ERROR_COLUMNS[signal])]
+    cols = x[:, _columns(x, states, names)]
     return _cumtrapz(t, np.sum(cols * cols, axis=1))
 
 
-def error_energy(t, x) -> float:
-    """Energy of the error signal, section 3C: ``int (X^2 + theta^2) dt`` (trapezoid rule)."""
-    return float(cumulative_error_energy(t, x, "total")[-1])
-
-
-def cart_error_energy(t, x) -> float:
-    """Cart error energy ``int X^2 dt`` (trapezoid rule)."""
-    return float(cumulative_error_energy(t, x, "cart")[-1])
-
-
-def pendulum_error_energy(t, x) -> float:
-    """Pendulum error energy ``int theta^2 dt`` (trapezoid rule)."""
-    return float(cumulative_error_energy(t, x, "pendulum")[-1])
+def error_energy(t, x, states=None, *, names=None) -> float:
+    """Energy of the error signal ``int sum_i x_i^2 dt`` (trapezoid rule); ``states`` and
+    ``names`` as in :func:`cumulative_error_energy`."""
+    return float(cumulative_error_energy(t, x, states, names=names)[-1])
 
 
 def control_energy(t, u) -> float:
@@ -365,12 +389,13 @@ def dominant_frequencies(t, y, count: int = 4, **options) -> tuple[float, ...]:
 
 @dataclass(frozen=True)
 class LimitCycle:
-    """Verdict of :func:`limit_cycle` on the cart position after the transient.
+    """Verdict of :func:`limit_cycle` on one coordinate (the SIPC's cart position X) after the
+    transient.
 
     Attributes
     ----------
     present : a sustained periodic oscillation above the amplitude floor.
-    amplitude : half peak-to-peak of X over the analysed part (m), whatever the verdict.
+    amplitude : half peak-to-peak of the signal over the analysed part, whatever the verdict.
     period : period (s) of the oscillation if one was measured (also for a decaying one),
         else nan.
     frequencies : dominant spectral peaks (Hz), strongest first; () if below the floor.
@@ -474,27 +499,27 @@ def _period(t: np.ndarray, y: np.ndarray, p_acf: float, hysteresis: float):
 
 def limit_cycle(
     t,
-    X,
+    y,
     transient: float | None = None,
     *,
     amplitude_floor: float = AMPLITUDE_FLOOR,
     rtol: float = SUSTAIN_RTOL,
 ) -> LimitCycle:
-    """Detect a sustained periodic oscillation of the cart position ``X`` after transients.
+    """Detect a sustained periodic oscillation of a coordinate ``y`` after transients.
 
     Parameters
     ----------
     t : (N,) non-decreasing times (uniform or not).
-    X : (N,) cart position (m).
+    y : (N,) the coordinate (the SIPC's cart position X, m).
     transient : duration (s) from ``t[0]`` that is discarded; default half the record.
-    amplitude_floor : smallest half peak-to-peak (m) counted as an oscillation.
+    amplitude_floor : smallest half peak-to-peak (units of ``y``) counted as an oscillation.
     rtol : tolerance of the "sustained" test.
 
     Notes
     -----
     On the part after the transient (mean ``m``):
 
-    1. ``amplitude = (max X - min X) / 2`` of the samples (a sine sampled at ``dt`` reads low
+    1. ``amplitude = (max y - min y) / 2`` of the samples (a sine sampled at ``dt`` reads low
        by at most ``A (1 - cos(pi f dt))``).
     2. Period ``P``: the autocorrelation's first peak (within 0.9 of its highest) gives a
        coarse ``P`` and the number of upward crossings of ``m`` per period (with hysteresis of
@@ -503,22 +528,22 @@ def limit_cycle(
     3. ``present`` if and only if: amplitude > ``amplitude_floor``; ``P`` was found; the last
        two adjacent windows of ``k >= 1`` whole periods each (largest ``k`` that fits) have
        peak-to-peak values within ``rtol`` of each other and means within ``rtol`` times the
-       peak-to-peak (so a decaying, growing or drifting oscillation, or a cart at rest at any
-       ``X``, is not a limit cycle); and the strongest spectral peak is within one resolution
+       peak-to-peak (so a decaying, growing or drifting oscillation, or a coordinate at rest at
+       any ``y``, is not a limit cycle); and the strongest spectral peak is within one resolution
        bin of a harmonic ``n / P``.
 
     A decay slower than ``rtol`` per ``k`` periods cannot be told from a limit cycle on this
     record; lengthen the run.
     """
     t = _times(t)
-    X = _signal(t, X, "X")
+    y = _signal(t, y, "y")
     duration = t[-1] - t[0]
     transient = 0.5 * duration if transient is None else float(transient)
     if not 0 <= transient < duration:
         raise ValueError(f"transient must be in [0, {duration}) s, got {transient}")
     start = t[0] + transient
     keep = t >= start
-    ts, xs = t[keep], X[keep]
+    ts, xs = t[keep], y[keep]
 
     def verdict(present, amplitude, period, freqs, df, notes):
         return LimitCycle(bool(present), amplitude, period, freqs, df, float(start), notes)
@@ -526,7 +551,7 @@ def limit_cycle(
     if ts.size < 8 or ts[-1] <= ts[0]:
         return verdict(False, math.nan, math.nan, (), math.nan, "fewer than 8 samples analysed")
     if not np.all(np.isfinite(xs)):
-        return verdict(False, math.nan, math.nan, (), math.nan, "X is not finite (diverged)")
+        return verdict(False, math.nan, math.nan, (), math.nan, "y is not finite (diverged)")
     amplitude = float(0.5 * (xs.max() - xs.min()))
     peaks = spectral_peaks(ts, xs, 4)
     if not amplitude > amplitude_floor:
@@ -599,8 +624,8 @@ def summary(
     transient : see :func:`limit_cycle`. settling_tolerance : absolute settling band.
     state_names, input_names : names of the columns (default ``x0, x1, ...``, ``u0, ...``).
     coordinates : indices of the states that make up the error signal (the configuration
-        ``q`` of ``q' = qdot`` rows, e.g. the SIPC's X and theta); default the first two states
-        (all if fewer).
+        ``q`` of ``q' = qdot`` rows, e.g. the SIPC's X and theta); default
+        :func:`configuration`, the first half of the states.
 
     Returns
     -------
@@ -615,10 +640,11 @@ def summary(
     - ``limit_cycle``: :meth:`LimitCycle.to_dict` of :func:`limit_cycle` on the first
       coordinate, ``limit_cycle_S`` on each coordinate (``present = False`` for a run that
       fell);
-    - ``fell``, ``time_of_fall``, ``t_final``, ``settling_tolerance``;
-    - legacy aliases of today's paper scenarios: ``cart_error_energy`` and
-      ``pendulum_error_energy``, ``cart_settling_time`` and ``pendulum_settling_time``, the
-      first and second coordinate's entries (to be dropped once the scenarios name states).
+    - ``fell``, ``time_of_fall``, ``t_final``, ``settling_tolerance``.
+
+    Every key is generic or named after the plant's states and inputs; a study that has names
+    of its own for them maps them on these (the paper's ``cart_error_energy`` is
+    ``error_energy_X``: :func:`hjb_paper.names.paper_metrics`).
     """
     t = _times(t)
     x = np.asarray(x, dtype=float)
@@ -635,7 +661,7 @@ def summary(
         raise ValueError(
             f"{len(states)} state and {len(inputs)} input names for x {x.shape}, u {u.shape}"
         )
-    coords = list(range(min(n, 2))) if coordinates is None else [int(i) for i in coordinates]
+    coords = configuration(n) if coordinates is None else [int(i) for i in coordinates]
     if not coords:
         coords = list(range(n))
     energies = {s: float(_cumtrapz(t, x[:, i] * x[:, i])[-1]) for i, s in enumerate(states)}
@@ -666,9 +692,4 @@ def summary(
         out[f"limit_cycle_{states[i]}"] = cycle
         if rank == 0:
             out["limit_cycle"] = cycle
-    for alias, rank in (("cart", 0), ("pendulum", 1)):
-        if rank < len(coords):
-            name = states[coords[rank]]
-            out[f"{alias}_error_energy"] = out[f"error_energy_{name}"]
-            out[f"{alias}_settling_time"] = out[f"settling_time_{name}"]
     return out

@@ -47,9 +47,9 @@ parameter over its design value, by parameter name; default 1), the friction mod
 its model (contacts not named: none) and ``arm.Fc = {uniform = [0.002, 0.004]}`` a parameter
 of one contact (over ``Fc``, which applies at every contact); for a plant with one contact
 these read as ``friction`` and ``Fc``, and the results keep their columns. In TOML,
-``x0.theta = {uniform = [-0.5, 0.5]}`` under ``[parameters]`` is the dotted key it reads as. Older SIPC names are read as their new ones: ``<state>0`` (``X0``,
-``theta0``, ``Xdot0``, ``thetadot0``) as ``x0.<state>``, ``cart_mass_scale`` and
-``pendulum_mass_scale`` as ``scale.M1`` and ``scale.M2`` (:data:`ALIASES`). Distributions:
+``x0.theta = {uniform = [-0.5, 0.5]}`` under ``[parameters]`` is the dotted key it reads as.
+The older SIPC names ``<state>0`` (``theta0``) and those of :data:`RENAMED` are refused with one
+line naming the new one (``x0.theta``, ``scale.M1``). Distributions:
 ``uniform = [lo, hi]`` and ``loguniform = [lo, hi]`` (``lo < hi``), ``normal = [mean, std]``
 (``std > 0``), ``choice = [v, ...]`` (non-empty).
 
@@ -72,9 +72,10 @@ killed (:func:`run_chunk` watches the parent).
 
 Failures are results: a run that falls (the plant's failure predicate), diverges, chatters or
 is rejected by the kernel (for example a sampled mass <= 0) is a row with that ``status``.
-Metrics per row: error and control energies, the largest ``|u|``, the settling time of the
-configuration states (the first half of the state, positions and angles), the final state, and
-a limit cycle of the first state (:mod:`sim.metrics`).
+Metrics per row: the error energy and the settling time of the configuration states (the first
+half of the state, positions and angles: :func:`sim.metrics.configuration`), the control
+energy, the largest ``|u|``, the final state, and a limit cycle of the first state
+(:mod:`sim.metrics`).
 """
 
 from __future__ import annotations
@@ -92,10 +93,10 @@ from sim.study import MonteCarlo, Study, StudyError, Table, read_meta, read_rows
 from synth.datafile import NestingError, toml_loads
 
 __all__ = [
-    "ALIASES",
     "MAX_RUNS",
     "MAX_STEPS",
     "METRICS",
+    "RENAMED",
     "PlantNames",
     "Sweep",
     "SweepError",
@@ -122,8 +123,9 @@ _DISCRETE = ("controller", "friction", "q", "r")
 #: Friction model parameters (a model reads those it has), drawn after the states.
 _FRICTION_PARAMS = ("Fc", "Fs", "vs", "Fv", "sigma0", "sigma1")
 _DEFAULTS = {"controller": "lqr", "friction": "lugre", "r": 1.0}
-#: Older SIPC names, read as their new ones (``<state>0`` is read as ``x0.<state>`` too).
-ALIASES = {"cart_mass_scale": "scale.M1", "pendulum_mass_scale": "scale.M2"}
+#: Removed parameter names (the SIPC's bodies), and what to write instead; like ``<state>0``
+#: (now ``x0.<state>``), a config using one is refused with one line naming the new name.
+RENAMED = {"cart_mass_scale": "scale.M1", "pendulum_mass_scale": "scale.M2"}
 _DISTRIBUTIONS = ("uniform", "loguniform", "normal", "choice")
 #: Most runs of one sweep: a million rows of results.csv (about 200 MB) and, at the default
 #: 50 000-step budget, hours of work on a laptop; a larger study is several sweeps.
@@ -335,9 +337,9 @@ def _parameter_spec(name: str, spec, n_states: int):
 
 def _flat_parameters(given: dict, names: PlantNames) -> dict:
     """``[parameters]`` with its ``x0``, ``scale``, ``friction`` and ``<contact>`` tables
-    flattened to dotted names, the older names (:data:`ALIASES`, ``<state>0``) read as the new
-    ones, and for a plant with one contact ``friction.<contact>`` and ``<contact>.<name>`` as
-    ``friction`` and ``<name>``."""
+    flattened to dotted names, and for a plant with one contact ``friction.<contact>`` and
+    ``<contact>.<name>`` as ``friction`` and ``<name>``; a removed name (:data:`RENAMED`,
+    ``<state>0``) is an error naming its replacement."""
     tables = ("x0", "scale", "friction", *names.contacts)
     single = {}
     if len(names.contacts) == 1:
@@ -352,10 +354,10 @@ def _flat_parameters(given: dict, names: PlantNames) -> dict:
             and not (len(value) == 1 and next(iter(value)) in _DISTRIBUTIONS)
         ):
             items = [(single.get(f"{key}.{k}", f"{key}.{k}"), v) for k, v in value.items()]
-        elif key in ALIASES:
-            items = [(ALIASES[key], value)]
+        elif key in RENAMED:
+            raise SweepError(f"parameters: {key} was removed: write {RENAMED[key]}")
         elif key.endswith("0") and key[:-1] in names.states:
-            items = [(f"x0.{key[:-1]}", value)]
+            raise SweepError(f"parameters: {key} was removed: write x0.{key[:-1]}")
         else:
             items = [(key, value)]
         for name, spec in items:
@@ -620,8 +622,8 @@ def _row(sweep: Sweep, index: int, params: dict, run=None, status=None) -> dict:
         row["control_energy"] = float(sum(metrics.control_energy(run.t, c) for c in u.T))
         row["max_abs_u"] = metrics.max_abs_u(run.u)
     if run.status == "ok":
-        configuration = max(1, len(names.states) // 2)  # positions and angles
-        row["settling_time"] = metrics.settling_time(run.t, run.x[:, :configuration])
+        positions = metrics.configuration(len(names.states))  # the error signal's states
+        row["settling_time"] = metrics.settling_time(run.t, run.x[:, positions])
         cycle = metrics.limit_cycle(run.t, run.x[:, 0])
         row["limit_cycle"] = bool(cycle.present)
         row["limit_cycle_amplitude"] = cycle.amplitude if cycle.present else None

@@ -64,8 +64,6 @@ def add_commands(commands) -> None:
         "--range", action="append", default=[], metavar="STATE=LOW,HIGH",
         help="grid range of an axis; repeatable (theta=-1.2,1.2 and thetadot=-3,3)",
     )  # fmt: skip
-    roa.add_argument("--theta-range", help="the same as --range theta=LOW,HIGH")
-    roa.add_argument("--thetadot-range", help="the same as --range thetadot=LOW,HIGH")
     roa.add_argument("--grid", help="points per axis (41 each)")
     roa.add_argument("--scan-end", default="1.5", help="end of the first axis' scan (1.5)")
     roa.add_argument("--t-final", default="40", help="run length in s (40)")
@@ -140,9 +138,6 @@ def _ranges(args, axes: list[str]) -> list[tuple[float, float]]:
         if not sep or not name.strip():
             raise UsageError(f"--range: expected STATE=LOW,HIGH, got {text!r}")
         given[name.strip()] = tuple(numbers(values, f"--range {name.strip()}", 2))
-    for name, text in (("theta", args.theta_range), ("thetadot", args.thetadot_range)):
-        if text is not None:
-            given[name] = tuple(numbers(text, f"--{name}-range", 2))
     stray = sorted(set(given) - set(axes))
     if stray:
         raise UsageError(f"--range: {', '.join(stray)} is not an axis (--axes {','.join(axes)})")

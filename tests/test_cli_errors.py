@@ -133,7 +133,7 @@ def test_run_accepts_a_negative_initial_state(tmp_path):
         (["compensate", "--method", "dob", "--x0", "-0.1,0.3,0", "--out", "o"], "x0 must have 4"),
         (["compensate-report", "--x0", "-0.1,0.3", "--out", "o.md"], "--x0: expected 4"),
         (["compensate-report", "--jobs", "-3", "--out", "o.md"], "--jobs: must be >= 0"),
-        (["roa", "--theta-range", "-1,0.5,2", "--out", "o"], "--theta-range: expected 2"),
+        (["roa", "--scan-end", "-1.5", "--out", "o"], "--scan-end: must be > 0"),
         (["weight-sweep", "--r", "-1", "--out", "o.json"], "--r: must be > 0"),
         (["sweep", "c.toml", "--replay", "-1"], "--replay: must be >= 0"),
     ],

@@ -13,6 +13,8 @@ from hypothesis import strategies as st
 
 from sim import metrics as mt
 
+NAMES = ("X", "theta", "Xdot", "thetadot")
+
 
 def states(t, X, theta):
     """Rows [X, theta, Xdot, thetadot]; the rates do not enter any metric under test."""
@@ -29,10 +31,11 @@ def test_error_energy_of_decaying_exponentials_is_one_over_two_a():
     cart = (1 - math.exp(-2 * a * T)) / (2 * a)  # -> 1 / (2a)
     pend = 0.09 * (1 - math.exp(-2 * b * T)) / (2 * b)
     # trapezoid error (h^2 / 12) |f'(0)| = 1.3e-8 for f = exp(-4t), h = 2e-4
-    assert mt.cart_error_energy(t, x) == pytest.approx(cart, abs=2e-8)
-    assert mt.pendulum_error_energy(t, x) == pytest.approx(pend, abs=2e-8)
+    assert mt.error_energy(t, x, 0) == pytest.approx(cart, abs=2e-8)
+    assert mt.error_energy(t, x, ("theta",), names=NAMES) == pytest.approx(pend, abs=2e-8)
     assert mt.error_energy(t, x) == pytest.approx(cart + pend, abs=4e-8)
-    assert mt.cart_error_energy(t, x) == pytest.approx(1 / (2 * a), abs=2e-8)
+    assert mt.error_energy(t, x, ["X", "theta"], names=NAMES) == mt.error_energy(t, x)
+    assert mt.error_energy(t, x, "X", names=NAMES) == pytest.approx(1 / (2 * a), abs=2e-8)
 
 
 def test_cumulative_error_energy_of_a_sine_follows_the_running_integral_on_a_nonuniform_grid():
@@ -41,9 +44,9 @@ def test_cumulative_error_energy_of_a_sine_follows_the_running_integral_on_a_non
     t = np.concatenate([[0.0], np.sort(rng.uniform(0, T, 40_000)), [T]])
     x = states(t, np.sin(w * t), np.zeros_like(t))
     running = t / 2 - np.sin(2 * w * t) / (4 * w)  # int_0^t sin^2
-    np.testing.assert_allclose(mt.cumulative_error_energy(t, x, "cart"), running, atol=1e-6)
+    np.testing.assert_allclose(mt.cumulative_error_energy(t, x, (0,)), running, atol=1e-6)
     np.testing.assert_allclose(mt.cumulative_error_energy(t, x), running, atol=1e-6)
-    assert mt.cumulative_error_energy(t, x, "pendulum")[-1] == 0.0
+    assert mt.cumulative_error_energy(t, x, "theta", names=NAMES)[-1] == 0.0
     assert mt.error_energy(t, x) == pytest.approx(running[-1], abs=1e-6)
 
 
@@ -61,10 +64,32 @@ def test_control_energy_and_peak_of_a_sine_input():
     assert mt.max_abs_u([0.1, -7.0, 3.0]) == 7.0
 
 
-def test_cumulative_error_energy_rejects_unknown_signal():
+@pytest.mark.parametrize(
+    "chosen, names, match",
+    [
+        ("velocity", NAMES, "unknown state 'velocity'"),
+        ("X", None, "unknown state 'X'"),  # a name needs the names
+        (4, None, "outside 0..3"),
+        ((-1,), None, "outside 0..3"),
+        ((), None, "at least one"),
+        ("X", ("X", "theta"), "2 state names"),
+    ],
+)
+def test_cumulative_error_energy_rejects_unknown_states(chosen, names, match):
     t = np.linspace(0, 1, 5)
-    with pytest.raises(ValueError, match="signal"):
-        mt.cumulative_error_energy(t, states(t, t, t), "velocity")
+    with pytest.raises(ValueError, match=match):
+        mt.cumulative_error_energy(t, states(t, t, t), chosen, names=names)
+
+
+def test_default_error_signal_is_the_first_half_of_the_states():
+    """The configuration q of a state [q, qdot]: X and theta of the SIPC, x of Van der Pol's
+    (x, xdot), three positions of a 6-state plant."""
+    t = np.linspace(0.0, 1.0, 11)
+    assert mt.configuration(4) == [0, 1] and mt.configuration(2) == [0]
+    assert mt.configuration(6) == [0, 1, 2] and mt.configuration(1) == [0]
+    x = np.column_stack([np.full_like(t, k + 1.0) for k in range(6)])  # constant columns 1..6
+    assert mt.error_energy(t, x) == pytest.approx(1 + 4 + 9)  # over t in [0, 1]
+    assert mt.error_energy(t, x[:, :2]) == pytest.approx(1.0)
 
 
 @pytest.mark.parametrize(
@@ -325,9 +350,10 @@ def _plain(value):
 
 REQUIRED = {
     "error_energy",
-    "cart_error_energy",
-    "pendulum_error_energy",
+    "error_energy_x0",
+    "error_energy_x1",
     "settling_time",
+    "settling_time_x1",
     "control_energy",
     "max_abs_u",
     "fell",
@@ -376,7 +402,7 @@ def test_summary_of_a_fallen_run_has_no_limit_cycle_and_keeps_the_time_of_fall()
     json.dumps(s, allow_nan=False)
     assert _plain(s)
     assert s["fell"] is True and s["time_of_fall"] == 3.0
-    assert s["settling_time"] is None and s["pendulum_settling_time"] is None
+    assert s["settling_time"] is None and s["settling_time_x1"] is None
     assert s["limit_cycle"]["present"] is False
 
 
@@ -384,3 +410,17 @@ def test_metrics_module_does_not_import_sympy():
     code = "import sys, sim.metrics; sys.exit('sympy' in sys.modules)"
     root = Path(__file__).resolve().parents[1]
     assert subprocess.run([sys.executable, "-c", code], cwd=root, check=False).returncode == 0
+
+
+def test_summary_names_its_entries_after_the_plants_states_and_inputs_only():
+    """Per-state keys by the names given (no body names such as the paper's cart): the
+    closed-form energies of the two decaying coordinates land under their states' names."""
+    a, T = 1.0, 30.0
+    t = np.linspace(0.0, T, 30_001)
+    x = states(t, 0.1 * np.exp(-a * t), 0.2 * np.exp(-a * t))
+    s = mt.summary(t, x, np.exp(-a * t), state_names=NAMES, input_names=("F",))
+    assert s["error_energy_X"] == pytest.approx(0.01 / (2 * a), rel=1e-6)
+    assert s["error_energy_theta"] == pytest.approx(0.04 / (2 * a), rel=1e-6)
+    assert s["settling_time_theta"] == pytest.approx(math.log(0.2 / 1e-3), abs=1e-5)
+    assert s["control_energy_F"] == pytest.approx(1 / (2 * a), rel=1e-6)
+    assert not [k for k in s if "cart" in k or "pendulum" in k]

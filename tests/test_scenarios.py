@@ -57,7 +57,9 @@ def test_shipped_scenarios_cover_figures_3_to_8_and_state_design_and_weights():
     assert theta0["fig5_6_noc_vs_lqr"] == 0.5232
     assert theta0["fig7_noc_friction"] == theta0["fig8_robustness"] == 0.4534
     fig8 = scenarios["fig8_robustness"]
-    assert (fig8.cart_mass_scale, fig8.pendulum_mass_scale) == (1.2, 1.1)
+    assert fig8.parameter_scales == {"M1": 1.2, "M2": 1.1}  # the cart's and pendulum's mass
+    assert all(r.kwargs["parameter_scales"] == {"M1": 1.2, "M2": 1.1} for r in fig8.runs())
+    assert "true masses M1 x 1.2, M2 x 1.1" in fig8.describe()
     assert fig8.disturbance == "pulse:4:6:1"
     assert set(fig8.frictions) == {"classic", "exponential"}
 
@@ -98,6 +100,9 @@ def test_shipped_scenarios_are_package_data_next_to_the_loader():
         (lambda t: t.replace("[model]", "[model]\nmass = 3"), "unknown key"),
         (lambda t: t.replace("title = ", "title == "), "TOML"),
         (lambda t: t.replace("[model]", "[model]\ndisturbance = 'pulse:6:4:1'"), "disturbance"),
+        (lambda t: t.replace("[model]", "[model]\nscale.mass = 1.2"), "unknown parameter mass"),
+        (lambda t: t.replace("[model]", "[model]\nscale.M1 = 0"), "model.scale.M1"),
+        (lambda t: t.replace("[model]", "[model]\nscale = 1.2"), "model.scale must be a table"),
     ],
 )
 def test_bad_scenario_file_gives_one_line_error_naming_the_file(tmp_path, edit, match):
@@ -112,6 +117,19 @@ def test_good_tiny_scenario_loads(tmp_path):
     s = load_scenario(_write(tmp_path, GOOD))
     assert s.controllers == ("lqr",) and s.frictions == ("none", "classic")
     assert "Friction: none, classic" in s.describe()
+
+
+@pytest.mark.parametrize("old, new", [("cart_mass_scale", "M1"), ("pendulum_mass_scale", "M2")])
+def test_a_renamed_model_key_is_one_line_naming_the_new_one(tmp_path, capsys, old, new):
+    """The scenarios' older mass scales are refused (never read as scales): one line naming
+    model.scale.<parameter>, exit 2, nothing written."""
+    bad = _write(tmp_path, GOOD.replace("[model]", f"[model]\n{old} = 1.2"))
+    out = tmp_path / "figs"
+    assert cli.main(["figures", "--scenario", str(bad), "--out", str(out)]) == 2
+    err = capsys.readouterr().err.splitlines()
+    assert err == [f"sim: error: scenario s.toml: model.{old} was renamed: write model.scale.{new}"
+                   " (the plant's names)"]  # fmt: skip
+    assert not out.exists()
 
 
 def test_sim_figures_with_a_bad_scenario_exits_2_and_writes_nothing(tmp_path, capsys):
@@ -314,3 +332,44 @@ def test_sim_figures_refuses_two_scenario_files_with_one_stem(tmp_path, capsys):
     err = capsys.readouterr().err
     assert err.count("\n") == 1 and "two scenarios named s" in err
     assert not (tmp_path / "f").exists()
+
+
+# ----------------------------------------------------------------------------- the paper's names
+
+
+def test_the_papers_cart_and_pendulum_are_the_states_x_and_theta(tmp_path):
+    """The paper's per-body names come out where the paper uses them, mapped by state name on
+    the generic metrics: the running energies of figs. 5b/6b (panels) and the results.json
+    metrics ``cart_*``/``pendulum_*``, against trapezoid integrals of the trajectory's columns
+    X and theta (the SIPC's state order [X, theta, Xdot, thetadot])."""
+    from scipy.integrate import cumulative_trapezoid
+
+    from hjb_paper.figures import RESULTS, _signal, run_scenario, write_figures
+    from hjb_paper.names import paper_metrics
+
+    panels = '["X", "cart_error_energy", "pendulum_error_energy", "error_energy"]'
+    sc = load_scenario(_write(tmp_path, GOOD.replace('["X"]', panels)))
+    res = run_scenario(sc)["lqr/classic"]
+    X, theta = res.x[:, 0], res.x[:, 1]
+    running = {"cart_error_energy": X * X, "pendulum_error_energy": theta * theta}
+    running["error_energy"] = X * X + theta * theta
+    for panel, square in running.items():
+        expected = cumulative_trapezoid(square, res.t, initial=0.0)
+        np.testing.assert_allclose(_signal(res, panel), expected, rtol=1e-12, atol=1e-18)
+    np.testing.assert_array_equal(_signal(res, "theta"), theta)
+
+    named = paper_metrics(res.metrics)
+    assert named["cart_error_energy"] == pytest.approx(np.trapezoid(X * X, res.t), rel=1e-12)
+    assert named["pendulum_error_energy"] == pytest.approx(
+        np.trapezoid(theta * theta, res.t), rel=1e-12
+    )
+    assert named["cart_settling_time"] == res.metrics["settling_time_X"]
+    assert named["pendulum_settling_time"] == res.metrics["settling_time_theta"]
+    assert not [k for k in res.metrics if "cart" in k or "pendulum" in k]  # sim's are generic
+
+    write_figures([sc], tmp_path / "figs")
+    record = json.loads((tmp_path / "figs" / RESULTS).read_text())
+    written = record["scenarios"]["s"]["runs"]["lqr/classic"]["metrics"]
+    assert written["cart_error_energy"] == pytest.approx(named["cart_error_energy"], rel=1e-5)
+    assert written["pendulum_error_energy"] == written["error_energy_theta"]
+    assert "cart_settling_time" in written and "pendulum_settling_time" in written

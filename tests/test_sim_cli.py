@@ -13,9 +13,11 @@ from synth.files import MARKER
 
 METRIC_KEYS = {
     "error_energy",
-    "cart_error_energy",
-    "pendulum_error_energy",
+    "error_energy_X",
+    "error_energy_theta",
     "settling_time",
+    "settling_time_X",
+    "control_energy_u",
     "control_energy",
     "max_abs_u",
     "fell",
@@ -74,8 +76,9 @@ def test_run_replaces_an_output_folder_it_wrote(tmp_path):
         ["--x0", "0,a,0,0"],
         ["--t-final", "0"],
         ["--t-final", "-3"],
-        ["--cart-mass-scale", "-1.2"],
-        ["--pendulum-mass-scale", "0"],
+        ["--parameter-scale", "M1=-1.2"],
+        ["--parameter-scale", "M2=0"],
+        ["--parameter-scale", "M9=1.2"],
         ["--disturbance", "pulse:4:6"],
         ["--disturbance", "step:4:6:1"],
         ["--friction-param", "Fc"],
@@ -97,6 +100,26 @@ def test_bad_input_is_one_line_exit_2_and_nothing_written(tmp_path, capsys, extr
     assert code == 2
     lines = captured.err.splitlines()
     assert len(lines) == 1 and lines[0].startswith("sim: error: "), captured.err
+    assert list(tmp_path.iterdir()) == []
+
+
+@pytest.mark.parametrize(
+    "argv, replacement",
+    [
+        (["run", "--cart-mass-scale", "1.2"], "--parameter-scale M1=VALUE"),
+        (["run", "--pendulum-mass-scale=1.1"], "--parameter-scale M2=VALUE"),
+        (["compensate", "--cart-mass-scale", "1.2"], "--parameter-scale M1=VALUE"),
+        (["roa", "--theta-range", "-1,1"], "--range theta=LOW,HIGH"),
+        (["roa", "--thetadot-range", "-3,3"], "--range thetadot=LOW,HIGH"),
+    ],
+)
+def test_a_removed_sipc_option_is_one_line_naming_its_replacement(tmp_path, capsys, argv,
+                                                                   replacement):  # fmt: skip
+    out = tmp_path / "run"
+    assert main([*argv, "--out", str(out)]) == 2
+    err = capsys.readouterr().err.splitlines()
+    flag = argv[1].partition("=")[0]
+    assert err == [f"sim: error: {flag} was removed: write {replacement}"]
     assert list(tmp_path.iterdir()) == []
 
 

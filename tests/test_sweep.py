@@ -26,9 +26,8 @@ CONFIG = {
     "parameters": {
         "controller": {"choice": ["lqr", "noc3"]},
         "friction": {"choice": ["lugre", "classic", "none"]},
-        "cart_mass_scale": {"uniform": [0.8, 1.2]},
-        "theta0": {"uniform": [-1.2, 1.2]},
-        "thetadot0": {"normal": [0.0, 0.3]},
+        "scale": {"M1": {"uniform": [0.8, 1.2]}},  # TOML: scale.M1 = {uniform = [0.8, 1.2]}
+        "x0": {"theta": {"uniform": [-1.2, 1.2]}, "thetadot": {"normal": [0.0, 0.3]}},
         "Fc": {"uniform": [0.3, 0.5]},
         "sigma0": {"loguniform": [60.0, 240.0]},
     },
@@ -203,8 +202,8 @@ def test_weight_sweep_and_monte_carlo_sweep_take_only_their_own_options(
 @pytest.mark.parametrize(
     "change, message",
     [
-        ({"parameters": {"theta0": {"uniform": [0.3, 0.1]}}}, "inverted range"),
-        ({"parameters": {"theta0": {"uniform": [0.2, 0.2]}}}, "empty range"),
+        ({"parameters": {"x0": {"theta": {"uniform": [0.3, 0.1]}}}}, "inverted range"),
+        ({"parameters": {"x0": {"theta": {"uniform": [0.2, 0.2]}}}}, "empty range"),
         ({"parameters": {"controller": {"choice": []}}}, "non-empty"),
         ({"sweep": {"runs": 0}}, "sample count must be >= 1"),
         ({"parameters": {"mass": 1.0}}, "unknown mass"),
@@ -256,7 +255,7 @@ def test_unreachable_scheduler_is_a_clear_error_within_seconds(tmp_path, capsys)
 
 def test_rejected_parameters_are_a_status_not_an_exception():
     sweep = parse_config(
-        {"sweep": {"runs": 2, "t_final": 1.0}, "parameters": {"cart_mass_scale": -1.0}}
+        {"sweep": {"runs": 2, "t_final": 1.0}, "parameters": {"scale": {"M1": -1.0}}}
     )
     rows = [replay(sweep, i)[0] for i in range(2)]
     assert {r["status"] for r in rows} == {"rejected"}
@@ -266,22 +265,10 @@ def test_rejected_parameters_are_a_status_not_an_exception():
 
 # ------------------------------------------------------------------ the plant's own names
 
-NAMED = {
-    "sweep": CONFIG["sweep"],
-    "parameters": {
-        "controller": {"choice": ["lqr", "noc3"]},
-        "friction": {"choice": ["lugre", "classic", "none"]},
-        "scale": {"M1": {"uniform": [0.8, 1.2]}},  # TOML: scale.M1 = {uniform = [0.8, 1.2]}
-        "x0": {"theta": {"uniform": [-1.2, 1.2]}, "thetadot": {"normal": [0.0, 0.3]}},
-        "Fc": {"uniform": [0.3, 0.5]},
-        "sigma0": {"loguniform": [60.0, 240.0]},
-    },
-}
 
-
-def test_parameters_by_the_plants_names_are_the_older_sipc_names():
-    """x0.theta and scale.M1 (TOML dotted keys) are what theta0 and cart_mass_scale were:
-    the same sweep (digest) and the same draws."""
+def test_parameters_by_the_plants_names_are_toml_dotted_keys():
+    """x0.theta and scale.M1 written as TOML dotted keys are the tables x0 and scale: the
+    same sweep (digest) and the same draws."""
     import tomllib
 
     text = toml({"sweep": CONFIG["sweep"]}) + (
@@ -294,10 +281,35 @@ def test_parameters_by_the_plants_names_are_the_older_sipc_names():
         "Fc = {uniform = [0.3, 0.5]}\n"
         "sigma0 = {loguniform = [60.0, 240.0]}\n"
     )
-    named, legacy = parse_config(tomllib.loads(text)), parse_config(CONFIG)
-    assert parse_config(NAMED).digest == named.digest == legacy.digest
-    assert all(sample(named, i) == sample(legacy, i) for i in range(24))
+    named, tables = parse_config(tomllib.loads(text)), parse_config(CONFIG)
+    assert named.digest == tables.digest
+    assert all(sample(named, i) == sample(tables, i) for i in range(24))
     assert {"x0.theta", "scale.M1"} <= set(sample(named, 3))
+
+
+@pytest.mark.parametrize(
+    "old, new",
+    [
+        ("theta0", "x0.theta"),
+        ("X0", "x0.X"),
+        ("thetadot0", "x0.thetadot"),
+        ("cart_mass_scale", "scale.M1"),
+        ("pendulum_mass_scale", "scale.M2"),
+    ],
+)
+def test_a_removed_sipc_name_is_one_line_naming_its_replacement(tmp_path, capsys, old, new):
+    """The older SIPC names are refused, never read as the new ones: parse_config says which
+    name to write, and sim sweep prints that line, exit 2, nothing written."""
+    parameters = {"controller": "lqr", old: {"uniform": [0.9, 1.1]}}
+    with pytest.raises(SweepError, match=f"^parameters: {old} was removed: write {new}$"):
+        parse_config({"sweep": {"runs": 2}, "parameters": parameters})
+    config = tmp_path / "s.toml"
+    config.write_text(toml({"sweep": {"runs": 2}, "parameters": parameters}))
+    out = tmp_path / "out"
+    assert main(["sweep", str(config), "--out", str(out)]) == 2
+    err = capsys.readouterr().err
+    assert err == f"sim: error: parameters: {old} was removed: write {new}\n"
+    assert [p.name for p in tmp_path.iterdir()] == ["s.toml"]
 
 
 def test_a_row_is_the_kernel_run_of_its_named_parameters(local):
@@ -326,7 +338,7 @@ def test_a_row_is_the_kernel_run_of_its_named_parameters(local):
         ({"x0": {"phi": 0.1}}, "unknown x0.phi"),
         ({"scale": {"mass": 1.1}}, "unknown scale.mass"),
         ({"q": [1, 1, 1]}, "4 diagonal entries of Q"),
-        ({"theta0": 0.1, "x0": {"theta": 0.2}}, "x0.theta is given twice"),
+        ({"Fc": 0.4, "cart": {"Fc": 0.3}}, "Fc is given twice"),
     ],
 )
 def test_unknown_plant_names_are_one_line(parameters, message):

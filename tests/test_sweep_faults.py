@@ -29,7 +29,7 @@ chunk = 2
 [parameters]
 controller = {{choice = ["lqr", "noc3"]}}
 friction = {{choice = ["lugre", "classic", "none"]}}
-theta0 = {{uniform = [-0.6, 0.6]}}
+x0.theta = {{uniform = [-0.6, 0.6]}}
 """
 
 

@@ -3,7 +3,8 @@
 Each file in this folder reads like a do-mpc example, in four parts:
 
 - ``[model]``: the simulated plant (``plant = "sipc"``: the generated ``sipc_dynamics``,
-  eq. (1) with Table 1), its true parameters (``cart_mass_scale``, ``pendulum_mass_scale``), a
+  eq. (1) with Table 1), its true parameters as scales of the design values by the plant's
+  parameter names (``scale.M1 = 1.2``: the cart mass, ``scale.M2``: the pendulum mass), a
   disturbance (``"pulse:START:END:AMPLITUDE"``), the initial state ``x0`` and ``t_final``;
 - ``[controller]``: ``names`` (``lqr``, ``noc3``, ``eq19``...), the ``design`` model
   (``frictionless`` as in section 2C, or ``viscous``) and the weights ``q`` (diagonal of Q)
@@ -49,7 +50,8 @@ __all__ = [
 #: Folder of the shipped scenario files (package data).
 FOLDER = Path(__file__).resolve().parent
 #: Signals a figure panel may show: states, actuator force, friction force, and the running
-#: error energies of figs. 5b/6b (``int X^2 dt``, ``int theta^2 dt``, their sum).
+#: error energies of figs. 5b/6b (``int X^2 dt``, ``int theta^2 dt``, their sum), by the
+#: paper's names (:data:`hjb_paper.names.ENERGY_PANELS`).
 PANELS = (
     "X",
     "theta",
@@ -61,7 +63,8 @@ PANELS = (
     "pendulum_error_energy",
     "error_energy",
 )
-#: Metric names a scenario may ask for (keys of :func:`sim.metrics.summary`).
+#: Metric names a scenario may ask for: keys of :func:`sim.metrics.summary`, the per-body ones
+#: by the paper's names (:func:`hjb_paper.names.paper_metrics`).
 METRICS = (
     "error_energy",
     "cart_error_energy",
@@ -73,7 +76,11 @@ METRICS = (
     "limit_cycle",
 )
 _TOP = {"title", "paper_figures", "model", "controller", "friction", "measure", "figure", "solver"}
-_MODEL = {"plant", "x0", "t_final", "cart_mass_scale", "pendulum_mass_scale", "disturbance"}
+_MODEL = {"plant", "x0", "t_final", "scale", "disturbance"}
+#: Keys of [model] that were renamed, and what to write instead.
+_RENAMED = {"cart_mass_scale": "scale.M1", "pendulum_mass_scale": "scale.M2"}
+#: Parameters of the SIPC that are masses (how :meth:`Scenario.describe` calls their scales).
+_MASSES = ("M1", "M2")
 _CONTROLLER = {"names", "design", "q", "r"}
 _FRICTION = {"models", "params"}
 _MEASURE = {"metrics"}
@@ -116,8 +123,7 @@ class Scenario:
     plant: str
     x0: tuple[float, ...]
     t_final: float
-    cart_mass_scale: float
-    pendulum_mass_scale: float
+    parameter_scales: dict  # {parameter name: true / design value}
     disturbance: str | None
     controllers: tuple[str, ...]
     design: str
@@ -142,7 +148,7 @@ class Scenario:
                     q=self.q,
                     r=self.r,
                     design=self.design,
-                    parameter_scales={"M1": self.cart_mass_scale, "M2": self.pendulum_mass_scale},
+                    parameter_scales=dict(self.parameter_scales),
                     disturbance=self.disturbance,
                     **self.solver,
                 )
@@ -151,13 +157,21 @@ class Scenario:
                 out.append(Run(controller, friction, f"{controller}/{friction}", kwargs))
         return out
 
+    @property
+    def scaled(self) -> bool:
+        """Whether a true parameter differs from its design value."""
+        return any(v != 1.0 for v in self.parameter_scales.values())
+
+    def scales_text(self) -> str:
+        """The parameter scales as ``M1 x 1.2, M2 x 1.1`` (in the file's order)."""
+        return ", ".join(f"{k} x {v:g}" for k, v in self.parameter_scales.items())
+
     def describe(self) -> str:
         """One paragraph: model / controller / friction / what is measured."""
         model = f"plant {self.plant}, x0 = {list(self.x0)}, t_final = {self.t_final:g} s"
-        if self.cart_mass_scale != 1.0 or self.pendulum_mass_scale != 1.0:
-            model += (
-                f", true masses M1 x {self.cart_mass_scale:g}, M2 x {self.pendulum_mass_scale:g}"
-            )
+        if self.scaled:
+            what = "masses" if set(self.parameter_scales) <= set(_MASSES) else "parameters"
+            model += f", true {what} {self.scales_text()}"
         if self.disturbance:
             model += f", disturbance {self.disturbance}"
         q = ", ".join(f"{v:g}" for v in self.q)
@@ -214,6 +228,25 @@ def _strings(value, where, key, allowed=None, *, nonempty=True) -> tuple[str, ..
     return tuple(value)
 
 
+def _scales(table, plant: str, where: str) -> dict:
+    """``{parameter: scale}`` of ``[model] scale``, checked against the plant's parameter
+    names (its manifest, :func:`sim.sweep.plant_names`)."""
+    from sim.sweep import SweepError, plant_names
+
+    if not isinstance(table, dict):
+        _fail(where, f"model.scale must be a table of PARAMETER = number, got {table!r}")
+    if not table:
+        return {}
+    try:
+        known = plant_names(None, plant).parameters
+    except SweepError as exc:
+        _fail(where, f"model.scale: {exc}")
+    bad = sorted(set(table) - set(known))
+    if bad:
+        _fail(where, f"model.scale: unknown parameter {bad[0]} (the plant's: {', '.join(known)})")
+    return {k: _number(v, where, f"model.scale.{k}", positive=True) for k, v in table.items()}
+
+
 def _parse(data: dict, name: str, path: Path) -> Scenario:
     from sim.artifacts import controller_request
     from sim.friction import MODEL_NAMES
@@ -229,6 +262,12 @@ def _parse(data: dict, name: str, path: Path) -> Scenario:
         _fail(where, "title (a non-empty string) is required")
     papers = _strings(data.get("paper_figures", []), where, "paper_figures", nonempty=False)
 
+    renamed = (
+        sorted(set(data["model"]) & set(_RENAMED)) if isinstance(data.get("model"), dict) else []
+    )
+    if renamed:
+        old = renamed[0]
+        _fail(where, f"model.{old} was renamed: write model.{_RENAMED[old]} (the plant's names)")
     model = _table(data, "model", where, _MODEL)
     plant = model.get("plant", "sipc")
     if plant not in _PLANTS:
@@ -240,10 +279,7 @@ def _parse(data: dict, name: str, path: Path) -> Scenario:
     if "t_final" not in model:
         _fail(where, "model.t_final is required")
     t_final = _number(model["t_final"], where, "model.t_final", positive=True)
-    scales = [
-        _number(model.get(k, 1.0), where, f"model.{k}", positive=True)
-        for k in ("cart_mass_scale", "pendulum_mass_scale")
-    ]
+    scales = _scales(model.get("scale", {}), plant, where)
     disturbance = model.get("disturbance") or None
     if disturbance is not None:
         if not isinstance(disturbance, str):
@@ -334,8 +370,7 @@ def _parse(data: dict, name: str, path: Path) -> Scenario:
         plant=plant,
         x0=x0,
         t_final=t_final,
-        cart_mass_scale=scales[0],
-        pendulum_mass_scale=scales[1],
+        parameter_scales=scales,
         disturbance=disturbance,
         controllers=names,
         design=design,

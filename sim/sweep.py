@@ -154,7 +154,8 @@ _CYCLE = ("limit_cycle", "limit_cycle_amplitude", "limit_cycle_period", "n_steps
 @dataclass(frozen=True)
 class PlantNames:
     """A plant's names from a generated folder's manifest (:mod:`sim.facts`), as plain data
-    for the workers: its spec, states, parameters, default initial state, state units."""
+    for the workers: its spec, states, parameters, default initial state, state units,
+    contacts and failure predicate (text, or None)."""
 
     name: str
     states: tuple
@@ -162,6 +163,7 @@ class PlantNames:
     initial_state: tuple
     units: tuple = ()
     contacts: tuple = ()
+    failure: str | None = None
 
     @property
     def contact_names(self) -> tuple:
@@ -204,6 +206,7 @@ def plant_names(generated=None, plant: str | None = None) -> PlantNames:
         initial_state=tuple(facts.initial_state or (0.0,) * facts.n),
         units=tuple(q.unit or "" for q in facts.states),
         contacts=facts.contact_names,
+        failure=facts.failure,
     )
 
 

@@ -7,6 +7,10 @@
             [--friction CONTACT=MODEL,... --friction-param CONTACT.NAME=VALUE ...]
             [--axes theta,thetadot] [--range theta=-1.2,1.2 ...] [--grid 41,41]
 
+``sim roa`` varies the plant's states by name: by default (:func:`default_axes`) the state its
+failure predicate bounds (the SIPC's and the Furuta's pendulum angle) and that state's rate,
+over a range by unit (:data:`RANGES`: angles and angular rates; give others with ``--range``).
+
 The weight sweep of the paper's figures is ``sim weight-sweep`` (:mod:`hjb_paper.cli`).
 Bad input is one line and exit code 2 (:func:`sim.cli.main`), with nothing overwritten. Heavy
 modules are imported only when a command runs.
@@ -19,11 +23,9 @@ import sys
 
 from sim.args import UsageError, integer, integers, names, number, numbers, workers
 
-__all__ = ["COMMANDS", "add_commands", "run_command"]
+__all__ = ["COMMANDS", "RANGES", "add_commands", "default_axes", "run_command"]
 
 COMMANDS = ("sweep", "roa")
-#: The axes of ``sim roa`` unless ``--axes`` names others (the SIPC's; sim.roa.DEFAULT_AXES).
-DEFAULT_AXES = ("theta", "thetadot")
 
 
 def add_commands(commands) -> None:
@@ -57,12 +59,13 @@ def add_commands(commands) -> None:
     roa.add_argument("--q", help="diagonal of Q, one number per state (all 1)")
     roa.add_argument("--r", help="R (1)")
     roa.add_argument(
-        "--axes", default=",".join(DEFAULT_AXES),
-        help="one or two states to vary, by the plant's names (theta,thetadot)",
-    )  # fmt: skip
+        "--axes",
+        help="one or two states to vary, by the plant's names (the state its failure "
+        "predicate bounds and its rate: the SIPC's theta,thetadot)",
+    )
     roa.add_argument(
         "--range", action="append", default=[], metavar="STATE=LOW,HIGH",
-        help="grid range of an axis; repeatable (theta=-1.2,1.2 and thetadot=-3,3)",
+        help="grid range of an axis; repeatable (default by unit: rad -1.2,1.2, rad/s -3,3)",
     )  # fmt: skip
     roa.add_argument("--grid", help="points per axis (41 each)")
     roa.add_argument("--scan-end", default="1.5", help="end of the first axis' scan (1.5)")
@@ -127,11 +130,39 @@ def _same(a, b) -> bool:
     return a == b
 
 
-#: Default grid range per axis, by state name (the SIPC's).
-RANGES = {"theta": (-1.2, 1.2), "thetadot": (-3.0, 3.0)}
+#: Default grid range of an axis by the unit of its state (the manifest's): an angle and an
+#: angular rate (the SIPC's pendulum, theta and thetadot); an axis of another unit needs
+#: ``--range``.
+RANGES = {"rad": (-1.2, 1.2), "rad/s": (-3.0, 3.0)}
 
 
-def _ranges(args, axes: list[str]) -> list[tuple[float, float]]:
+def default_axes(plant) -> list[str]:
+    """The axes of ``sim roa`` when ``--axes`` is not given, from the plant's manifest
+    (``plant``: :class:`sim.sweep.PlantNames`): the first state its failure predicate names
+    (``Abs(theta) > pi/2``: ``theta``) and, in a state ``[q, qdot]`` of even length, that
+    coordinate's rate half the state further on (``thetadot``).
+
+    Raises
+    ------
+    UsageError
+        No failure predicate naming a state (then ``--axes`` must name them).
+    """
+    import re
+
+    tokens = re.findall(r"[A-Za-z_][A-Za-z_0-9]*", plant.failure or "")
+    named = [t for t in dict.fromkeys(tokens) if t in plant.states]
+    if not named:
+        raise UsageError(
+            f"--axes: give one or two states of {plant.name} ({', '.join(plant.states)}); "
+            "its failure predicate names none to default to"
+        )
+    n, i = len(plant.states), plant.states.index(named[0])
+    if n % 2 == 0 and i < n // 2:
+        return [named[0], plant.states[i + n // 2]]
+    return [named[0]]
+
+
+def _ranges(args, axes: list[str], plant) -> list[tuple[float, float]]:
     given = {}
     for text in args.range:
         name, sep, values = text.partition("=")
@@ -141,10 +172,11 @@ def _ranges(args, axes: list[str]) -> list[tuple[float, float]]:
     stray = sorted(set(given) - set(axes))
     if stray:
         raise UsageError(f"--range: {', '.join(stray)} is not an axis (--axes {','.join(axes)})")
-    missing = [a for a in axes if a not in given and a not in RANGES]
+    units = dict(zip(plant.states, plant.units or ("",) * len(plant.states), strict=True))
+    missing = [a for a in axes if a not in given and units[a] not in RANGES]
     if missing:
         raise UsageError(f"--range: give {missing[0]}=LOW,HIGH (no default range for it)")
-    return [given.get(a, RANGES.get(a)) for a in axes]
+    return [given.get(a, RANGES.get(units[a])) for a in axes]
 
 
 def _roa(args) -> int:
@@ -153,12 +185,15 @@ def _roa(args) -> int:
 
     check_folder(args.out)  # before computing: a folder hjb-synth did not write is refused
     controllers = names(args.controller, "--controller")
-    axes = names(args.axes, "--axes")
     from sim.args import friction_option, friction_params_option
     from sim.roa import check_axes, contact_friction
     from sim.sweep import plant_names
 
     names_of_plant = plant_names(args.generated)
+    if args.axes is None:
+        axes = default_axes(names_of_plant)
+    else:
+        axes = names(args.axes, "--axes")
     check_axes(names_of_plant, axes)  # before any synthesis
     friction = friction_option(args.friction)
     friction_params = friction_params_option(args.friction_param)
@@ -168,7 +203,7 @@ def _roa(args) -> int:
         counts = integers(args.grid, "--grid", len(axes), minimum=2)
     q = None if args.q is None else numbers(args.q, "--q")
     r = None if args.r is None else number(args.r, "--r", positive=True)
-    ranges = _ranges(args, axes)
+    ranges = _ranges(args, axes, names_of_plant)
     t_final = number(args.t_final, "--t-final", positive=True)
     scan_end = number(args.scan_end, "--scan-end", positive=True)
     n_workers = workers(args.workers)

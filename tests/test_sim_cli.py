@@ -7,7 +7,7 @@ import sys
 import numpy as np
 import pytest
 
-from sim.cli import main
+from sim.cli import UsageError, main
 from sim.provenance import REPOSITORY
 from synth.files import MARKER
 
@@ -190,3 +190,37 @@ def test_run_with_stiff_bristles_takes_the_linearly_implicit_integrator(tmp_path
     run = simulate("lqr", "lugre", t_final=2.0, friction_params=params)
     assert run.config["solver"]["method"] == "rodas4"
     assert run.config["solver"]["counts"]["steps"] < 5000  # DOPRI5 would need ~19 000 for 2 s
+
+
+def test_roa_default_axes_are_the_failure_predicates_state_and_its_rate():
+    """By the manifest, not by the SIPC's names: the SIPC's theta (|theta| > pi/2) and
+    thetadot; a Furuta-like plant's pendulum alpha, not its arm theta; no failure predicate,
+    no default (one line asking for --axes)."""
+    from sim.sweep import PlantNames, plant_names
+    from sim.sweep_cli import default_axes
+
+    assert default_axes(plant_names()) == ["theta", "thetadot"]
+    furuta = PlantNames(
+        "furuta", ("theta", "alpha", "thetadot", "alphadot"), ("Jr",), (0, 0.1, 0, 0),
+        ("rad", "rad", "rad/s", "rad/s"), ("arm", "pendulum"), "Abs(alpha) > pi/2",
+    )  # fmt: skip
+    assert default_axes(furuta) == ["alpha", "alphadot"]
+    odd = PlantNames("odd", ("a", "b", "c"), (), (0, 0, 0), failure="Abs(b) > 1")
+    assert default_axes(odd) == ["b"]
+    with pytest.raises(UsageError, match="--axes: give one or two states of vdp"):
+        default_axes(PlantNames("vdp", ("x", "xdot"), ("mu",), (1, 0)))
+
+
+def test_roa_default_ranges_go_by_the_axis_unit(tmp_path, capsys):
+    """An angle and an angular rate have default ranges (the SIPC's), a position none: the
+    command asks for it in one line before any run, nothing written."""
+    from sim.sweep_cli import RANGES
+
+    assert RANGES == {"rad": (-1.2, 1.2), "rad/s": (-3.0, 3.0)}
+    out = tmp_path / "roa"
+    assert main(["roa", "--axes", "theta,X", "--out", str(out)]) == 2
+    assert (
+        capsys.readouterr().err
+        == "sim: error: --range: give X=LOW,HIGH (no default range for it)\n"
+    )
+    assert not out.exists()

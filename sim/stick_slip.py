@@ -15,8 +15,27 @@ principle", CACSD 1999):
 - ``STUCK``: slider velocity is held at exactly 0 and its acceleration at exactly 0; the
   friction force is the one that keeps it there, ``F_req = u + a/b``, where the slider's
   acceleration is ``a(x) + b(x) (u - F)`` (affine in the applied force; ``a``, ``b`` from two
-  evaluations of ``rhs``). Events: ``F_req`` crosses ``+limit`` (to ``FORWARD``) or
-  ``-limit`` (to ``BACKWARD``), ``limit = friction.breakaway_force``.
+  evaluations of ``rhs``). Events: the breakaways of the rule below, the slip acceleration
+  ``d * vdot_slip(d)`` turning strictly positive for ``d = +1`` (to ``FORWARD``) or ``-1``
+  (to ``BACKWARD``).
+
+The rule at rest (the compiled kernel's, synth/kernel/kernel.c ``at_rest_mode``): a contact at
+rest slips in direction ``d`` iff the slip mode's own right-hand side accelerates it that way,
+``d * vdot_slip(d) > 0`` (strict; ``d = +1`` asked first), where ``vdot_slip(d)`` is its
+acceleration at velocity 0 with the slip force ``d h(0) = d limit``
+(``limit = friction.breakaway_force``) and the other contacts in their modes; otherwise it is
+``STUCK``. Off the tie this is ``STUCK`` iff ``|F_req| < limit``, else slip the way ``F_req``
+pushes (``vdot_slip(d) = |dvdot/dF| (F_req - d limit)``); a required force exactly at the
+limit (``vdot_slip = 0`` both ways) holds, as in Modelica's friction element (breakaway only
+above the limit). Deciding on the slip's own right-hand side means a contact is never sent into
+a slip whose acceleration is 0 or of the wrong sign (it would end at once and be decided again
+at the same instant, a zero-time loop). The breakaway event value is ``d * vdot_slip(d)``,
+lowered by :data:`TINY` below 0 where it is 0 or less, so an exact tie does not fire. Where
+the mode is decided: at the start (contacts at rest, in contact order, not counted as
+switches), at each breakpoint (the stuck contacts in contact order), where a slip's velocity
+returns to 0 (always counted, also if it slips on), and after a located breakaway, decided
+again on the located state: where it still holds (its slip acceleration within rounding of 0
+there) the contact stays ``STUCK`` and the event is located again from there.
 
 Several contacts (contract A of issue 13): each contact ``i`` has its velocity state ``v_i`` and
 its force ``F_i``, entering the dynamics ``xdot = rhs(t, x, F)`` wherever the plant has it. The
@@ -24,23 +43,29 @@ contact accelerations are affine in the forces, ``vdot = a(x) + B(x) F`` (exact:
 enter linearly), so with a set ``S`` of contacts held at rest the holding forces solve
 ``B_SS F_S = -(a_S + B_S,rest F_rest)``; ``B``'s columns come from ``|S| + 1`` evaluations of
 ``rhs``. Each static contact has its own mode and its own events (its velocity reaching 0, its
-holding force crossing ``±limit_i``). When contacts come to rest together, or one's holding
-force changes because another stuck or broke away, the modes are decided by an active-set
-rule: hold every candidate, then release the one whose holding force exceeds its limit by the
-largest ratio, in the direction of that force, and re-solve, until every held contact holds
-(for one contact this is the rule below). A Karnopp contact in its band is held the same way,
-its force clipped to ``±Fs`` (the clipped ones are fixed and the rest re-solved).
+slip acceleration turning positive). ``vdot_slip`` of contact ``i`` re-solves the holding
+forces of the other stuck contacts with ``i`` slipping. Several contacts are decided one at a
+time, as the kernel does (it handles one located event per step, the others at the next
+step's start): the contacts whose events fired at the same instant in contact order, each
+under the modes the earlier ones left; then the release: while a stuck contact's slip would
+accelerate it (another contact's switch changed its holding force), the lowest-numbered such
+contact is decided at rest again. Each decision is a switch of its own (one output row per
+instant). A Karnopp contact in its band is held with the stuck ones, its force clipped to
+``±Fs`` (the clipped ones fixed, one at a time by the largest ratio, and the rest re-solved).
 
 Unlike Modelica there are no separate "start forward/backward" modes: a slip mode entered from
 rest uses ``h(0)``, which equals ``limit`` for both models, so the acceleration grows from zero
-continuously at breakaway. The exit event that fired fixes the direction of the new slip mode.
+continuously at breakaway. The direction of the new slip mode is the rule's at the located
+state, not the event's. A breakaway located on the near side of its root (where the contact
+still holds, as the root finder may return either side) is carried to the fired side by
+:meth:`_Loop.nudge`, as the kernel's own location returns the fired side of its bracket; one
+that has none within ``2^24`` ulps of ``t`` and is located at the same instant again takes the
+event's direction, so that the run goes on.
 
-At a zero crossing, and whenever the slider is at rest, the next mode is ``STUCK`` if
-``|F_req| < limit`` (strict, so that both exit events start strictly negative and fire when
-crossed), otherwise slipping in the direction of ``F_req``. Piecewise inputs are integrated
-segment by segment between the given ``breakpoints``, and the mode is re-decided at each
-breakpoint, so no event has to locate an input jump. A run in which ``chatter_events`` mode
-switches fall within ``chatter_window`` seconds stops with status ``"chattering"``.
+Piecewise inputs are integrated segment by segment between the given ``breakpoints``, and the
+mode is re-decided at each breakpoint, so no event has to locate an input jump. A run in which
+``chatter_events`` mode switches fall within ``chatter_window`` seconds stops with status
+``"chattering"``.
 
 Continuous models (dynamic LuGre and Dahl with the bristle state ``z`` appended to the plant
 state, smoothed static models, Karnopp, no friction) are integrated directly; their ``mode``
@@ -89,6 +114,8 @@ STUCK = 0
 FORWARD = 1
 #: Mode reported for a contact whose model does not switch (dynamic, smoothed, Karnopp, none).
 CONTINUOUS = 2
+#: The smallest normal double: a breakaway event value of 0 lowered below 0 (the kernel's TINY).
+TINY = 2.2250738585072014e-308
 
 
 @dataclass(frozen=True)
@@ -266,24 +293,61 @@ class _Loop:
         modes = tuple(modes)
         return lambda t, y: self.derivative(t, y, modes)
 
-    def events(self, modes, start, y):
-        """Exit events of ``modes`` and what each means: ``(functions, [(contact, exit)])``.
+    def slip_acceleration(self, t, y, modes, i, direction):
+        """Contact ``i``'s acceleration if it slipped in ``direction`` from rest at ``y``: its
+        velocity taken as 0, its force the slip force there (``direction * h(0)``, the
+        breakaway limit), the other contacts in ``modes`` (the stuck ones held)."""
+        at_rest = np.array(y, dtype=float)
+        at_rest[self.v[i]] = 0.0
+        slip = list(modes)
+        slip[i] = direction
+        F = self.forces(t, at_rest, slip)
+        return float(self.xdot(t, at_rest[: self.n], F)[self.v[i]])
 
-        Stuck contact ``i``: its holding force crosses ``+limit`` (exit FORWARD) or ``-limit``
-        (BACKWARD). Slipping contact ``i``: its velocity returns to 0 (exit None: decided at
-        rest); for a slip that starts from rest at ``start`` (v = 0 there), not at that start.
+    def at_rest_mode(self, t, y, modes, i):
+        """Mode of contact ``i`` at rest: slipping in direction ``d`` iff that slip accelerates
+        it that way (``d * slip_acceleration > 0``, strict; forward asked first), else
+        ``STUCK``: a force exactly at the limit holds. Both slips are evaluated: their
+        difference, ``2 limit dvdot/dF``, must be negative (the acceleration must decrease with
+        the friction force)."""
+        forward = self.slip_acceleration(t, y, modes, i, FORWARD)
+        backward = self.slip_acceleration(t, y, modes, i, BACKWARD)
+        if self.limit[i] > 0.0 and not forward < backward:
+            slope = (forward - backward) / (2.0 * self.limit[i])
+            raise ValueError(
+                f"contact {self.contacts[i].name}: its acceleration must decrease with its "
+                f"friction force (dvdot/dF = {slope!r} at t = {t})"
+            )
+        if forward > 0.0:
+            return FORWARD
+        if backward < 0.0:
+            return BACKWARD
+        return STUCK
+
+    def events(self, modes, start, y):
+        """Exit events of ``modes`` and what each means: ``(functions, [(contact, kind)])``,
+        in the order the kernel scans them (by contact; slip end, then breakaway forward, then
+        backward).
+
+        Stuck contact ``i``: its slip acceleration in direction ``d`` turns strictly
+        positive, ``d * slip_acceleration(d) > 0`` (kind ``d``: exactly 0, a force exactly at
+        the limit, is lowered by ``TINY`` below 0 and does not fire). Slipping contact ``i``:
+        its velocity returns to 0 (kind None); for a slip that starts from rest at ``start``
+        (v = 0 there), not at that start.
         """
         modes = tuple(modes)
         funs, meaning = [], []
         for i in self.switching:
-            vi, limit = self.v[i], self.limit[i]
+            vi = self.v[i]
             if modes[i] == STUCK:
-                funs.append(_event(lambda t, y, i=i, L=limit: self.forces(t, y, modes)[i] - L, 1.0))
-                meaning.append((i, FORWARD))
-                funs.append(
-                    _event(lambda t, y, i=i, L=limit: -self.forces(t, y, modes)[i] - L, 1.0)
-                )
-                meaning.append((i, BACKWARD))
+                for d in (FORWARD, BACKWARD):
+
+                    def breakaway(t, y, i=i, d=d):
+                        a = d * self.slip_acceleration(t, y, modes, i, d)
+                        return a if a > 0.0 else a - TINY
+
+                    funs.append(_event(breakaway, 1.0))
+                    meaning.append((i, d))
             elif y[vi] == 0.0:
                 m = float(modes[i])
                 funs.append(_event(lambda t, y, vi=vi, m=m: y[vi] if t > start else m, -m))
@@ -293,30 +357,60 @@ class _Loop:
                 meaning.append((i, None))
         return funs, meaning
 
-    def settle(self, t, y, modes, fixed=()):
-        """Modes of the stuck contacts, and of the ``STUCK`` candidates just come to rest,
-        decided by the active-set rule (module docstring); ``fixed``: contacts whose new mode
-        is already known (an exit event fixed it). Zeroes the velocities held at rest."""
+    def decide(self, t, y, modes, contacts, switches):
+        """Each of ``contacts`` in turn decided at rest (:meth:`at_rest_mode`) under the modes
+        decided so far; its velocity set to exactly 0. Appends ``(contact, new mode)`` to
+        ``switches`` for each one whose mode changed, or that came to rest from a slip."""
         modes = list(modes)
+        for i in contacts:
+            y[self.v[i]] = 0.0
+            new = self.at_rest_mode(t, y, modes, i)
+            if new != modes[i] or modes[i] != STUCK:
+                switches.append((i, new))
+            modes[i] = new
+        return tuple(modes)
+
+    def release(self, t, y, modes, switches):
+        """The stuck contacts whose slip would now accelerate them (another contact's switch
+        changed their holding force) released one at a time, lowest contact first, each with
+        the modes the earlier releases left, until every stuck contact holds."""
+        modes = tuple(modes)
         while True:
-            stuck = [i for i in self.switching if modes[i] == STUCK and i not in fixed]
-            for i in stuck:
-                y[self.v[i]] = 0.0
-            if not stuck:
-                return tuple(modes)
-            F = self.forces(t, y, modes)
-            ratio = {i: abs(F[i]) / self.limit[i] if self.limit[i] > 0 else np.inf for i in stuck}
-            worst = max(stuck, key=lambda i: ratio[i])
-            if ratio[worst] < 1.0:  # strict: both exit events start strictly negative
-                return tuple(modes)
-            modes[worst] = FORWARD if F[worst] >= 0.0 else BACKWARD
+            for i in self.switching:
+                if modes[i] == STUCK and self.at_rest_mode(t, y, modes, i) != STUCK:
+                    modes = self.decide(t, y, modes, [i], switches)
+                    break
+            else:
+                return modes
+
+    def nudge(self, t, y, modes, i, end):
+        """Where a breakaway of contact ``i`` located at ``t`` still holds (the located root on
+        the near side, within the root finder's tolerance): the earliest time
+        ``t + ulp 2^k`` (``ulp = eps max(1, |t|)``, ``k < 24``, not past ``end``) at which,
+        carried there by an Euler step of ``modes`` (error ``O(delta^2)``, below 1e-18 s^2
+        times the state's second derivative), it no longer holds, as ``(time, state)``; None if
+        there is none. The kernel's event location returns that fired side of its bracket."""
+        rate = self.derivative(t, y, modes)
+        delta = np.finfo(float).eps * max(1.0, abs(t))
+        for _ in range(24):
+            t_next = t + delta
+            if t_next > end:
+                return None
+            y_next = y + delta * rate
+            if self.at_rest_mode(t_next, y_next, modes, i) != STUCK:
+                return t_next, y_next
+            delta *= 2.0
+        return None
 
     def initial_modes(self, t, y):
+        """Modes at the start: a contact's slip direction from its velocity; the contacts at
+        rest decided in turn (:meth:`decide`), not counted as switches."""
         modes = [CONTINUOUS] * self.k
         for i in self.switching:
             v = y[self.v[i]]
             modes[i] = FORWARD if v > 0.0 else BACKWARD if v < 0.0 else STUCK
-        return self.settle(t, y, modes)
+        rest = [i for i in self.switching if modes[i] == STUCK]
+        return self.decide(t, y, modes, rest, [])
 
 
 class ContactForces:
@@ -543,32 +637,39 @@ def _run(loop: _Loop, y, t, ends, guards, options, trace: _Trace, budget: _Budge
     chatter_events, chatter_window, max_events = limits
     events = trace.events
 
-    def switch(t_, y_, modes):
-        """Record a mode switch at ``t_`` (the right limit); return any trouble."""
+    def switch(t_, y_, modes, switches):
+        """Record the mode switches ``switches`` at ``t_`` (one row: the right limit); return
+        any trouble."""
+        if not switches:
+            return None
         trace.add(t_, y_, modes, loop.forces(t_, y_, modes))
-        events.append(t_)
-        if len(events) > max_events:
-            return "failed", f"more than {max_events} mode switches by t = {t_:.6g}"
-        if len(events) >= chatter_events:
-            span = events[-1] - events[-chatter_events]
-            if span <= chatter_window:
-                return (
-                    "chattering",
-                    f"{chatter_events} mode switches within {span:.3g} s at t = {t_:.6g}",
-                )
+        for _ in switches:
+            events.append(t_)
+            if len(events) > max_events:
+                return "failed", f"more than {max_events} mode switches by t = {t_:.6g}"
+            if len(events) >= chatter_events:
+                span = events[-1] - events[-chatter_events]
+                if span <= chatter_window:
+                    return (
+                        "chattering",
+                        f"{chatter_events} mode switches within {span:.3g} s at t = {t_:.6g}",
+                    )
         return None
 
     loop.segment(t, ends[0])
     modes = loop.initial_modes(t, y)
+    first = True
     for end in ends:
         loop.segment(t, end)
-        if STUCK in modes:  # the input may have jumped at a breakpoint
-            new = loop.settle(t, y, modes)
-            if new != modes:
-                modes = new
-                trouble = switch(t, y, modes)
-                if trouble:
-                    return trace.finish(*trouble)
+        switches = []
+        if not first:  # the input may have jumped at a breakpoint: the stuck ones decided again
+            stuck = [i for i in loop.switching if modes[i] == STUCK]
+            modes = loop.decide(t, y, modes, stuck, switches)
+        first = False
+        modes = loop.release(t, y, modes, switches)
+        trouble = switch(t, y, modes, switches)
+        if trouble:
+            return trace.finish(*trouble)
         while t < end:
             mode_events, meaning = loop.events(modes, t, y)
             sol = budget.solve(loop.fun(modes), (t, end), y, events=mode_events + guards, **options)
@@ -580,22 +681,30 @@ def _run(loop: _Loop, y, t, ends, guards, options, trace: _Trace, budget: _Budge
             trouble = _solver_trouble(sol, len(mode_events))
             if trouble:
                 return trace.finish(*trouble)
-            t, y = float(sol.t[-1]), sol.y[:, -1].copy()
+            t_start, t, y = t, float(sol.t[-1]), sol.y[:, -1].copy()
             if sol.status != 1:
                 break
-            # A switch back to the same slipping mode (force exactly at the limit) is still
-            # counted, so that a degenerate restart loop ends as "chattering", not forever.
+            # The contacts whose events fired at this instant decided at rest in the kernel's
+            # order. A located breakaway that still holds at the located state (the root on
+            # its near side) is taken to the fired side (nudge); if there is none close by,
+            # the contact stays stuck and the event is located again from there. A switch
+            # back to the same slipping mode is still counted, so that a degenerate restart
+            # loop ends as "chattering", not forever.
             fired = [meaning[j] for j in range(len(mode_events)) if sol.t_events[j].size]
-            new, fixed = list(modes), []
-            for i, exit_to in fired:
-                if exit_to is None:  # came to rest: a candidate for sticking
-                    new[i] = STUCK
-                else:  # the exit event fixes the direction, whatever the located root's sign
-                    new[i] = exit_to
-                    fixed.append(i)
-                    y[loop.v[i]] = 0.0
-            modes = loop.settle(t, y, new, fixed)
-            trouble = switch(t, y, modes)
+            switches = []
+            modes = loop.decide(t, y, modes, list(dict.fromkeys(i for i, _ in fired)), switches)
+            if not switches:  # only breakaways fired, and each still holds
+                i, d = fired[0]
+                nudged = loop.nudge(t, y, modes, i, end)
+                if nudged is not None:
+                    t, y = nudged
+                    trace.add(t, y, modes, loop.forces(t, y, modes))  # the left limit
+                    modes = loop.decide(t, y, modes, [i], switches)
+                elif t == t_start:  # located again at the same instant: the event's way
+                    switches.append((i, d))
+                    modes = tuple(d if j == i else m for j, m in enumerate(modes))
+            modes = loop.release(t, y, modes, switches)
+            trouble = switch(t, y, modes, switches)
             if trouble:
                 return trace.finish(*trouble)
     if loop.switching:

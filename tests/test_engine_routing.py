@@ -9,6 +9,7 @@ its steps by cubic Hermite interpolation, whose error grows as ``max_step**4`` (
 1e-5 rad/s on the Furuta's fast start, above the solver tolerance).
 """
 
+import json
 import shutil
 
 import numpy as np
@@ -181,3 +182,81 @@ def test_a_furuta_arm_compensator_runs_compiled_as_in_the_reference_engine(folde
             lugre.force(v, z) for v, z in zip(compiled.state("thetadot"), z_hat, strict=True)
         ]
         np.testing.assert_allclose(force, expected, rtol=1e-12, atol=1e-15)
+
+
+def test_a_dipc_sweep_with_friction_at_each_contact_runs_compiled_as_the_reference_engine(
+    folders, tmp_path
+):
+    """``sim sweep``'s runner on the DIPC by its own names (issue 13): Coulomb at the cart with
+    its Fc drawn, Stribeck at both joints, the link mass m1 scaled and theta1 drawn. The runs
+    are the kernel's; each row's status and final state are those of an independent run of the
+    reference engine with the row's drawn values."""
+    from sim.sweep import parse_config, run_sweep
+
+    friction = {"cart": "classic", "joint1": "exponential", "joint2": "exponential"}
+    config = {
+        "sweep": {"runs": 3, "seed": 3, "t_final": 2.0},
+        "solver": {"out_step": 0.01, "rtol": RTOL, "atol": 1e-2 * RTOL},
+        "parameters": {
+            "controller": "dipc_joints_lqr", "friction": friction,
+            "cart": {"Fc": {"uniform": [0.3, 0.6]}, "Fv": 0.0}, "joint1": JOINTS,
+            "joint2": JOINTS, "x0": {"theta1": {"uniform": [-0.1, 0.1]}, "phi": -0.05},
+            "scale": {"m1": {"uniform": [0.9, 1.1]}},
+        },
+    }  # fmt: skip
+    out = tmp_path / "sweep"
+    rows = run_sweep(
+        parse_config(config, folders["dipc"]), out, workers=1, progress=False,
+        generated=folders["dipc"],
+    )  # fmt: skip
+    kernels = json.loads((out / "sweep.json").read_text())["kernels"]
+    assert [k["engine"] for k in kernels.values()] == ["compiled"]
+    assert len({row["cart.Fc"] for row in rows}) == len({row["scale.m1"] for row in rows}) == 3
+    for row in rows:
+        again = simulate(
+            "dipc_joints_lqr", friction, [0.0, row["x0.theta1"], -0.05, 0.0, 0.0, 0.0], 2.0,
+            parameter_scales={"m1": row["scale.m1"]},
+            friction_params={"cart": {"Fc": row["cart.Fc"], "Fv": 0.0}, "joint1": JOINTS,
+                             "joint2": JOINTS},
+            generated=folders["dipc"], engine="reference", rtol=RTOL, atol=1e-2 * RTOL,
+            output_step=0.01,
+        )  # fmt: skip
+        assert row["status"] == again.status == "ok"
+        for k, state in enumerate(again.state_names):
+            assert row[f"final.{state}"] == pytest.approx(float(again.x[-1, k]), abs=DRIFT)
+        assert all(len(mode_sequence(again.mode[:, k])) > 1 for k in range(3))  # all switch
+
+
+def test_a_dipc_roa_over_two_of_its_states_gives_the_reference_engines_verdicts(
+    folders, tmp_path, capsys
+):
+    """``sim roa`` on the DIPC over (theta1, phi), 3 x 3, friction at all three contacts (the
+    DIPC example's): the grid runs in the kernel, and each cell's verdict is stabilised() of an
+    independent reference-engine run from that cell; the grid holds both verdicts."""
+    import sim.roa
+    from sim.cli import main
+
+    params = {"cart": CART, "joint1": JOINTS, "joint2": JOINTS}
+    friction = {"cart": "classic", "joint1": "exponential", "joint2": "exponential"}
+    out = tmp_path / "roa"
+    argv = ["roa", "--generated", str(folders["dipc"]), "--controller", "dipc_joints_lqr",
+            "--axes", "theta1,phi", "--range", "theta1=-0.3,0.3", "--range", "phi=-0.15,0.15",
+            "--grid", "3,3", "--scan-end", "0.3", "--t-final", "4",
+            "--friction", ",".join(f"{c}={m}" for c, m in friction.items()),
+            *[a for c, p in params.items() for k, v in p.items()
+              for a in ("--friction-param", f"{c}.{k}={v!r}")],
+            "--workers", "1", "--out", str(out)]  # fmt: skip
+    assert main(argv) == 0
+    capsys.readouterr()
+    doc = json.loads((out / "roa.json").read_text())
+    assert doc["axes"] == ["theta1", "phi"]
+    c = doc["controllers"]["dipc_joints_lqr"]
+    assert "engine" not in c  # stated only when not compiled
+    assert {v for row in c["stable"] for v in row} == {True, False}
+    bounds = ((1, sim.roa.THETA_BOUND),)  # theta1, the first axis, is the DIPC's state 1
+    for i, phi in enumerate(doc["phi0"]):
+        for j, theta1 in enumerate(doc["theta10"]):
+            run = simulate("dipc_joints_lqr", friction, [0.0, theta1, phi, 0.0, 0.0, 0.0], 4.0,
+                           friction_params=params, generated=folders["dipc"],
+                           engine="reference", output_step=0.01)  # fmt: skip
+            assert c["stable"][i][j] == sim.roa.stabilised(run, 4.0, 1, bounds), (theta1, phi)

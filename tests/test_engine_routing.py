@@ -148,6 +148,30 @@ def test_dipc_coulomb_cart_and_stribeck_joints_agree_with_the_reference(folders)
     assert min(switches) > 2  # every contact switches
 
 
+def test_dipc_contacts_all_at_rest_are_decided_in_contact_order_in_both_engines(folders):
+    """The DIPC from rest with both links tilted (theta1 = 0.1, phi = -0.05): all three
+    contacts start at rest, and each is decided in turn, cart first, under the modes the
+    earlier ones took (the kernel's rule, sim/stick_slip.py's module docstring): the cart
+    slips forward, joint 1 backward, joint 2 forward, and both engines go through the same
+    modes at every contact. (The reference engine's earlier release, the largest holding-force
+    ratio first, sent joint 1 forward at t = 0.)"""
+    runs = both_engines(
+        "dipc_joints_lqr",
+        {"cart": "classic", "joint1": "exponential", "joint2": "exponential"},
+        (0.0, 0.1, -0.05, 0.0, 0.0, 0.0),
+        2.0,
+        friction_params={"cart": CART, "joint1": JOINTS, "joint2": JOINTS},
+        generated=folders["dipc"],
+    )
+    assert_same_run(runs)
+    for run in runs.values():
+        assert run.mode[0].tolist() == [1, -1, 1]
+    assert runs["compiled"].config["solver"]["counts"]["switches"] == (
+        runs["reference"].event_times.size
+    )
+    assert 0 in mode_sequence(runs["reference"].mode[:, 2])  # joint 2 sticks on the way
+
+
 @pytest.mark.parametrize(
     "method, arm",
     [("coulomb-ff", ("classic", {"Fc": 3e-3, "Fv": 1e-4})), ("lugre-observer", ("lugre", ARM))],

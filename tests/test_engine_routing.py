@@ -172,6 +172,36 @@ def test_dipc_contacts_all_at_rest_are_decided_in_contact_order_in_both_engines(
     assert 0 in mode_sequence(runs["reference"].mode[:, 2])  # joint 2 sticks on the way
 
 
+@pytest.mark.xfail(
+    strict=True,
+    reason="kernel holding_forces: a Karnopp contact clipped at +-Fs leaves the other held "
+    "band contacts at their first-solve forces (no re-solve without a stuck sticking contact)",
+)
+def test_dipc_karnopp_at_every_contact_agrees_with_the_reference(folders):
+    """Karnopp at all three DIPC contacts, from rest with both links tilted: the cart's band
+    force is clipped at once (its Fs is below the push it needs to be held) while the joints
+    stay in their bands. The reference engine solves the joints' forces again with the cart's
+    clipped (tests/test_stick_slip_tie.py: the closed form on two carts); the kernel keeps the
+    forces that assumed the cart held, so the joints accelerate and the runs part (by more
+    than 1e-6 from the first output row at 0.01 s, by 7e-3 m in x at 0.2 s; with the kernel's
+    clipping rule put into the reference engine they agree to 3e-9 over 2 s). A reproducer for the kernel's owner: fixed, this XPASSes (strict) and the
+    mark goes."""
+    band = {"Fc": 0.01, "Fs": 0.02, "Fv": 0.0, "dv": 1e-3}
+    runs = both_engines(
+        "dipc_joints_lqr",
+        {"cart": "karnopp", "joint1": "karnopp", "joint2": "karnopp"},
+        (0.0, 0.02, -0.01, 0.0, 0.0, 0.0),
+        0.2,
+        friction_params={
+            "cart": {"Fc": 2.0, "Fs": 3.0, "Fv": 0.0, "dv": 1e-3},
+            "joint1": band,
+            "joint2": {**band, "Fs": 0.05},
+        },
+        generated=folders["dipc"],
+    )
+    assert_same_run(runs)
+
+
 @pytest.mark.parametrize(
     "method, arm",
     [("coulomb-ff", ("classic", {"Fc": 3e-3, "Fv": 1e-4})), ("lugre-observer", ("lugre", ARM))],

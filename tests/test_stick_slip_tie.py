@@ -105,3 +105,25 @@ def test_a_coupled_contact_exactly_at_its_limit_holds_while_the_other_slips():
     assert np.all(res.mode == [FORWARD, STUCK])
     assert np.all(res.x[:, 3] == 0.0)
     np.testing.assert_allclose(res.friction[:, 1], 1.0, rtol=0, atol=1e-15)
+
+
+def test_a_karnopp_contact_clipped_at_fs_leaves_the_other_one_held_by_a_re_solved_force():
+    """Two coupled carts with Karnopp friction (Fs = 1), both in their band at rest, pushed by
+    f = (3, 0.5): holding both needs F = f, over Fs at cart 0, so F0 = Fs and cart 1's force is
+    solved again with it: F1 = f1 - (f0 - Fs) / 2 = -0.5 (row 1 of M^-1 (f - F) = 0), inside
+    +-Fs, so cart 1 stays exactly still while cart 0 accelerates at (3 (f0 - Fs) - (f1 - F1)) / 5
+    = 1 m/s^2 (until its velocity leaves the band, after 1 ms). (The kernel keeps cart 1's
+    first-solve force f1 = 0.5 there, which leaves it an acceleration of -0.4:
+    tests/test_engine_routing.py pins that divergence.)"""
+    from sim.friction import Karnopp
+
+    pushes = np.array([3.0, 0.5])
+    band = Karnopp(Fc=0.5, Fs=1.0, Fv=0.0, dv=1e-3)
+    res = simulate_contacts(
+        _coupled(pushes), [0.0] * 4, (0.0, 5e-4), [Contact(2, band), Contact(3, band)]
+    )
+    assert res.status == "ok"
+    np.testing.assert_allclose(res.friction[:, 0], 1.0, rtol=0, atol=0)
+    np.testing.assert_allclose(res.friction[:, 1], -0.5, rtol=0, atol=1e-15)
+    assert np.all(np.abs(res.x[:, 3]) < 1e-15)
+    np.testing.assert_allclose(res.x[:, 2], res.t * 1.0, rtol=1e-9, atol=1e-15)

@@ -329,11 +329,11 @@ def main(write: bool) -> None:
 
         def compiled(rtol, method, output):
             return run_compiled(
-                "sipc_lqr", "lugre", X0, T_FINAL, method=method, rtol=rtol, atol=rtol * 1e-2,
-                out_step=OUTPUTS[output], generated=folder,
+                "sipc_lqr", X0, t_final=T_FINAL, friction="lugre", method=method, rtol=rtol,
+                atol=rtol * 1e-2, output_step=OUTPUTS[output], generated=folder,
             )  # fmt: skip
 
-        run_compiled("sipc_lqr", "lugre", X0, 1.0, generated=folder)  # build once
+        run_compiled("sipc_lqr", X0, t_final=1.0, friction="lugre", generated=folder)  # build
         configs = {}  # (method, output) -> (rtol, run, error, time)
         for method in ADAPTIVE:
             for output in OUTPUTS:
@@ -398,8 +398,8 @@ def main(write: bool) -> None:
         c_alone = c_driver_time(tmp, folder, best[0], c_rtol, OUTPUTS[best[1]])
         call_time, _ = median_time(
             lambda: run_compiled(
-                "sipc_lqr", "lugre", X0, 1e-4, method=best[0], rtol=c_rtol, atol=c_rtol * 1e-2,
-                out_step=OUTPUTS[best[1]], generated=folder,
+                "sipc_lqr", X0, t_final=1e-4, friction="lugre", method=best[0], rtol=c_rtol,
+                atol=c_rtol * 1e-2, output_step=OUTPUTS[best[1]], generated=folder,
             ),
             1001,
         )  # fmt: skip
@@ -407,8 +407,8 @@ def main(write: bool) -> None:
         floors = {k: floor_estimate(kernel_c, configs[k][1], k[0], costs) for k in configs}
         rk4_time, rk4 = median_time(
             lambda: run_compiled(
-                "sipc_lqr", "lugre", X0, T_FINAL, method="rk4", h=1e-3, out_step=0.01,
-                generated=folder,
+                "sipc_lqr", X0, t_final=T_FINAL, friction="lugre", method="rk4", h=1e-3,
+                output_step=0.01, generated=folder,
             ),
             21,
         )  # fmt: skip
@@ -585,8 +585,8 @@ def stiff_section(folder: Path) -> list[str]:
 
         def run(method, rtol, fp=fp):
             return run_compiled(
-                "sipc_lqr", "lugre", X0, T_FINAL, method=method, rtol=rtol, atol=rtol * 1e-2,
-                out_step=0.01, friction_params=fp, generated=folder,
+                "sipc_lqr", X0, t_final=T_FINAL, friction={"cart": ("lugre", fp)}, method=method,
+                rtol=rtol, atol=rtol * 1e-2, output_step=0.01, generated=folder,
             )  # fmt: skip
 
         tight = run("dopri5", 1e-11)

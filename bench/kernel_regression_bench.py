@@ -8,7 +8,9 @@ its kernel; this tree's writes the new one. Both are timed in this run, alternat
 
 - from C: one driver source compiled against each kernel (it picks the call by the header), the
   kernel's flags (:data:`sim.compiled.CFLAGS`), median of 201 runs per round, rounds alternated;
-- from Python: ``run_compiled`` in a process of each tree (the form both have), alternated.
+- from Python: ``run_compiled`` by controller name in a process of each tree (each tree's
+  call form: ``main`` before issue 13 has only ``run_compiled(controller, friction, x0,
+  t_final, ...)``), alternated.
 
 DIPC (``examples/dipc.py:dipc_joints``, LQR Q = I, R = 1): 20 s from theta1 = 0.1, phi = -0.05
 with the cart on Coulomb friction and both joints on Stribeck (exponential) friction (the
@@ -94,13 +96,18 @@ int main(int argc, char **argv) {
 """
 
 PYTHON_TIMING = r"""
-import json, statistics, sys, time
+import inspect, json, statistics, sys, time
 from sim.compiled import run_compiled
 folder, friction, method, repeats = sys.argv[1], sys.argv[2], sys.argv[3], int(sys.argv[4])
 x0 = {x0!r}
-def run():
-    return run_compiled("sipc_lqr", friction, x0, 20.0, method=method, rtol=1e-8, atol=1e-10,
-                        out_step=0.01, generated=folder)
+if list(inspect.signature(run_compiled).parameters)[1] == "friction":  # before issue 13
+    def run():
+        return run_compiled("sipc_lqr", friction, x0, 20.0, method=method, rtol=1e-8,
+                            atol=1e-10, out_step=0.01, generated=folder)
+else:
+    def run():
+        return run_compiled("sipc_lqr", x0, t_final=20.0, friction=friction, method=method,
+                            rtol=1e-8, atol=1e-10, output_step=0.01, generated=folder)
 run()
 times = []
 for _ in range(repeats):

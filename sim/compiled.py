@@ -18,10 +18,6 @@ Contract A of issue 13: the state is the plant's states, then one internal state
 (``z``, used by LuGre and Dahl); the inputs are ``sat(law(x)) + d(t)`` on one input; each contact
 has its own friction model and parameters by name (defaults: the model's, overridden by those
 the plant declares for the contact); parameters by name (defaults: the controller's design).
-
-The form of before issue 13, ``run_compiled(controller, friction, x0, t_final, ...)`` for a
-plant with one contact and one input (the SIPC), still works and returns 1-D ``u``, ``F``,
-``z``.
 """
 
 from __future__ import annotations
@@ -155,13 +151,13 @@ class CompiledRun:
 
     Attributes
     ----------
-    t : (N,) output times (s): the grid ``k * out_step`` up to ``t_end``, plus ``t_end``
-        when the run stopped between grid times; every step end when ``out_step <= 0``.
+    t : (N,) output times (s): the grid ``k * output_step`` up to ``t_end``, plus ``t_end``
+        when the run stopped between grid times; every step end when ``output_step <= 0``.
     x : (N, n) plant states. z : (N, k) the contacts' internal states (0 for a model without
-        one), or None when no contact has one (the form before issue 13: (N,) or None).
+        one), or None when no contact has one.
     u : (N, m) actuator command ``sat(law(x))``. F : (N, k) contact forces. mode : (N, k)
         contact modes as :mod:`sim.stick_slip` reports them (FORWARD 1, STUCK 0, BACKWARD -1
-        for static models, CONTINUOUS 2 otherwise). The form before issue 13: u, F (N,).
+        for static models, CONTINUOUS 2 otherwise).
     status : ``"ok"``, ``"fell"`` (the failure predicate fired), ``"diverged"``,
         ``"chattering"``, ``"max_steps"`` or ``"step_too_small"``. time_of_fall : time the
         failure predicate fired, or None.
@@ -811,23 +807,25 @@ def _coded(kernel: Kernel, block) -> np.ndarray:
     return np.ascontiguousarray(values)
 
 
-def _is_friction_spec(value) -> bool:
-    return isinstance(value, str) or hasattr(value, "is_dynamic")
+#: The one call form of :func:`run_compiled`, for the message of a call in another form.
+_GENERIC_FORM = (
+    "run_compiled(kernel, x0, t_final=..., parameters={name: value}, "
+    "friction={contact: (model, {parameter: value})}, z0=..., output_step=..., ...)"
+)
 
 
-def run_compiled(kernel, *args, **options) -> CompiledRun:
+def run_compiled(kernel, x0, *extra, t_final=None, parameters=None, parameter_scales=None,
+                 friction=None, z0=None, disturbance=None, disturbance_input=None,
+                 saturation=None, method="auto", rtol=1e-8, atol=1e-10, h=None,
+                 output_step=1e-3, bound=1e6, generated=None, max_steps=None, compensator=None,
+                 **unknown) -> CompiledRun:  # fmt: skip
     """One closed-loop run in the compiled kernel.
-
-    ``run_compiled(kernel, x0, *, t_final, parameters=None, parameter_scales=None,
-    friction=None, z0=None, disturbance=None, disturbance_input=None, saturation=None,
-    method="auto", rtol=1e-8, atol=1e-10, h=None, output_step=1e-3, bound=1e6,
-    generated=None, max_steps=None)``
 
     Parameters
     ----------
     kernel : :class:`Kernel` or a controller name (``"sipc_noc3"`` or ``"noc3"``, a kernel in
         ``generated``).
-    x0 : the plant's n initial states. t_final : s, > 0.
+    x0 : the plant's n initial states. t_final : s, > 0 (a keyword).
     parameters : plant parameters by name (others: the controller's design values), or all
         of them in order. parameter_scales : factors by name (``{"M1": 1.2}``).
     friction : see :meth:`Kernel.friction_arrays`: per contact a model name, a
@@ -843,37 +841,38 @@ def run_compiled(kernel, *args, **options) -> CompiledRun:
     max_steps : step budget of the run (:func:`load_kernel`); default 1e8.
     bound : status ``"diverged"`` when ``max |y_i|`` exceeds it, at t = 0 too, or a state is
         not finite; ``inf`` for no bound but the latter.
-
-    The form before issue 13, ``run_compiled(controller, friction, x0, t_final, *,
-    plant_params=None, friction_params=None, z0=0.0, out_step=1e-3, ...)``, runs a plant with
-    one contact and returns (N,) ``u``, ``F`` and ``z``.
+    compensator : a :mod:`sim.compensators` object the kernel runs, or None.
 
     Raises
     ------
+    TypeError
+        A call in another form (that of before issue 13, ``run_compiled(controller, friction,
+        x0, t_final, plant_params=..., friction_params=..., out_step=...)``, or t_final left
+        out): one message naming the form above.
     ValueError
         Bad input (the kernel's validation or this function's).
     CompiledError
         No kernel or no compiler.
     """
-    if args and _is_friction_spec(args[0]):
-        return _run_legacy(kernel, *args, **options)
-    return _run(kernel, *args, **options)
+    if extra or unknown or t_final is None or isinstance(x0, str) or hasattr(x0, "is_dynamic"):
+        raise TypeError(_not_generic(x0, extra, unknown, t_final))
+    return _run(kernel, x0, t_final, parameters, parameter_scales, friction, z0, disturbance,
+                disturbance_input, saturation, method, rtol, atol, h, output_step, bound,
+                generated, max_steps, compensator)  # fmt: skip
 
 
-def _run_legacy(controller_name, friction, x0, t_final, *, plant_params=None,
-                friction_params=None, z0=0.0, out_step=1e-3, generated=None, max_steps=None,
-                **options) -> CompiledRun:  # fmt: skip
-    kernel = _kernel_of(controller_name, generated, max_steps)
-    if isinstance(friction, str):
-        spec = (friction, dict(friction_params or {}))
-    elif friction_params:
-        raise ValueError("friction_params apply to a friction model given by name")
-    else:
-        spec = friction
-    fr = {kernel.contact_names[0]: spec} if kernel.nk == 1 else spec
-    return _run(kernel, x0, t_final=t_final, parameters=plant_params, friction=fr,
-                z0=[float(z0)] * kernel.nk, output_step=out_step, _squeeze=True,
-                **options)  # fmt: skip
+def _not_generic(x0, extra, unknown, t_final) -> str:
+    """The message of a call to :func:`run_compiled` not in its one form."""
+    got = []
+    if extra:
+        got.append(f"{2 + len(extra)} positional arguments")
+    if isinstance(x0, str) or hasattr(x0, "is_dynamic"):
+        got.append("a friction model as x0")
+    if unknown:
+        got.append(f"the keyword{'s' * (len(unknown) > 1)} {', '.join(sorted(unknown))}")
+    if t_final is None and not extra:
+        got.append("no t_final")
+    return f"run_compiled takes {_GENERIC_FORM}; got {', '.join(got)}"
 
 
 def _initial_states(kernel: Kernel, z0) -> list[float]:
@@ -898,10 +897,9 @@ def _input_index(kernel: Kernel, name) -> int:
     raise ValueError(f"unknown input {name!r}; expected {', '.join(kernel.input_names)}")
 
 
-def _run(kernel, x0, *, t_final, parameters=None, parameter_scales=None, friction=None,
-         z0=None, disturbance=None, disturbance_input=None, saturation=None, method="auto",
-         rtol=1e-8, atol=1e-10, h=None, output_step=1e-3, bound=1e6, generated=None,
-         max_steps=None, compensator=None, _squeeze=False) -> CompiledRun:  # fmt: skip
+def _run(kernel, x0, t_final, parameters, parameter_scales, friction, z0, disturbance,
+         disturbance_input, saturation, method, rtol, atol, h, output_step, bound, generated,
+         max_steps, compensator) -> CompiledRun:  # fmt: skip
     if method != "auto" and method not in METHODS:
         raise ValueError(f"unknown method {method!r}; expected auto, {', '.join(METHODS)}")
     if method != "rk4":
@@ -965,17 +963,12 @@ def _run(kernel, x0, *, t_final, parameters=None, parameter_scales=None, frictio
         force, measured, command = kernel.compensator_signals(block, y[:n])
         states = y[:n, nx + kernel.nk : nx + kernel.nk + kernel.nc].copy()
         signals = {"states": states, "force": force, "measured": measured, "command": command}
-    u, F = u[:n].copy(), F[:n].copy()
-    if _squeeze:  # the form before issue 13: (N,) arrays for one input and one contact
-        u = u[:, 0] if kernel.nu == 1 else u
-        if kernel.nk == 1:
-            F, z = F[:, 0], None if z is None else z[:, 0]
     return CompiledRun(
         t=t[:n].copy(),
         x=y[:n, :nx].copy(),
         z=z,
-        u=u,
-        F=F,
+        u=u[:n].copy(),
+        F=F[:n].copy(),
         mode=mode[:n].copy(),
         status=STATUSES.get(status, f"status {status}"),
         time_of_fall=t_end if status == 1 else None,

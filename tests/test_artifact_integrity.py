@@ -89,7 +89,7 @@ LOAD_AND_RUN = """
 import sys
 from sim.compiled import load_kernel, run_compiled
 kernel = load_kernel("lqr", sys.argv[1])
-run = run_compiled("lqr", "none", (0, 0.1, 0, 0), 0.5, generated=sys.argv[1])
+run = run_compiled("lqr", (0, 0.1, 0, 0), t_final=0.5, friction="none", generated=sys.argv[1])
 print(kernel.library, run.status)
 """
 

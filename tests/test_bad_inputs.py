@@ -437,12 +437,12 @@ def _sim_cases():
             "bound must be > 0",
         ),
         "compiled_atol": (
-            lambda: run_compiled("lqr", "none", x0, 1.0, atol=1e300),
+            lambda: run_compiled("lqr", x0, t_final=1.0, friction="none", atol=1e300),
             "ValueError",
             "atol must be in",
         ),
         "compiled_bound": (
-            lambda: run_compiled("lqr", "none", x0, 1.0, bound=-1.0),
+            lambda: run_compiled("lqr", x0, t_final=1.0, friction="none", bound=-1.0),
             "ValueError",
             "bound must be > 0",
         ),

@@ -9,6 +9,7 @@ tolerances checked.
 """
 
 import functools
+import re
 import shutil
 import subprocess
 from pathlib import Path
@@ -26,6 +27,7 @@ from sim.friction import from_name
 ROOT = Path(__file__).resolve().parents[1]
 GENERATED = ROOT / "generated"
 P = [0.815, 0.21, 0.305, 9.81]
+X0_UP = (0.0, 0.1, 0.0, 0.0)
 C_FLAGS = ["-std=c99", "-O2", *FP_FLAGS, "-Wall", "-Wextra", "-Werror"]
 FRICTION_CODES = {"none": 0, "classic": 1, "exponential": 2, "lugre": 3}
 METHOD_CODES = {"rk4": 0, "dopri5": 1, "dop853": 2, "rodas4": 3}
@@ -98,7 +100,9 @@ def resample(sol, grid):
 def test_frictionless_error_energy_matches_reference_to_1e_8(dynamics, controller, method):
     law = ca.Function.load(str(GENERATED / f"{controller}.casadi"))
     x0 = [0.0, 0.5232, 0.0, 0.0]  # Figs. 5-6
-    run = run_compiled(controller, "none", x0, 20.0, method=method, rtol=1e-12, atol=1e-14)
+    run = run_compiled(
+        controller, x0, t_final=20.0, friction="none", method=method, rtol=1e-12, atol=1e-14
+    )
     assert run.method == method
     assert run.status == "ok" and run.t[-1] == pytest.approx(20.0)
     ref = solve_ivp(
@@ -121,7 +125,9 @@ def test_frictionless_error_energy_matches_reference_to_1e_8(dynamics, controlle
 def test_trajectories_match_reference_up_to_the_fall(dynamics, friction, method):
     """Q = I, R = 1: the viscous friction destabilises the LQR loop; it falls near 9 s."""
     x0 = [0.0, 0.2325, 0.0, 0.0]  # Figs. 3-4
-    run = run_compiled("sipc_lqr", friction, x0, 20.0, method=method, rtol=1e-11, atol=1e-13)
+    run = run_compiled(
+        "sipc_lqr", x0, t_final=20.0, friction=friction, method=method, rtol=1e-11, atol=1e-13
+    )
     ref = reference(dynamics, GENERATED, "sipc_lqr", friction, x0, 20.0)
     assert run.status == ref.status == "fell"
     assert run.time_of_fall == pytest.approx(ref.t[-1], rel=1e-9)
@@ -138,7 +144,14 @@ def test_trajectories_match_reference_up_to_the_fall(dynamics, friction, method)
 def test_limit_cycle_amplitude_and_period_match_reference(dynamics, cycling, friction, method):
     x0 = [0.0, 0.2325, 0.0, 0.0]
     run = run_compiled(
-        "sipc_lqr", friction, x0, 30.0, method=method, rtol=1e-11, atol=1e-13, generated=cycling
+        "sipc_lqr",
+        x0,
+        t_final=30.0,
+        friction=friction,
+        method=method,
+        rtol=1e-11,
+        atol=1e-13,
+        generated=cycling,
     )
     ref = reference(dynamics, cycling, "sipc_lqr", friction, x0, 30.0)
     assert run.status == ref.status == "ok"
@@ -153,10 +166,14 @@ def test_limit_cycle_amplitude_and_period_match_reference(dynamics, cycling, fri
 def test_rk4_converges_to_dopri5_at_fourth_order(cycling):
     """Velocity reversals are located, so even LuGre's |v| does not cost RK4 its order."""
     x0 = [0.0, 0.2325, 0.0, 0.0]
-    tight = run_compiled("sipc_lqr", "lugre", x0, 10.0, rtol=1e-13, atol=1e-15, generated=cycling)
+    tight = run_compiled(
+        "sipc_lqr", x0, t_final=10.0, friction="lugre", rtol=1e-13, atol=1e-15, generated=cycling
+    )
     errors = []
     for h in (2e-3, 1e-3):
-        run = run_compiled("sipc_lqr", "lugre", x0, 10.0, method="rk4", h=h, generated=cycling)
+        run = run_compiled(
+            "sipc_lqr", x0, t_final=10.0, friction="lugre", method="rk4", h=h, generated=cycling
+        )
         assert run.n_steps >= 10.0 / h
         errors.append(np.abs(run.x - tight.x).max())
     assert errors[0] / errors[1] > 12.0  # 2^4 = 16
@@ -172,10 +189,10 @@ SLIP_FROM_REST_X0 = (0.0, -1.0594289631395175 + 1e-5, 0.0, 5.0)
 
 @pytest.mark.parametrize("method", ["dopri5", "dop853", "rodas4"])
 def test_a_slip_from_rest_that_stops_within_the_first_step_ends_there(method):
-    run = run_compiled("noc3", "classic", SLIP_FROM_REST_X0, 5.0, method=method, rtol=1e-10,
-                       atol=1e-12)  # fmt: skip
+    common = dict(t_final=5.0, friction="classic", method=method)
+    run = run_compiled("noc3", SLIP_FROM_REST_X0, rtol=1e-10, atol=1e-12, **common)
     # steps of at most 0.1 ms resolve the short slip even in the kernel before the fix
-    fine = run_compiled("noc3", "classic", SLIP_FROM_REST_X0, 5.0, method=method, h=1e-4)
+    fine = run_compiled("noc3", SLIP_FROM_REST_X0, h=1e-4, **common)
     assert run.status == fine.status == "ok"
     assert run.n_switches == fine.n_switches == 2  # the short slip's end, a later breakaway
     assert np.abs(run.x_end[:4] - fine.x_end[:4]).max() < 1e-6
@@ -195,7 +212,7 @@ def test_reference_engine_ends_the_same_slip_from_rest_where_the_kernel_does():
 
 def test_stuck_cart_stays_exactly_at_rest_under_sub_breakaway_force():
     """Upright pendulum, cart at X = 0.01: the LQR pushes with |u| = 0.01 N < Fc."""
-    run = run_compiled("sipc_lqr", "classic", [0.01, 0.0, 0.0, 0.0], 2.0)
+    run = run_compiled("sipc_lqr", [0.01, 0.0, 0.0, 0.0], t_final=2.0, friction="classic")
     assert run.status == "ok" and run.n_switches == 0
     assert np.all(run.x[:, 0] == 0.01) and np.all(run.x[:, 2] == 0.0)
     assert np.allclose(run.F, run.u, rtol=0, atol=1e-15)  # friction balances the push
@@ -287,15 +304,15 @@ def test_kernel_is_one_self_contained_translation_unit(tmp_path, name):
 def test_bad_input_is_a_clear_error():
     x0 = [0.0, 0.1, 0.0, 0.0]
     with pytest.raises(ValueError, match="rejected"):
-        run_compiled("lqr", "lugre", x0, 1.0, plant_params=(-1.0, 0.21, 0.305, 9.81))
+        run_compiled("lqr", x0, t_final=1.0, friction="lugre", parameters=(-1.0, 0.21, 0.305, 9.81))
     with pytest.raises(ValueError, match="t_final"):
-        run_compiled("lqr", "lugre", x0, -1.0)
+        run_compiled("lqr", x0, t_final=-1.0, friction="lugre")
     with pytest.raises(ValueError, match="rejected"):
-        run_compiled("lqr", "lugre", x0, 1.0, method="rk4", h=-1e-3)
+        run_compiled("lqr", x0, t_final=1.0, friction="lugre", method="rk4", h=-1e-3)
     with pytest.raises(ValueError, match="unknown method"):
-        run_compiled("lqr", "lugre", x0, 1.0, method="dop54")
+        run_compiled("lqr", x0, t_final=1.0, friction="lugre", method="dop54")
     with pytest.raises(ValueError, match=r"rtol must be in \[1e-14, 0.01\]"):
-        run_compiled("lqr", "lugre", x0, 1.0, method="dop853", rtol=-1.0)
+        run_compiled("lqr", x0, t_final=1.0, friction="lugre", method="dop853", rtol=-1.0)
     with pytest.raises(ValueError, match="unknown contact arm; expected cart"):
         run_compiled("lqr", x0, t_final=1.0, friction={"arm": "lugre"})
     with pytest.raises(ValueError, match="x0 must have 4 entries"):
@@ -305,9 +322,30 @@ def test_bad_input_is_a_clear_error():
     with pytest.raises(ValueError, match="contact cart: friction model 'classic' has no parameter"):
         run_compiled("lqr", x0, t_final=1.0, friction={"cart": ("classic", {"sigma0": 1.0})})
     with pytest.raises(ValueError, match="smoothed"):
-        run_compiled("lqr", from_name("classic").smoothed(1e-3), x0, 1.0)
+        run_compiled("lqr", x0, t_final=1.0, friction=from_name("classic").smoothed(1e-3))
     with pytest.raises(CompiledError, match="no closed-loop kernel"):
-        run_compiled("nope", "lugre", x0, 1.0)
+        run_compiled("nope", x0, t_final=1.0, friction="lugre")
+
+
+@pytest.mark.parametrize(
+    "args, options, got",
+    [
+        (("none", X0_UP, 1.0), {}, "4 positional arguments, a friction model as x0"),
+        ((from_name("classic"), X0_UP, 1.0), {}, "a friction model as x0"),
+        ((X0_UP, 1.0), {}, "3 positional arguments"),
+        ((X0_UP,), {"t_final": 1.0, "out_step": 0.01}, "the keyword out_step"),
+        ((X0_UP,), {"t_final": 1.0, "plant_params": P, "friction_params": {}}, "keywords"),
+        ((X0_UP,), {}, "no t_final"),
+    ],
+)
+def test_a_call_in_the_form_of_before_issue_13_is_one_type_error_naming_the_form(args, options,
+                                                                                 got):  # fmt: skip
+    """The form ``run_compiled(controller, friction, x0, t_final, plant_params=...,
+    friction_params=..., out_step=...)`` is gone: one TypeError that shows the form to use."""
+    form = "run_compiled(kernel, x0, t_final=..., parameters={name: value}, friction={contact: "
+    with pytest.raises(TypeError, match=re.escape(form)) as error:
+        run_compiled("lqr", *args, **options)
+    assert got in str(error.value) and "\n" not in str(error.value)
 
 
 def test_missing_compiler_is_a_clear_error(monkeypatch, tmp_path):
@@ -315,11 +353,11 @@ def test_missing_compiler_is_a_clear_error(monkeypatch, tmp_path):
     monkeypatch.setenv("PATH", str(tmp_path))
     monkeypatch.delenv("CC", raising=False)
     with pytest.raises(CompiledError, match="C compiler"):
-        run_compiled("lqr", "none", [0.0, 0.1, 0.0, 0.0], 1.0)
+        run_compiled("lqr", [0.0, 0.1, 0.0, 0.0], t_final=1.0, friction="none")
 
 
 def test_fall_is_a_status_with_its_time():
-    run = run_compiled("lqr", "none", [0.0, 1.2, 0.0, 0.0], 5.0)
+    run = run_compiled("lqr", [0.0, 1.2, 0.0, 0.0], t_final=5.0, friction="none")
     assert run.status == "fell" and 0.0 < run.time_of_fall < 5.0
     assert abs(run.x_end[1]) == pytest.approx(np.pi / 2, abs=1e-9)
     assert run.t[-1] == run.time_of_fall and np.all(np.isfinite(run.x))
@@ -329,14 +367,20 @@ def test_dop853_dense_output_is_seventh_order_and_built_only_when_needed():
     """Grid output comes from the 7th-order interpolant (3 extra right-hand sides on the
     steps that need it); every-step output needs none."""
     x0 = [0.0, 0.5232, 0.0, 0.0]
-    ends = run_compiled("lqr", "none", x0, 5.0, method="dop853", rtol=1e-10, out_step=0.0)
+    ends = run_compiled(
+        "lqr", x0, t_final=5.0, friction="none", method="dop853", rtol=1e-10, output_step=0.0
+    )
     assert ends.n_dense == 0
-    grid = run_compiled("lqr", "none", x0, 5.0, method="dop853", rtol=1e-10, out_step=1e-3)
+    grid = run_compiled(
+        "lqr", x0, t_final=5.0, friction="none", method="dop853", rtol=1e-10, output_step=1e-3
+    )
     assert grid.n_steps == ends.n_steps and 0 < grid.n_dense <= grid.n_steps
     assert grid.n_rhs == ends.n_rhs + 3 * grid.n_dense
     np.testing.assert_allclose(grid.x_end, ends.x_end, rtol=0, atol=0)
     # the interpolant against the step ends of a much tighter run, between step ends
-    tight = run_compiled("lqr", "none", x0, 5.0, method="dop853", rtol=1e-13, atol=1e-15)
+    tight = run_compiled(
+        "lqr", x0, t_final=5.0, friction="none", method="dop853", rtol=1e-13, atol=1e-15
+    )
     assert np.abs(grid.x - tight.x).max() < 1e-8
 
 
@@ -346,11 +390,11 @@ def test_dop853_grid_output_is_as_accurate_as_dopri5_on_the_stiff_bristle_mode(c
     against 2.3e-7 at rtol 1e-7, measured without the step cap); capped at h * rate <= 2 the
     two agree within a small factor."""
     x0 = [0.0, 0.2325, 0.0, 0.0]
-    tight = run_compiled("sipc_lqr", "lugre", x0, 10.0, rtol=1e-13, atol=1e-15, generated=cycling)
+    common = dict(t_final=10.0, friction="lugre", generated=cycling)
+    tight = run_compiled("sipc_lqr", x0, rtol=1e-13, atol=1e-15, **common)
     errors = {}
     for method in EXPLICIT:
-        run = run_compiled("sipc_lqr", "lugre", x0, 10.0, method=method, rtol=1e-7, atol=1e-9,
-                           generated=cycling)  # fmt: skip
+        run = run_compiled("sipc_lqr", x0, method=method, rtol=1e-7, atol=1e-9, **common)
         assert run.status == "ok" and run.t.size == tight.t.size
         errors[method] = np.abs(run.x - tight.x).max()
     assert errors["dop853"] <= 3.0 * errors["dopri5"]
@@ -360,11 +404,22 @@ def test_dop853_grid_output_is_as_accurate_as_dopri5_on_the_stiff_bristle_mode(c
 def test_rodas4_converges_at_fourth_order():
     """Frictionless, steps fixed by the step bound h (tolerances too loose to matter)."""
     x0 = [0.0, 0.2325, 0.0, 0.0]
-    tight = run_compiled("lqr", "none", x0, 2.0, rtol=1e-13, atol=1e-15, out_step=0.0)
+    tight = run_compiled(
+        "lqr", x0, t_final=2.0, friction="none", rtol=1e-13, atol=1e-15, output_step=0.0
+    )
     errors = []
     for h in (0.02, 0.01, 0.005):
-        run = run_compiled("lqr", "none", x0, 2.0, method="rodas4", rtol=1e-2, atol=1e-2, h=h,
-                           out_step=0.0)  # fmt: skip
+        run = run_compiled(
+            "lqr",
+            x0,
+            t_final=2.0,
+            friction="none",
+            method="rodas4",
+            rtol=1e-2,
+            atol=1e-2,
+            h=h,
+            output_step=0.0,
+        )
         assert run.n_steps == pytest.approx(2.0 / h, abs=1) and run.n_rejected == 0
         errors.append(np.abs(run.x_end - tight.x_end).max())
     ratios = [errors[0] / errors[1], errors[1] / errors[2]]
@@ -378,11 +433,11 @@ def test_rodas4_follows_stiff_bristles_at_a_fraction_of_the_explicit_cost(sigma0
     20 s), the linearly implicit RODAS4's by accuracy."""
     x0 = [0.0, 0.2325, 0.0, 0.0]
     fp = {"sigma0": sigma0, "sigma1": sigma1}
-    common = dict(friction_params=fp, out_step=0.01)
-    ref = run_compiled("lqr", "lugre", x0, 10.0, rtol=1e-11, atol=1e-13, **common)
-    explicit = run_compiled("lqr", "lugre", x0, 10.0, method="dopri5", rtol=1e-6, atol=1e-8,
+    common = dict(friction={"cart": ("lugre", fp)}, output_step=0.01)
+    ref = run_compiled("lqr", x0, t_final=10.0, rtol=1e-11, atol=1e-13, **common)
+    explicit = run_compiled("lqr", x0, t_final=10.0, method="dopri5", rtol=1e-6, atol=1e-8,
                             **common)  # fmt: skip
-    implicit = run_compiled("lqr", "lugre", x0, 10.0, method="rodas4", rtol=1e-6, atol=1e-8,
+    implicit = run_compiled("lqr", x0, t_final=10.0, method="rodas4", rtol=1e-6, atol=1e-8,
                             **common)  # fmt: skip
     assert ref.status == explicit.status == implicit.status
     # rtol 1e-6: an error relative to the state (this lqr falls, X reaches -14 m at 10 s)
@@ -393,16 +448,22 @@ def test_rodas4_follows_stiff_bristles_at_a_fraction_of_the_explicit_cost(sigma0
 
 def test_auto_method_takes_rodas4_only_for_stiff_bristles():
     x0 = [0.0, 0.2325, 0.0, 0.0]
-    table2 = run_compiled("lqr", "lugre", x0, 1.0)
-    stiff = run_compiled("lqr", "lugre", x0, 1.0, friction_params={"sigma0": 1e5, "sigma1": 316.0})
-    classic = run_compiled("lqr", "classic", x0, 1.0)
+    table2 = run_compiled("lqr", x0, t_final=1.0, friction="lugre")
+    stiff = run_compiled(
+        "lqr", x0, t_final=1.0, friction={"cart": ("lugre", {"sigma0": 1e5, "sigma1": 316.0})}
+    )
+    classic = run_compiled("lqr", x0, t_final=1.0, friction="classic")
     assert (table2.method, stiff.method, classic.method) == ("dopri5", "rodas4", "dopri5")
     # the threshold: sigma0 * 0.5 m/s / Fc against STIFF_BRISTLE_RATE
     fc = 0.431
     below = {"sigma0": 0.99 * STIFF_BRISTLE_RATE * fc / 0.5}
     above = {"sigma0": 1.01 * STIFF_BRISTLE_RATE * fc / 0.5}
-    assert run_compiled("lqr", "lugre", x0, 0.1, friction_params=below).method == "dopri5"
-    assert run_compiled("lqr", "lugre", x0, 0.1, friction_params=above).method == "rodas4"
+    assert (
+        run_compiled("lqr", x0, t_final=0.1, friction={"cart": ("lugre", below)}).method == "dopri5"
+    )
+    assert (
+        run_compiled("lqr", x0, t_final=0.1, friction={"cart": ("lugre", above)}).method == "rodas4"
+    )
 
 
 def _central_differences(f, y, scale=1e-6):
@@ -502,11 +563,10 @@ def test_rodas4_lu_solves_systems_that_need_row_exchanges(tmp_path):
 def test_a_pulse_too_large_to_integrate_ends_as_step_too_small_at_once(method):
     """1e300 N overflows the starting-step estimate to h = 0: the kernel once accepted steps of
     no length (uncounted) for ever; a step the clock cannot resolve now ends the run."""
-    run = run_compiled("lqr", "none", (0, 0.1, 0, 0), 1.0, disturbance=(0.0, 0.5, 1e300),
-                       method=method, max_steps=10**9)  # fmt: skip
+    common = dict(t_final=1.0, friction="none", method=method)
+    run = run_compiled("lqr", X0_UP, disturbance=(0.0, 0.5, 1e300), max_steps=10**9, **common)
     assert run.status == "step_too_small" and run.t_end == 0.0
-    big = run_compiled("lqr", "none", (0, 0.1, 0, 0), 1.0, disturbance=(0.0, 0.5, 1e12),
-                       method=method)  # fmt: skip
+    big = run_compiled("lqr", X0_UP, disturbance=(0.0, 0.5, 1e12), **common)
     assert big.status in ("fell", "diverged") and 0.0 < big.t_end < 1e-3
 
 

@@ -37,14 +37,17 @@ def test_the_api_bound_is_where_both_engines_stop(engine):
 
 @needs_cc
 def test_the_kernel_reports_diverged_at_t0_under_its_default_bound():
-    run = run_compiled("lqr", "none", (1e300, 0.0, 0.0, 0.0), 1.0)
+    run = run_compiled("lqr", (1e300, 0.0, 0.0, 0.0), t_final=1.0, friction="none")
     assert run.status == "diverged" and run.t_end == 0.0 and run.t.size == 1
 
 
 @needs_cc
 def test_an_infinite_bound_still_runs_and_a_larger_one_accepts_a_far_start():
-    assert run_compiled("lqr", "none", (0.0, 0.1, 0.0, 0.0), 1.0, bound=np.inf).status == "ok"
-    run = run_compiled("lqr", "none", (2e6, 0.0, 0.0, 0.0), 1e-3, bound=1e7)
+    assert (
+        run_compiled("lqr", (0.0, 0.1, 0.0, 0.0), t_final=1.0, friction="none", bound=np.inf).status
+        == "ok"
+    )
+    run = run_compiled("lqr", (2e6, 0.0, 0.0, 0.0), t_final=1e-3, friction="none", bound=1e7)
     assert run.status != "diverged" and run.t_end > 0.0  # beyond 1e6, inside the bound
 
 

@@ -305,8 +305,15 @@ def test_lugre_stick_slip_cycle_counts_along_the_axis_whatever_its_phase():
     assert c.theta_max == pytest.approx(0.3) and not sim.roa.not_an_interval(c)
     artifact = load_controller("lqr", [1, 1, 1, 1], 0.1)
     for theta0 in (0.01, 0.2):
-        run = run_compiled(artifact.name, "lugre", [0, theta0, 0, 0], 20.0, out_step=0.01,
-                           generated=artifact.folder, max_steps=50_000)  # fmt: skip
+        run = run_compiled(
+            artifact.name,
+            [0, theta0, 0, 0],
+            t_final=20.0,
+            friction="lugre",
+            output_step=0.01,
+            generated=artifact.folder,
+            max_steps=50_000,
+        )
         assert np.abs(run.x[run.t >= 15, 1]).max() == pytest.approx(0.083, abs=0.003)
         period = sim.roa.oscillation_period(run.t, run.x[:, 1], 20.0)
         assert 6.2 < period < 6.6

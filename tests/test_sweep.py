@@ -323,9 +323,9 @@ def test_a_row_is_the_kernel_run_of_its_named_parameters(local):
     name = f"sipc_{row['controller']}"
     m1, m2, length, g = load_kernel(name).design_parameters
     run = run_compiled(
-        name, "none", [0.0, row["x0.theta"], 0.0, row["x0.thetadot"]], 12.0,
-        plant_params=(m1 * row["scale.M1"], m2, length, g), rtol=1e-8, atol=1e-10,
-        out_step=0.01, max_steps=50_000,
+        name, [0.0, row["x0.theta"], 0.0, row["x0.thetadot"]], t_final=12.0, friction="none",
+        parameters=(m1 * row["scale.M1"], m2, length, g), rtol=1e-8, atol=1e-10,
+        output_step=0.01, max_steps=50_000,
     )  # fmt: skip
     assert run.status == "ok"
     assert run.x_end[1] == pytest.approx(row["final.theta"], abs=1e-9)

@@ -27,6 +27,7 @@ import functools
 import json
 import math
 import os
+import struct
 from collections.abc import Mapping
 from dataclasses import dataclass
 from pathlib import Path
@@ -228,6 +229,17 @@ def _declared(text: str) -> dict[str, float]:
     return {k: float(v) for k, v in pairs}
 
 
+def _address(array: np.ndarray) -> int:
+    """Address of a writable C-contiguous array's data (a third of ``array.ctypes.data``'s
+    cost)."""
+    return ctypes.addressof(ctypes.c_char.from_buffer(array))
+
+
+_NO_PULSE = (0.0, 0.0, 0.0)
+#: Friction settings a kernel keeps (:meth:`Kernel._setting`), then forgets at once.
+_SETTINGS_KEPT = 256
+
+
 class Kernel:
     """A loaded kernel: the plant's facts and the kernel's tables, read from the library;
     :meth:`simulate` is the C ``NAME_closed_loop_simulate``.
@@ -297,7 +309,14 @@ class Kernel:
             vp, vp, vp, vp, vp, c_int, vp, vp, vp, vp,  # output
         ]  # fmt: skip
         self._simulate = fn
-        self._friction_cache: dict = {}  # a sweep repeats a few friction settings
+        self._settings: dict = {}  # friction settings by key: a sweep repeats a few
+        # the input array of Kernel.simulate: y0, plant (one 0 when there are none),
+        # friction, pulse; the byte offsets of the last three; the models' array
+        ends = [int(e) for e in np.cumsum([self.ny, max(self.n_parameters, 1), self.nk * n_fp, 3])]
+        self._pad = () if self.n_parameters else (0.0,)
+        self._inputs, self._pack = ctypes.c_double * ends[-1], struct.Struct(f"={ends[-1]}d").pack
+        self._offsets = tuple(8 * e for e in ends[:3])
+        self._codes = ctypes.c_int * max(self.nk, 1)
         lin = getattr(lib, f"{prefix}_linearize")
         lin.restype = ctypes.c_int
         lin.argtypes = [vp, vp, vp, vp, c_double, vp, c_double, c_int, vp, vp]
@@ -322,33 +341,26 @@ class Kernel:
     ):  # fmt: skip
         """Raw call: arrays in, ``(status, t, y, u, F, mode, n_out, t_end, y_end, counts)``.
 
-        One input block (y0, plant, friction, pulse) and one output block (t, y, u, F, y_end,
-        t_end): a few allocations and address lookups a call.
+        ``friction_p``: the contacts' parameter blocks one after the other. The inputs (y0,
+        plant, friction, pulse) go in one C array, the outputs (t, y, u, F, y_end, t_end) come
+        back in one array of doubles and one of modes.
         """
-        ny, nu, nk, n_fp = self.ny, self.nu, self.nk, len(self.friction_parameter_names)
-        n_p = max(self.n_parameters, 1)
-        inputs = np.zeros(ny + n_p + nk * n_fp + 3)
-        inputs[:ny] = y0
-        inputs[ny : ny + self.n_parameters] = plant_p
-        inputs[ny + n_p : ny + n_p + nk * n_fp] = np.ravel(friction_p)
-        if disturbance is not None:
-            inputs[ny + n_p + nk * n_fp :] = disturbance
-        codes = np.ascontiguousarray(np.asarray(models, dtype=np.intc).reshape(max(nk, 1))[:nk]
-                                     if nk else np.zeros(1, dtype=np.intc))  # fmt: skip
+        ny, nu, nk = self.ny, self.nu, self.nk
+        values = self._pack(*y0, *plant_p, *self._pad, *friction_p, *(disturbance or _NO_PULSE))
+        inputs = self._inputs.from_buffer_copy(values)
+        codes = self._codes(*models)
         rows = (1 + ny + nu + nk) * max_out  # t, y, u, F
         out = np.empty(rows + ny + 1)  # then y_end, t_end
-        mode = np.empty(max(nk * max_out, 1), dtype=np.intc)
+        mode = np.empty(nk * max_out + 1, dtype=np.intc)  # then n_out
         counts = (ctypes.c_long * _N_COUNTS)()
-        n_out = ctypes.c_int(0)
-        at, o = inputs.ctypes.data, out.ctypes.data
-        f_at = at + 8 * (ny + n_p)
+        at, o, m = ctypes.addressof(inputs), _address(out), _address(mode)
+        plant_at, friction_at, pulse_at = (at + offset for offset in self._offsets)
         status = self._simulate(
-            at, at + 8 * ny, codes.ctypes.data, f_at,
-            None if disturbance is None else f_at + 8 * nk * n_fp, int(disturbance_input),
-            float(saturation), None if compensator_p is None else compensator_p.ctypes.data,
-            float(t_final), int(method), float(rtol), float(atol), float(h),
-            float(bound), float(out_step), o, o + 8 * max_out, o + 8 * (1 + ny) * max_out,
-            o + 8 * (1 + ny + nu) * max_out, mode.ctypes.data, int(max_out), ctypes.byref(n_out),
+            at, plant_at, codes, friction_at, None if disturbance is None else pulse_at,
+            disturbance_input, saturation,
+            None if compensator_p is None else _address(compensator_p), t_final, method, rtol,
+            atol, h, bound, out_step, o, o + 8 * max_out, o + 8 * (1 + ny) * max_out,
+            o + 8 * (1 + ny + nu) * max_out, m, max_out, m + 4 * nk * max_out,
             o + 8 * (rows + ny), o + 8 * rows, counts,
         )  # fmt: skip
         t = out[:max_out]
@@ -357,8 +369,8 @@ class Kernel:
         F = out[(1 + ny + nu) * max_out : rows].reshape(max_out, nk)
         y_end = out[rows : rows + ny]
         modes = mode[: nk * max_out].reshape(max_out, nk)
-        return (status, t, y, u, F, modes, n_out.value, float(out[rows + ny]), y_end,
-                list(counts))  # fmt: skip
+        return (status, t, y, u, F, modes, int(mode[-1]), float(out[rows + ny]), y_end,
+                counts[:])  # fmt: skip
 
     def compensator_signals(self, block: np.ndarray, rows: np.ndarray):
         """``(force, measured, command)`` of the compensator ``block`` on state rows (N, ny):
@@ -383,6 +395,8 @@ class Kernel:
         ValueError
             An unknown name, or a sequence of the wrong length.
         """
+        if parameters is None and not scales:
+            return self.design_parameters
         values = dict(self.design)
         if parameters is not None:
             if hasattr(parameters, "as_dict"):
@@ -421,13 +435,24 @@ class Kernel:
         ValueError
             An unknown contact or model, a parameter the model has not, or a smoothed model.
         """
+        return self._setting(friction)[:2]
+
+    def _setting(self, friction):
+        """``(codes, blocks, the blocks in one sequence, the method "auto" takes, whether a
+        contact has an internal state)`` of a friction setting; kept per setting given by
+        names (a model instance or unhashable parameters: checked again each call)."""
         key = _hashable(friction)
-        if key is not None:
-            cached = self._friction_cache.get(key)
-            if cached is None:
-                cached = self._friction_cache[key] = self._friction_arrays(friction)
-            return cached
-        return self._friction_arrays(friction)
+        setting = None if key is None else self._settings.get(key)
+        if setting is None:
+            codes, blocks = self._friction_arrays(friction)
+            flat = tuple(v for block in blocks for v in block)
+            dynamic = any(self.n_states[c] for c in codes)
+            setting = (codes, blocks, flat, auto_method(self, codes, blocks), dynamic)
+            if key is not None:
+                if len(self._settings) >= _SETTINGS_KEPT:  # a sweep drawing parameters
+                    self._settings.clear()
+                self._settings[key] = setting
+        return setting
 
     def _friction_arrays(self, friction):
         if friction is None:
@@ -572,10 +597,11 @@ def linearize(
 
 
 _LOADED: dict[tuple, Kernel] = {}
-#: (controller, generated, max_steps, environment) -> (the kernel's source, header and
-#: coefficients paths, and a higher-priority candidate's that may appear; their stamps; the
-#: kernel): a repeated load costs three or four stat calls, not the path resolution and build.
-_RECENT: dict[tuple, tuple[tuple[str, ...], tuple, Kernel]] = {}
+#: (controller, generated, max_steps, compensator states, environment) -> (the kernel's
+#: source, header and coefficients paths; their stamps; a higher-priority candidate's path
+#: that may appear, or None; the kernel): a repeated load costs three stat calls (and one
+#: access call for a candidate), not the path resolution and build.
+_RECENT: dict[tuple, tuple[tuple[str, ...], tuple, str | None, Kernel]] = {}
 _ENVIRONMENT = ("HJB_GENERATED", "HJB_CACHE", "CC", "PATH")
 
 
@@ -602,21 +628,34 @@ def load_kernel(
         No manifest, or a kernel file it does not list or whose digest differs (edited,
         damaged, emptied): one line naming the file, never a fallback.
     """
-    key = (controller, None if generated is None else os.fspath(generated), max_steps,
-           compensator_states)  # fmt: skip
-    key += tuple(os.environ.get(name) for name in _ENVIRONMENT)
+    where = generated if generated is None or isinstance(generated, str) else os.fspath(generated)
+    key = (controller, where, max_steps, compensator_states, *map(os.environ.get, _ENVIRONMENT))
     recent = _RECENT.get(key)
-    if recent is not None and tuple(map(file_stamp, recent[0])) == recent[1]:
-        return recent[2]
+    if recent is not None and _unchanged(*recent[:3]):
+        return recent[3]
     source = kernel_source(controller, generated)
     paths = (str(source), str(source.with_suffix(".h")), str(_coefficients_path(source)))
-    if source.name != f"{controller}_closed_loop.c":  # "lqr" found as sipc_lqr: a later
-        paths += (str(source.with_name(f"{controller}_closed_loop.c")),)  # lqr_... would win
+    candidate = None  # "lqr" found as sipc_lqr: a later lqr_closed_loop.c would win
+    if source.name != f"{controller}_closed_loop.c":
+        candidate = str(source.with_name(f"{controller}_closed_loop.c"))
     stamps = tuple(map(file_stamp, paths))  # before the build: a change during it shows next
     kernel = _load_kernel(source, max_steps, compensator_states)
     kernel.controller, kernel.max_steps = controller, max_steps
-    _RECENT[key] = (paths, stamps, kernel)
+    _RECENT[key] = (paths, stamps, candidate, kernel)
     return kernel
+
+
+def _unchanged(paths, stamps, candidate) -> bool:
+    """The files have their stamps (:func:`sim.cbuild.file_stamp`) and no ``candidate`` has
+    appeared: one stat per file, one access call for the candidate."""
+    for path, stamp in zip(paths, stamps, strict=True):
+        try:
+            st = os.stat(path)
+        except OSError:
+            return False
+        if (st.st_ino, st.st_size, st.st_mtime_ns) != stamp:
+            return False
+    return candidate is None or not os.access(candidate, os.F_OK)
 
 
 def _kernel_of(kernel, generated=None, max_steps=None, compensator_states=None) -> Kernel:
@@ -691,10 +730,10 @@ def _pulse(disturbance):
     """``(start, end, amplitude)`` or None from None, ``"pulse:S:E:A"``, a
     :class:`sim.plant.Disturbance` (at most one pulse: the kernel takes one) or a triple;
     parsed and checked by :meth:`sim.plant.Disturbance.parse` and :class:`sim.plant.Pulse`."""
-    from sim.plant import Disturbance, Pulse
-
     if disturbance is None:
         return None
+    from sim.plant import Disturbance, Pulse
+
     if isinstance(disturbance, str):
         disturbance = Disturbance.parse(disturbance)
     if hasattr(disturbance, "pulses"):
@@ -861,6 +900,14 @@ def run_compiled(kernel, x0, *extra, t_final=None, parameters=None, parameter_sc
                 generated, max_steps, compensator)  # fmt: skip
 
 
+def _compiled_run(**fields) -> CompiledRun:
+    """A :class:`CompiledRun` of all its fields, set at once (its frozen ``__init__`` sets
+    each of the 20 through ``object.__setattr__``: a tenth of a short run's cost)."""
+    run = object.__new__(CompiledRun)
+    run.__dict__.update(fields)
+    return run
+
+
 def _not_generic(x0, extra, unknown, t_final) -> str:
     """The message of a call to :func:`run_compiled` not in its one form."""
     got = []
@@ -902,6 +949,7 @@ def _run(kernel, x0, t_final, parameters, parameter_scales, friction, z0, distur
          max_steps, compensator) -> CompiledRun:  # fmt: skip
     if method != "auto" and method not in METHODS:
         raise ValueError(f"unknown method {method!r}; expected auto, {', '.join(METHODS)}")
+    rtol, atol = float(rtol), float(atol)
     if method != "rk4":
         check_tolerances(rtol, atol)
     bound = float(bound)
@@ -910,14 +958,19 @@ def _run(kernel, x0, t_final, parameters, parameter_scales, friction, z0, distur
     t_final = float(t_final)
     if not (math.isfinite(t_final) and t_final > 0.0):
         raise ValueError(f"t_final must be finite and > 0, got {t_final!r}")
-    block, w0 = (None, np.zeros(0)) if compensator is None else _compensator_block(compensator)
-    kernel = _kernel_of(kernel, generated, max_steps, None if block is None else w0.size)
-    if block is not None:
+    if compensator is None:
+        block, w0 = None, ()
+        if not isinstance(kernel, Kernel) or kernel.compensated:
+            kernel = _kernel_of(kernel, generated, max_steps)
+    else:
+        block, w0 = _compensator_block(compensator)
+        kernel = _kernel_of(kernel, generated, max_steps, w0.size)
         block = _coded(kernel, block)
-    codes, blocks = kernel.friction_arrays(friction)
+    codes, blocks, flat, auto, dynamic = kernel._setting(friction)
     if method == "auto":
-        method = auto_method(kernel, codes, blocks)
-    if method not in kernel.methods:
+        method = auto
+    code = kernel.methods.get(method)
+    if code is None:
         raise CompiledError(f"the kernel {kernel.source} has no {method} (regenerate it)")
     plant_p = kernel.parameter_vector(parameters, parameter_scales)
     x0 = [float(v) for v in x0]
@@ -928,8 +981,7 @@ def _run(kernel, x0, t_final, parameters, parameter_scales, friction, z0, distur
     out_step = float(output_step)
     if not math.isfinite(out_step):
         raise ValueError(f"out_step must be finite, got {out_step!r}")
-    if h is None:
-        h = 1e-3 if method == "rk4" else 0.0
+    h = (1e-3 if method == "rk4" else 0.0) if h is None else float(h)
     sat = 0.0 if saturation is None else float(saturation)
     if saturation is not None and not sat > 0.0:
         raise ValueError(f"saturation must be > 0, got {saturation!r}")
@@ -940,11 +992,11 @@ def _run(kernel, x0, t_final, parameters, parameter_scales, friction, z0, distur
         max_out = 1 << 16
     pulse = _pulse(disturbance)
     d_input = _input_index(kernel, disturbance_input)
-    y0 = x0 + _initial_states(kernel, z0) + [float(v) for v in w0] + [0.0] * kernel.compensated
+    y0 = [*x0, *_initial_states(kernel, z0), *map(float, w0), *[0.0] * kernel.compensated]
     while True:
         status, t, y, u, F, mode, n_out, t_end, y_end, counts = kernel.simulate(
-            y0, plant_p, codes, blocks, pulse, d_input, sat, t_final,
-            kernel.methods[method], rtol, atol, h, out_step, max_out, bound, block,
+            y0, plant_p, codes, flat, pulse, d_input, sat, t_final, code, rtol, atol, h,
+            out_step, max_out, bound, block,
         )  # fmt: skip
         if status == _BAD_INPUT:
             raise ValueError(
@@ -956,14 +1008,13 @@ def _run(kernel, x0, t_final, parameters, parameter_scales, friction, z0, distur
             break
         max_out = n_out + 1
     n, nx = n_out, kernel.nx
-    dynamic = any(kernel.n_states[c] for c in codes)
     z = y[:n, nx : nx + kernel.nk].copy() if dynamic else None
     signals = None
     if block is not None:
         force, measured, command = kernel.compensator_signals(block, y[:n])
         states = y[:n, nx + kernel.nk : nx + kernel.nk + kernel.nc].copy()
         signals = {"states": states, "force": force, "measured": measured, "command": command}
-    return CompiledRun(
+    return _compiled_run(
         t=t[:n].copy(),
         x=y[:n, :nx].copy(),
         z=z,

@@ -610,3 +610,74 @@ def test_c_driver_meets_hostile_inputs_without_undefined_behaviour(tmp_path, san
     result = subprocess.run([str(exe), "--hostile"], capture_output=True, text=True)
     assert result.returncode == 0, result.stdout + result.stderr
     assert "hostile: 0 failures" in result.stdout and result.stderr == "", result.stderr
+
+
+# ------------------------------------------------------------------ the call's cached parts
+
+
+def test_a_run_sets_every_field_of_compiled_run_as_its_constructor_would():
+    """``_run`` builds the record without the frozen ``__init__``: the same fields, no other."""
+    import dataclasses
+
+    from sim.compiled import CompiledRun
+
+    run = run_compiled("lqr", X0_UP, t_final=0.5, friction="lugre", output_step=0.1)
+    assert set(vars(run)) == {f.name for f in dataclasses.fields(CompiledRun)}
+    assert CompiledRun(**vars(run)).status == run.status == "ok" and not run.fell
+    with pytest.raises(dataclasses.FrozenInstanceError):
+        run.status = "fell"
+
+
+def test_a_friction_setting_is_kept_by_its_content_not_by_the_object_given():
+    """The same parameter dict, changed between two calls, gives the second call its new
+    values (the setting is cached by content): the method "auto" picks follows sigma0."""
+    fc = from_name("lugre").Fc
+    fp = {"sigma0": 0.99 * STIFF_BRISTLE_RATE * fc / 0.5}
+    friction = {"cart": ("lugre", fp)}
+    assert run_compiled("lqr", X0_UP, t_final=0.1, friction=friction).method == "dopri5"
+    fp["sigma0"] = 1.01 * STIFF_BRISTLE_RATE * fc / 0.5
+    assert run_compiled("lqr", X0_UP, t_final=0.1, friction=friction).method == "rodas4"
+    fp["sigma0"] = -1.0  # and bad values are still refused, however often the key was seen
+    with pytest.raises(ValueError, match="sigma0"):
+        run_compiled("lqr", X0_UP, t_final=0.1, friction=friction)
+
+
+@pytest.fixture
+def own_generated(tmp_path, monkeypatch):
+    """A folder holding sipc_lqr's kernel files and a manifest vouching for them."""
+    import hashlib
+    import json
+
+    monkeypatch.setenv("HJB_CACHE", str(tmp_path / "cache"))
+    folder = tmp_path / "generated"
+    folder.mkdir()
+    names = ("sipc_lqr_closed_loop.c", "sipc_lqr_closed_loop.h", "sipc_lqr.coefficients.json")
+    for name in names:
+        shutil.copy(GENERATED / name, folder / name)
+    files = {n: hashlib.sha256((folder / n).read_bytes()).hexdigest() for n in names}
+    (folder / "manifest.json").write_text(json.dumps({"files": files}))
+    return folder
+
+
+@pytest.mark.parametrize("name", ["sipc_lqr_closed_loop.h", "sipc_lqr.coefficients.json"])
+def test_a_kernel_file_edited_in_place_is_noticed_by_the_next_call(own_generated, name):
+    """Each of the kernel's three files is stat'ed per call: an edit in place (same inode) of
+    the header or the coefficients is seen, and its digest refused, as the source's is."""
+    from sim.artifacts import ArtifactError
+
+    run = run_compiled("lqr", X0_UP, t_final=0.1, generated=own_generated)
+    assert run.status == "ok"
+    path = own_generated / name
+    with open(path, "a") as fh:  # the same file, longer
+        fh.write("\n")
+    with pytest.raises(ArtifactError, match=f"{name}.*sha256"):
+        run_compiled("lqr", X0_UP, t_final=0.1, generated=own_generated)
+
+
+def test_a_kernel_of_the_short_name_appearing_later_is_noticed(own_generated):
+    """``"lqr"`` resolves to sipc_lqr_closed_loop.c while no lqr_closed_loop.c exists; one that
+    appears later wins (here it has no header: the error shows it was looked at)."""
+    assert run_compiled("lqr", X0_UP, t_final=0.1, generated=own_generated).status == "ok"
+    shutil.copy(own_generated / "sipc_lqr_closed_loop.c", own_generated / "lqr_closed_loop.c")
+    with pytest.raises(CompiledError, match="lqr_closed_loop.h is missing"):
+        run_compiled("lqr", X0_UP, t_final=0.1, generated=own_generated)

@@ -17,6 +17,16 @@ with the cart on Coulomb friction and both joints on Stribeck (exponential) fric
 example's parameters), rtol 1e-8,
 atol 1e-10, 10 ms grid; its error against the same run at rtol 1e-12.
 
+Call overhead (item 9): the per-call cost of ``run_compiled`` on a t_final = 0.01 s run (a few
+steps: the Python side and the call, not the loop), 1000 calls a round, in a process of each
+tree: ``main`` by controller name (its only form), this tree by name and with a loaded
+:class:`sim.compiled.Kernel`; CPU and wall medians of the rounds, processes alternated.
+
+Routing: ``sim.simulate.simulate(..., engine="auto")`` (prepare the setup, route to the kernel,
+build the result) against a direct ``run_compiled`` of the same run, alternated, medians: the
+SIPC (LQR of ``generated/``, LuGre, 20 s) and the Furuta pendulum (``synth design --plant
+furuta --degree 1``, Coulomb at the arm, 10 s).
+
 Compensation (item 4): the whole process ``sim compensate --method anc-signal --signal-only``
 over 120 s (LQR Q = diag(100, 1, 1, 1), LuGre, the identification experiment included, its
 figures and files written) against a plain ``sim run`` of the same loop, side by side
@@ -116,6 +126,33 @@ print(json.dumps(statistics.median(times)))
 """
 
 
+OVERHEAD = r"""
+import inspect, json, statistics, sys, time
+from sim.compiled import run_compiled
+folder, variant, rounds = sys.argv[1], sys.argv[2], int(sys.argv[3])
+x0 = {x0!r}
+if list(inspect.signature(run_compiled).parameters)[1] == "friction":  # before issue 13
+    def run():
+        return run_compiled("sipc_lqr", "lugre", x0, 0.01, rtol=1e-8, atol=1e-10,
+                            out_step=0.01, generated=folder)
+else:
+    from sim.compiled import load_kernel
+    kernel = load_kernel("sipc_lqr", folder) if variant == "kernel" else "sipc_lqr"
+    def run():
+        return run_compiled(kernel, x0, t_final=0.01, friction="lugre", rtol=1e-8, atol=1e-10,
+                            output_step=0.01, generated=folder)
+run()
+wall, cpu = [], []
+for _ in range(rounds):
+    t0, c0 = time.perf_counter(), time.process_time()
+    for _ in range(1000):
+        run()
+    wall.append((time.perf_counter() - t0) / 1000)
+    cpu.append((time.process_time() - c0) / 1000)
+print(json.dumps([statistics.median(cpu), statistics.median(wall)]))
+"""
+
+
 def export_tree(rev: str, where: Path) -> Path:
     """``rev``'s synth and sim (with pyproject) under ``where``."""
     where.mkdir(parents=True)
@@ -181,6 +218,70 @@ def python_time(tree: Path, folder: Path, friction: str, method: str, repeats: i
         check=True, capture_output=True, text=True, env=env, cwd=tree,
     )  # fmt: skip
     return json.loads(out.stdout)
+
+
+def overhead_figures(trees: dict, folders: dict, processes: int = 3) -> dict:
+    """``{variant: (cpu, wall)}`` per call (s), medians over ``processes`` alternated
+    processes of 7 rounds each: ``main`` by name, this tree by name and with a Kernel."""
+    variants = {"main by name": ("main", "name"), "new by name": ("this tree", "name"),
+                "new, loaded Kernel": ("this tree", "kernel")}  # fmt: skip
+    got = {k: [] for k in variants}
+    for _ in range(processes):
+        for label, (tree, variant) in variants.items():
+            env = {**os.environ, "PYTHONPATH": str(trees[tree]),
+                   "HJB_CACHE": str(folders[tree].parent / "cache")}  # fmt: skip
+            out = subprocess.run(
+                [sys.executable, "-c", OVERHEAD.format(x0=X0), str(folders[tree]), variant, "7"],
+                check=True, capture_output=True, text=True, env=env, cwd=trees[tree],
+            )  # fmt: skip
+            got[label].append(json.loads(out.stdout))
+    return {k: tuple(statistics.median(v[i] for v in runs) for i in (0, 1))
+            for k, runs in got.items()}  # fmt: skip
+
+
+def routing_figures(tmp: Path, pairs: int = 41) -> dict:
+    """``{plant: {"simulate": (cpu, wall), "run_compiled": (cpu, wall)}}`` per call (s),
+    medians of ``pairs`` alternated calls. The same run: ``simulate`` bounds the kernel's step
+    by the output step (``h``), and both reach the same states."""
+    from sim.compiled import run_compiled
+    from sim.simulate import simulate
+
+    furuta = tmp / "furuta"
+    env = {**os.environ, "PYTHONPATH": str(ROOT)}
+    subprocess.run([sys.executable, "-m", "synth", "design", "--plant", "furuta", "--degree",
+                    "1", "--out", str(furuta)], check=True, env=env, capture_output=True)  # fmt: skip
+    arm = {"Fc": 0.003, "Fv": 1e-4}
+    solver = dict(rtol=1e-8, atol=1e-10, output_step=0.01)
+    cases = {
+        "SIPC": (
+            lambda: simulate("lqr", "lugre", X0, 20.0, engine="auto", **solver),
+            lambda: run_compiled("sipc_lqr", X0, t_final=20.0, friction="lugre", h=0.01,
+                                 **solver),
+        ),
+        "Furuta": (
+            lambda: simulate("furuta_lqr", {"arm": "classic"}, (0.0, 0.2, 0.0, 0.0), 10.0,
+                             friction_params={"arm": arm}, generated=furuta, engine="auto",
+                             **solver),
+            lambda: run_compiled("furuta_lqr", (0.0, 0.2, 0.0, 0.0), t_final=10.0,
+                                 friction={"arm": ("classic", arm)}, generated=furuta,
+                                 h=0.01, **solver),
+        ),
+    }  # fmt: skip
+    out = {}
+    for plant, (routed, direct) in cases.items():
+        a, b = routed(), direct()
+        assert a.config["solver"]["engine"] == "compiled", a.config["solver"]
+        assert a.status == b.status and a.t_end == b.t_end  # the same run (b: + a fall row)
+        assert np.abs(a.x - b.x[: a.t.size]).max() < 1e-12
+        times = {"simulate": ([], []), "run_compiled": ([], [])}
+        for _ in range(pairs):
+            for name, call in (("simulate", routed), ("run_compiled", direct)):
+                t0, c0 = time.perf_counter(), time.process_time()
+                call()
+                times[name][0].append(time.process_time() - c0)
+                times[name][1].append(time.perf_counter() - t0)
+        out[plant] = {k: tuple(map(statistics.median, v)) for k, v in times.items()}
+    return out
 
 
 def dipc_figures(tmp: Path) -> dict:
@@ -272,6 +373,8 @@ def main(write: bool, rev: str) -> None:
                 rows.append((friction, method, counts,
                              {k: statistics.median(v) for k, v in c.items()},
                              {k: statistics.median(v) for k, v in py.items()}, ir))  # fmt: skip
+        overhead = overhead_figures(trees, folders)
+        routing = routing_figures(tmp)
         dipc = dipc_figures(tmp)
         comp = compensation_figures(tmp)
     lines = [
@@ -304,6 +407,34 @@ def main(write: bool, rev: str) -> None:
             f"{c['this tree'] * 1e3:.3g} | {c['this tree'] / c['main']:.2f} | "
             f"{py['main'] * 1e3:.3g} | {py['this tree'] * 1e3:.3g} | "
             f"{py['this tree'] / py['main']:.2f} | {ir_cells} |"
+        )
+    old = overhead["main by name"]
+    lines += [
+        "",
+        "Call overhead: `run_compiled` on a t_final = 0.01 s run (LuGre, the SIPC LQR above), "
+        "per call, medians of 7 rounds of 1000 calls in each of 3 alternated processes:",
+        "",
+        "| call | CPU (µs) | wall (µs) | CPU / main by name |",
+        "|---|---|---|---|",
+    ]
+    for label, (cpu, wall) in overhead.items():
+        lines.append(f"| {label} | {cpu * 1e6:.1f} | {wall * 1e6:.1f} | {cpu / old[0]:.2f} |")
+    lines += [
+        "",
+        'Routing: `sim.simulate.simulate(..., engine="auto")` against a direct `run_compiled` '
+        "of the same run (rtol 1e-8, atol 1e-10, 10 ms grid), medians of 41 alternated calls:",
+        "",
+        "| run | simulate CPU (ms) | run_compiled CPU (ms) | routing (µs CPU) | ratio "
+        "| simulate wall (ms) | run_compiled wall (ms) |",
+        "|---|---|---|---|---|---|---|",
+    ]
+    labels = {"SIPC": "SIPC, LQR, LuGre, 20 s", "Furuta": "Furuta, LQR, arm Coulomb, 10 s"}
+    for plant, t in routing.items():
+        (s_cpu, s_wall), (d_cpu, d_wall) = t["simulate"], t["run_compiled"]
+        lines.append(
+            f"| {labels[plant]} | {s_cpu * 1e3:.3g} | {d_cpu * 1e3:.3g} | "
+            f"{(s_cpu - d_cpu) * 1e6:.0f} | {s_cpu / d_cpu:.2f} | {s_wall * 1e3:.3g} | "
+            f"{d_wall * 1e3:.3g} |"
         )
     verdict = "meets" if dipc["cpu"] * 1e3 < DIPC_TARGET_MS else "misses"
     lines += [

@@ -339,7 +339,8 @@ class Kernel:
         self, y0, plant_p, models, friction_p, disturbance, disturbance_input, saturation,
         t_final, method, rtol, atol, h, out_step, max_out, bound=1e6, compensator_p=None,
     ):  # fmt: skip
-        """Raw call: arrays in, ``(status, t, y, u, F, mode, n_out, t_end, y_end, counts)``.
+        """Raw call: arrays in, ``(status, t, y, u, F, mode, n_out, t_end, y_end, counts)``,
+        the arrays views of the rows written (``min(n_out, max_out)``).
 
         ``friction_p``: the contacts' parameter blocks one after the other. The inputs (y0,
         plant, friction, pulse) go in one C array, the outputs (t, y, u, F, y_end, t_end) come
@@ -349,27 +350,28 @@ class Kernel:
         values = self._pack(*y0, *plant_p, *self._pad, *friction_p, *(disturbance or _NO_PULSE))
         inputs = self._inputs.from_buffer_copy(values)
         codes = self._codes(*models)
-        rows = (1 + ny + nu + nk) * max_out  # t, y, u, F
+        u_at, f_at = (1 + ny) * max_out, (1 + ny + nu) * max_out  # after t and y; after u
+        rows = f_at + nk * max_out
         out = np.empty(rows + ny + 1)  # then y_end, t_end
         mode = np.empty(nk * max_out + 1, dtype=np.intc)  # then n_out
         counts = (ctypes.c_long * _N_COUNTS)()
         at, o, m = ctypes.addressof(inputs), _address(out), _address(mode)
-        plant_at, friction_at, pulse_at = (at + offset for offset in self._offsets)
+        plant, friction, pulse = self._offsets
         status = self._simulate(
-            at, plant_at, codes, friction_at, None if disturbance is None else pulse_at,
+            at, at + plant, codes, at + friction, None if disturbance is None else at + pulse,
             disturbance_input, saturation,
             None if compensator_p is None else _address(compensator_p), t_final, method, rtol,
-            atol, h, bound, out_step, o, o + 8 * max_out, o + 8 * (1 + ny) * max_out,
-            o + 8 * (1 + ny + nu) * max_out, m, max_out, m + 4 * nk * max_out,
-            o + 8 * (rows + ny), o + 8 * rows, counts,
+            atol, h, bound, out_step, o, o + 8 * max_out, o + 8 * u_at, o + 8 * f_at, m,
+            max_out, m + 4 * nk * max_out, o + 8 * (rows + ny), o + 8 * rows, counts,
         )  # fmt: skip
-        t = out[:max_out]
-        y = out[max_out : (1 + ny) * max_out].reshape(max_out, ny)
-        u = out[(1 + ny) * max_out : (1 + ny + nu) * max_out].reshape(max_out, nu)
-        F = out[(1 + ny + nu) * max_out : rows].reshape(max_out, nk)
-        y_end = out[rows : rows + ny]
-        modes = mode[: nk * max_out].reshape(max_out, nk)
-        return (status, t, y, u, F, modes, int(mode[-1]), float(out[rows + ny]), y_end,
+        n_out = int(mode[-1])
+        n = min(n_out, max_out)  # the rows written (n_out > max_out: call again with more)
+        t = out[:n]
+        y = out[max_out : max_out + n * ny].reshape(n, ny)
+        u = out[u_at : u_at + n * nu].reshape(n, nu)
+        F = out[f_at : f_at + n * nk].reshape(n, nk)
+        modes = mode[: n * nk].reshape(n, nk)
+        return (status, t, y, u, F, modes, n_out, float(out[rows + ny]), out[rows : rows + ny],
                 counts[:])  # fmt: skip
 
     def compensator_signals(self, block: np.ndarray, rows: np.ndarray):
@@ -602,7 +604,9 @@ _LOADED: dict[tuple, Kernel] = {}
 #: that may appear, or None; the kernel): a repeated load costs three stat calls (and one
 #: access call for a candidate), not the path resolution and build.
 _RECENT: dict[tuple, tuple[tuple[str, ...], tuple, str | None, Kernel]] = {}
-_ENVIRONMENT = ("HJB_GENERATED", "HJB_CACHE", "CC", "PATH")
+#: The environment a kernel's build reads (the cache, the compiler); ``$HJB_GENERATED`` too
+#: when no folder is given.
+_ENVIRONMENT = ("HJB_CACHE", "CC", "PATH")
 
 
 def load_kernel(
@@ -614,7 +618,8 @@ def load_kernel(
     default 1e8) is that number: a run that needs more ends with status ``"max_steps"``.
     ``compensator_states`` (an int >= 0) compiles the variant that runs a compensator with that
     many states (``NAME_CLOSED_LOOP_COMPENSATED``, ``_NC``).
-    A repeated call returns the loaded kernel unless a candidate source or header changed
+    A repeated call returns the loaded kernel unless the environment it was built under
+    changed, one of its three files changed, or a file of a higher-priority name appeared
     (checked by stat).
 
     The kernel's source, header and coefficients file are checked against the sha256 in their
@@ -628,8 +633,10 @@ def load_kernel(
         No manifest, or a kernel file it does not list or whose digest differs (edited,
         damaged, emptied): one line naming the file, never a fallback.
     """
-    where = generated if generated is None or isinstance(generated, str) else os.fspath(generated)
-    key = (controller, where, max_steps, compensator_states, *map(os.environ.get, _ENVIRONMENT))
+    get = os.environ.get
+    where = get("HJB_GENERATED", "") if generated is None else os.fspath(generated)
+    key = (controller, generated is None, where, max_steps, compensator_states,
+           *map(get, _ENVIRONMENT))  # fmt: skip
     recent = _RECENT.get(key)
     if recent is not None and _unchanged(*recent[:3]):
         return recent[3]
@@ -1007,20 +1014,20 @@ def _run(kernel, x0, t_final, parameters, parameter_scales, friction, z0, distur
         if n_out <= max_out:
             break
         max_out = n_out + 1
-    n, nx = n_out, kernel.nx
-    z = y[:n, nx : nx + kernel.nk].copy() if dynamic else None
+    nx = kernel.nx
+    z = y[:, nx : nx + kernel.nk].copy() if dynamic else None
     signals = None
     if block is not None:
-        force, measured, command = kernel.compensator_signals(block, y[:n])
-        states = y[:n, nx + kernel.nk : nx + kernel.nk + kernel.nc].copy()
+        force, measured, command = kernel.compensator_signals(block, y)
+        states = y[:, nx + kernel.nk : nx + kernel.nk + kernel.nc].copy()
         signals = {"states": states, "force": force, "measured": measured, "command": command}
     return _compiled_run(
-        t=t[:n].copy(),
-        x=y[:n, :nx].copy(),
+        t=t.copy(),
+        x=y[:, :nx].copy(),
         z=z,
-        u=u[:n].copy(),
-        F=F[:n].copy(),
-        mode=mode[:n].copy(),
+        u=u.copy(),
+        F=F.copy(),
+        mode=mode.copy(),
         status=STATUSES.get(status, f"status {status}"),
         time_of_fall=t_end if status == 1 else None,
         t_end=t_end,

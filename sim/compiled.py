@@ -51,6 +51,7 @@ __all__ = [
     "CompiledRun",
     "FrictionModel",
     "Kernel",
+    "KernelsOnce",
     "auto_method",
     "check_output_rows",
     "check_tolerances",
@@ -663,6 +664,27 @@ def _unchanged(paths, stamps, candidate) -> bool:
         if (st.st_ino, st.st_size, st.st_mtime_ns) != stamp:
             return False
     return candidate is None or not os.access(candidate, os.F_OK)
+
+
+class KernelsOnce:
+    """Kernels loaded once each while this object lives, for a batch of runs: a study's chunk
+    in a worker process, or a whole study in this one. ``once(controller, generated,
+    max_steps)`` is :func:`load_kernel`'s kernel, looked up again without its environment
+    and stat checks (about half of a short run's Python cost). Pickled empty: each worker's
+    copy loads its own."""
+
+    def __init__(self):
+        self._kernels: dict = {}
+
+    def __reduce__(self):
+        return (KernelsOnce, ())
+
+    def __call__(self, controller: str, generated=None, max_steps: int | None = None) -> Kernel:
+        key = (controller, None if generated is None else os.fspath(generated), max_steps)
+        kernel = self._kernels.get(key)
+        if kernel is None:
+            kernel = self._kernels[key] = load_kernel(controller, generated, max_steps)
+        return kernel
 
 
 def _kernel_of(kernel, generated=None, max_steps=None, compensator_states=None) -> Kernel:

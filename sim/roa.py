@@ -186,6 +186,12 @@ def stabilised(run, t_final: float, watch: int = 1, bounds=None) -> bool:
 DEFAULT_AXES = ("theta", "thetadot")
 
 
+def _kernels_once():
+    from sim.compiled import KernelsOnce
+
+    return KernelsOnce()
+
+
 @dataclass(frozen=True)
 class _Job:
     """One controller's runs: the kernel, the loop's settings and the plant's names.
@@ -211,6 +217,8 @@ class _Job:
     #: engine, for a controller whose folder holds no kernel), and the plant's contacts.
     engine: str = "compiled"
     contacts: tuple = ("cart",)
+    #: the kernel, resolved once per batch of runs (:class:`sim.compiled.KernelsOnce`)
+    once: object = field(default_factory=_kernels_once, compare=False, repr=False)
 
 
 def _run(job: _Job, point: dict):
@@ -231,15 +239,13 @@ def _run(job: _Job, point: dict):
     from sim.compiled import run_compiled
 
     return run_compiled(
-        job.name,
+        job.once(job.name, job.folder, job.max_steps),
         x0,
         t_final=job.t_final,
         friction=friction,
         rtol=job.rtol,
         atol=job.atol,
         output_step=job.out_step,
-        generated=job.folder,
-        max_steps=job.max_steps,
     )
 
 

@@ -634,8 +634,9 @@ def _row(sweep: Sweep, index: int, params: dict, run=None, status=None) -> dict:
     return row
 
 
-def _factory(sweep: Sweep, kernels: dict, params: dict) -> _Run:
-    """The compiled run of ``params`` (a :class:`_Run`; a rejected one says why)."""
+def _factory(sweep: Sweep, kernels: dict, once, params: dict) -> _Run:
+    """The compiled run of ``params`` (a :class:`_Run`; a rejected one says why); ``once``: a
+    :class:`sim.compiled.KernelsOnce` (each kernel resolved once per batch)."""
     from sim.compiled import run_compiled
 
     names = sweep.plant
@@ -650,7 +651,7 @@ def _factory(sweep: Sweep, kernels: dict, params: dict) -> _Run:
     x0 = [params[f"x0.{s}"] for s in names.states]
     try:
         run = run_compiled(
-            kernel["name"],
+            once(kernel["name"], kernel["folder"], sweep.solver["max_steps"]),
             x0,
             t_final=sweep.t_final,
             parameters=plant,
@@ -660,8 +661,6 @@ def _factory(sweep: Sweep, kernels: dict, params: dict) -> _Run:
             rtol=sweep.solver["rtol"],
             atol=sweep.solver["atol"],
             output_step=sweep.solver["out_step"],
-            generated=kernel["folder"],
-            max_steps=sweep.solver["max_steps"],
         )
     except ValueError as exc:
         return _Run(None, " ".join(str(exc).split()))
@@ -756,9 +755,11 @@ def _metric(sweep: Sweep, keep_run: bool, index: int, params: dict, made: _Run) 
 def study(sweep: Sweep, kernels: dict, keep_run: bool = False) -> Study:
     """The sweep as a :class:`sim.study.Study`: Monte Carlo points, compiled runs, table rows
     (records ``(row, note, run)``, the run kept only if ``keep_run``)."""
+    from sim.compiled import KernelsOnce
+
     return Study(
         _sampler(sweep),
-        functools.partial(_factory, sweep, kernels),
+        functools.partial(_factory, sweep, kernels, KernelsOnce()),
         functools.partial(_metric, sweep, keep_run),
     )
 

@@ -681,3 +681,23 @@ def test_a_kernel_of_the_short_name_appearing_later_is_noticed(own_generated):
     shutil.copy(own_generated / "sipc_lqr_closed_loop.c", own_generated / "lqr_closed_loop.c")
     with pytest.raises(CompiledError, match="lqr_closed_loop.h is missing"):
         run_compiled("lqr", X0_UP, t_final=0.1, generated=own_generated)
+
+
+def test_kernels_once_resolves_a_kernel_once_and_pickles_empty(own_generated):
+    """A batch's :class:`KernelsOnce` keeps the kernel it loaded (no checks again: the batch
+    runs one kernel throughout); a pickled copy, as a worker receives, starts empty and loads
+    the files as they are then."""
+    import pickle
+
+    from sim.artifacts import ArtifactError
+    from sim.compiled import KernelsOnce
+
+    once = KernelsOnce()
+    kernel = once("lqr", own_generated)
+    assert once("lqr", str(own_generated)) is kernel
+    with open(own_generated / "sipc_lqr.coefficients.json", "a") as fh:
+        fh.write("\n")
+    assert once("lqr", own_generated) is kernel
+    copy = pickle.loads(pickle.dumps(once))
+    with pytest.raises(ArtifactError, match="sha256"):
+        copy("lqr", own_generated)

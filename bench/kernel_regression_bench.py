@@ -7,7 +7,8 @@ DOPRI5 and DOP853. ``main``'s sources are exported (``git archive``) and its ``s
 its kernel; this tree's writes the new one. Both are timed in this run, alternately:
 
 - from C: one driver source compiled against each kernel (it picks the call by the header), the
-  kernel's flags (:data:`sim.compiled.CFLAGS`), median of 201 runs per round, rounds alternated;
+  kernel's flags (:data:`sim.compiled.CFLAGS`), median of 201 runs per round (CPU time),
+  rounds alternated;
 - from Python: ``run_compiled`` by controller name in a process of each tree (each tree's
   call form: ``main`` before issue 13 has only ``run_compiled(controller, friction, x0,
   t_final, ...)``), alternated.
@@ -72,7 +73,7 @@ DRIVER = r"""
 #include <stdio.h>
 #include <stdlib.h>
 #include <time.h>
-static double now(void) { struct timespec t; clock_gettime(CLOCK_MONOTONIC, &t);
+static double now(void) { struct timespec t; clock_gettime(CLOCK_PROCESS_CPUTIME_ID, &t);
                           return (double)t.tv_sec + 1e-9 * (double)t.tv_nsec; }
 static double T[4000], Y[4000 * 5], U[4000], F[4000];
 int main(int argc, char **argv) {
@@ -121,7 +122,7 @@ else:
 run()
 times = []
 for _ in range(repeats):
-    t0 = time.perf_counter(); run(); times.append(time.perf_counter() - t0)
+    t0 = time.process_time(); run(); times.append(time.process_time() - t0)
 print(json.dumps(statistics.median(times)))
 """
 
@@ -384,14 +385,17 @@ def main(write: bool, rev: str) -> None:
         "Q = diag(100, 1, 1, 1), R = 1, theta0 = 0.2325, rtol 1e-8, atol 1e-10, 10 ms grid) in the",
         f"kernel `main` ({rev}) writes and in this tree's (issue 13: the fixed C in synth/kernel/,",
         "a model per contact), timed in one run, alternately, medians of "
-        f"{ROUNDS} rounds: from C (a driver linked to each kernel, 201 runs a round) and from",
-        "Python (`run_compiled` in a process of each tree, 41 runs a round). Steps and RHS of",
+        f"{ROUNDS} rounds of CPU times (the process's clock: the wall times of a shared machine "
+        "vary with its load): from C (a driver linked to each kernel, 201 runs a round) and from",
+        "Python (`run_compiled` by name in a process of each tree, 41 runs a round). Steps and "
+        "RHS of",
         "both kernels (main / new where they differ). Instructions: one run of the C driver under callgrind, which",
         "does not depend on the machine's load (the times do: 2 cores shared). Measured "
         f"{time.strftime('%Y-%m-%d %H:%M')}, load average {load:.2f} at the start (2 cores).",
         "",
-        "| friction | method | steps | RHS | C main (ms) | C new (ms) | new / main "
-        "| Python main (ms) | Python new (ms) | new / main | instructions main | new / main |",
+        "| friction | method | steps | RHS | C main (ms CPU) | C new (ms CPU) | new / main "
+        "| Python main (ms CPU) | Python new (ms CPU) | new / main | instructions main "
+        "| new / main |",
         "|---|---|---|---|---|---|---|---|---|---|---|---|",
     ]
     for friction, method, counts, c, py, ir in rows:

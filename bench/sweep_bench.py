@@ -74,8 +74,8 @@ def bench_roa(workers: int) -> None:
         print(f"roa {friction}, q={q}, r={r}: {result.seconds:.2f} s for 3 x 41 x 41 runs + "
               "bisection")  # fmt: skip
         for c in result.controllers.values():
-            print(f"  {c.controller}: stabilised {c.fraction:.3f} of grid, theta_max "
-                  f"{c.theta_max:.4f} rad (grid edge {c.theta_max_grid}), {c.status_counts}, "
+            print(f"  {c.controller}: stabilised {c.fraction:.3f} of grid, {result.axes[0]}_max "
+                  f"{c.edge:.4f} {result.units[0]} (grid edge {c.edge_grid}), {c.status_counts}, "
                   f"{c.seconds:.2f} s")  # fmt: skip
 
 

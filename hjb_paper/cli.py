@@ -22,8 +22,8 @@ from __future__ import annotations
 
 from pathlib import Path
 
+from hjb_paper.defaults import COMPENSATION_Q, COMPENSATION_R, PAPER_X0_TEXT
 from sim.args import MAX_WORKERS, UsageError, integer, names, number, numbers, workers
-from sim.defaults import COMPENSATION_Q, COMPENSATION_R, PAPER_X0_TEXT
 
 __all__ = ["COMMANDS", "add_commands", "main", "run_command"]
 

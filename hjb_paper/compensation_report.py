@@ -20,8 +20,8 @@ import math
 import os
 from dataclasses import asdict, dataclass
 
+from hjb_paper.defaults import COMPENSATION_Q, COMPENSATION_R, PAPER_X0
 from sim.atomic import SIMULATION, json_text, write_text
-from sim.defaults import COMPENSATION_Q, COMPENSATION_R, PAPER_X0
 
 __all__ = [
     "PAPER",

@@ -13,10 +13,12 @@ over ``states=("theta",)``.
 
 from __future__ import annotations
 
-__all__ = ["BODIES", "ENERGY_PANELS", "METRIC_KINDS", "paper_metrics"]
+__all__ = ["BODIES", "CART_MASS", "ENERGY_PANELS", "METRIC_KINDS", "cart_mass", "paper_metrics"]
 
 #: The paper's bodies and the SIPC state that is each one's coordinate (eq. (1)).
 BODIES = {"cart": "X", "pendulum": "theta"}
+#: The SIPC parameter that is the cart's mass (Table 1's M1): the mass its contact acts on.
+CART_MASS = "M1"
 #: Per-state metrics of :func:`sim.metrics.summary` the paper names per body:
 #: ``<body>_<kind>`` is the summary's ``<kind>_<state>``.
 METRIC_KINDS = ("error_energy", "settling_time")
@@ -41,3 +43,12 @@ def paper_metrics(metrics: dict) -> dict:
             if generic in metrics:
                 out[f"{body}_{kind}"] = metrics[generic]
     return out
+
+
+def cart_mass(generated=None) -> float:
+    """The cart's mass (kg): the default of the SIPC parameter :data:`CART_MASS` in the
+    manifest of ``generated`` (default the generated set; Table 1's 0.815 kg)."""
+    from sim.artifacts import generated_dir
+    from sim.facts import plant_facts
+
+    return plant_facts(generated_dir(generated), "sipc").parameter_defaults[CART_MASS]

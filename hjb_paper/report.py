@@ -464,9 +464,10 @@ def _sweep_section(sweep_runs, meta) -> list[str]:
 
 
 def _lugre_section() -> list[str]:
+    from hjb_paper.names import cart_mass
     from sim.friction import lugre_figures
 
-    f = lugre_figures()
+    f = lugre_figures(mass=cart_mass())
     eig = ", ".join(f"{complex(e).real:.3g}" for e in f.presliding_eigenvalues)
     return [
         "## LuGre parameter check (Table 2 on the 0.815 kg cart)",

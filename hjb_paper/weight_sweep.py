@@ -215,10 +215,10 @@ def default_points(q_grid=None, r_grid=None) -> list[dict]:
 def _synthesize_one(key):
     """Make sure one controller is in the cache (a ``synth`` subprocess when it is not)."""
     from sim.artifacts import load_controller
-    from sim.simulate import DESIGN_PLANTS
+    from sim.simulate import DESIGNS
 
     controller, q, r, design = key
-    load_controller(controller, q, r, plant=DESIGN_PLANTS[design])
+    load_controller(controller, q, r, plant="sipc" + DESIGNS[design])  # the paper's SIPC
     return key
 
 

@@ -1,24 +1,9 @@
-"""Defaults written once: the paper's initial state and the compensation section's weights.
-
-The paper starts every simulation from ``theta0 = 0.3488`` rad (20 degrees) with the cart at
-rest at the origin. Its compensation section (secs. 4-5) needs a loop whose LQR and NOC3 both
-keep a LuGre limit cycle. ``Q = diag(100, 1, 1, 1), R = 1`` is a weighting chosen by hand
-that does (its LuGre cells in docs/report.md's weight sweep are limit cycles for both); it is
-not the premise weighting of the other sections (Q = I, R = 0.1, which also keeps LuGre limit
-cycles for both, 0.42 m), and it was not tuned toward the paper's 0.02 m.
-"""
+"""Defaults of the generic simulator written once (the paper's initial state and weights are
+:mod:`hjb_paper.defaults`; a run starts from the plant manifest's ``initial_state``)."""
 
 from __future__ import annotations
 
-__all__ = ["COMPENSATION_Q", "COMPENSATION_R", "PAPER_X0", "PAPER_X0_TEXT"]
-
-#: ``[X, theta, Xdot, thetadot]`` at t = 0 in the paper's simulations.
-PAPER_X0 = (0.0, 0.3488, 0.0, 0.0)
-#: The same as a command-line value.
-PAPER_X0_TEXT = ",".join(f"{v:g}" for v in PAPER_X0)
-#: Diagonal of Q and R of the compensation experiments.
-COMPENSATION_Q = (100.0, 1.0, 1.0, 1.0)
-COMPENSATION_R = 1.0
+__all__ = ["MAX_FREQUENCIES"]
 
 #: most ANC frequencies (``sim compensate --count``): each adds two regressor columns and a
 #: filtered-x state; a limit cycle shows its fundamental and a few harmonics

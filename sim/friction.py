@@ -28,7 +28,6 @@ from typing import ClassVar
 import numpy as np
 
 __all__ = [
-    "CART_MASS",
     "MODEL_NAMES",
     "Classic",
     "Dahl",
@@ -44,9 +43,6 @@ __all__ = [
     "lugre_figures",
     "stribeck_curve",
 ]
-
-#: Cart mass M1 of Table 1 (kg): the mass the cart-ground contact acts on.
-CART_MASS = 0.815
 
 # Table 2 of the paper.
 _FV, _FC, _FS, _VS, _SIGMA0, _SIGMA1 = 3.0, 0.431, 0.844, 0.105, 121.0, 70.0
@@ -517,7 +513,7 @@ def resolve(friction, params=None):
 
 
 def lugre_figures(
-    model: LuGre | None = None, mass: float = CART_MASS, reference_velocity: float = 0.5
+    model: LuGre | None = None, *, mass: float, reference_velocity: float = 0.5
 ) -> LuGreFigures:
     """Stiffness and passivity figures of ``model`` (Table 2 by default) acting on ``mass``.
 
@@ -537,7 +533,8 @@ def lugre_figures(
 
     Parameters
     ----------
-    model : LuGre, optional. mass : kg, default the cart mass 0.815.
+    model : LuGre, optional (default Table 2). mass : kg, the mass the contact acts on (no
+    default: a plant's, e.g. the SIPC's cart ``M1``, :func:`hjb_paper.names.cart_mass`).
     reference_velocity : m/s, where the sliding-regime bristle rate is evaluated.
     """
     model = LuGre() if model is None else model

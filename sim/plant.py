@@ -29,24 +29,12 @@ import numpy as np
 from sim.artifacts import ArtifactError, DynamicsArtifact, find_compiler, load_c_library
 
 __all__ = [
-    "PARAMETER_NAMES",
-    "POSITION_INDEX",
-    "STATE_NAMES",
-    "THETA_INDEX",
-    "VELOCITY_INDEX",
     "Disturbance",
     "Plant",
     "Pulse",
     "resolve_engine",
     "true_parameters",
 ]
-
-# The SIPC's state order and parameters, for the code that is about the SIPC alone (the
-# paper's compensators, the cart-pendulum kernel); the generic loop reads names from the
-# manifest (:mod:`sim.facts`).
-STATE_NAMES = ("X", "theta", "Xdot", "thetadot")
-PARAMETER_NAMES = ("M1", "M2", "l", "g")
-POSITION_INDEX, THETA_INDEX, VELOCITY_INDEX = 0, 1, 2
 
 _DOUBLE_P = ctypes.POINTER(ctypes.c_double)
 
@@ -121,7 +109,8 @@ def true_parameters(facts, design=None, parameters=None, scales=None) -> dict[st
 
 @dataclass(frozen=True)
 class Pulse:
-    """A force ``amplitude`` (N) on the cart for ``start <= t < end`` (s)."""
+    """An input ``amplitude`` (in the disturbed input's unit: N on the SIPC's cart) for
+    ``start <= t < end`` (s)."""
 
     start: float
     end: float
@@ -139,7 +128,8 @@ class Pulse:
 
 @dataclass(frozen=True)
 class Disturbance:
-    """Additive force on the cart, a sum of pulses (e.g. the paper's 1 N from 4 s to 6 s)."""
+    """Additive signal on the disturbed input, a sum of pulses (e.g. the paper's 1 N on the
+    SIPC's cart from 4 s to 6 s)."""
 
     pulses: tuple[Pulse, ...] = ()
 

@@ -36,11 +36,14 @@ engine runs the compensators of :mod:`sim.compensators` (its C table,
 :func:`sim.compiled.run_compiled`); others take the reference path; ``result.compensator``
 holds its states, force and the measured state on the grid.
 
-Design model (NOTES.md), an SIPC option: ``design="frictionless"`` (the default) means the
-controller was designed on eq. (1) without friction, as in section 2C; ``design="viscous"``
-means it was designed on ``synth.plants.sipc_viscous`` (cart force ``u - Fv Xdot``, Fv = 3
-N s/m). The simulated plant is the frictionless SIPC either way: the real friction, viscous
-term included, comes from the friction model.
+Design model (NOTES.md): ``design="frictionless"`` (the default) means the controller was
+designed on the simulated plant itself (the SIPC: eq. (1) without friction, as in section
+2C); ``design="viscous"`` means it was designed on the plant spec ``<plant>_viscous``
+(:data:`DESIGNS`; the folder's default plant, :func:`sim.artifacts.default_plant`), which
+``synth`` has for the SIPC: ``synth.plants.sipc_viscous`` (cart force ``u - Fv Xdot``, Fv = 3
+N s/m; synthesised on demand). The simulated plant is ``<plant>`` either way: the real
+friction, viscous term included, comes from the friction model. For a plant whose folder
+holds no such design, ``design="viscous"`` is one error naming what the folder holds.
 """
 
 from __future__ import annotations
@@ -54,7 +57,13 @@ import numpy as np
 
 from sim import engine as engines
 from sim import stick_slip
-from sim.artifacts import ArtifactError, load_controller, load_dynamics
+from sim.artifacts import (
+    ArtifactError,
+    default_plant,
+    generated_dir,
+    load_controller,
+    load_dynamics,
+)
 from sim.compiled import check_output_rows, check_tolerances
 from sim.controllers import ContinuousController, FeedbackLaw, SampledController
 from sim.friction import resolve as resolve_friction
@@ -63,11 +72,9 @@ from sim.provenance import versions
 
 __all__ = ["DESIGNS", "Setup", "SimulationResult", "prepare", "run", "simulate"]
 
-#: Design models the harness knows, and the synthesis plant of each.
-DESIGNS = ("frictionless", "viscous")
-DESIGN_PLANTS = {"frictionless": "sipc", "viscous": "sipc_viscous"}
-#: The plant a viscous design is simulated on (its friction is in the friction model).
-VISCOUS_SIMULATED = "sipc"
+#: Design models the harness knows: the suffix of the design plant's spec on the simulated
+#: plant's (``viscous``: the SIPC's ``sipc_viscous``; ``frictionless``: the plant itself).
+DESIGNS = {"frictionless": "", "viscous": "_viscous"}
 
 #: Default solver tolerances (relative, absolute): see ``tests/test_simulate.py`` for the
 #: accuracy check against a tight-tolerance reference.
@@ -391,9 +398,12 @@ def prepare(
     elif delay:
         raise ValueError("delay needs a sample_time (it is a one-sample delay)")
 
-    design_plant = DESIGN_PLANTS[design] if design != "frictionless" else None
+    simulated = design_plant = None
+    if DESIGNS[design]:  # designed on another spec than the simulated plant's
+        simulated = default_plant(generated_dir(generated))
+        design_plant = simulated + DESIGNS[design]
     artifact = load_controller(controller, q, r, generated=generated, plant=design_plant)
-    simulated = VISCOUS_SIMULATED if design == "viscous" else artifact.plant
+    simulated = simulated or artifact.plant
     dynamics = load_dynamics(generated, simulated)
     facts = dynamics.facts
     if artifact.state_names and tuple(artifact.state_names) != facts.state_names:
@@ -876,8 +886,9 @@ def simulate(
         contact's manifest parameters (those the model has), then the model's own (Table 2).
     smoothing_width : replace ``sign(v)`` by ``tanh(v / width)`` at every static contact (no
         true sticking).
-    design : the SIPC's design model, ``"frictionless"`` (section 2C) or ``"viscous"``
-        (``Fv Xdot`` in the design; controllers synthesised on demand on ``sipc_viscous``).
+    design : the design model (:data:`DESIGNS`), ``"frictionless"`` (the plant itself) or
+        ``"viscous"`` (``<plant>_viscous``: the SIPC's ``sipc_viscous``, ``Fv Xdot`` in the
+        design, synthesised on demand).
     z0 : initial bristle state of every dynamic contact. rtol, atol, method, max_step : solver
         settings (method None: DOP853 for the switching and frictionless paths, LSODA when a
         contact is LuGre, Dahl or smoothed; ``max_step`` bounds the resampling error).

@@ -217,14 +217,14 @@ def _roa(args) -> int:
         ranges=ranges,
         counts=counts,
         t_final=t_final,
-        theta_hi=scan_end,
+        scan_end=scan_end,
         workers=n_workers,
         generated=args.generated,
     )
     write_outputs(result, args.out)
     first, unit = result.axes[0], result.units[0]
     parts = [
-        f"{c.controller} {first}_max {c.theta_max:.4f} {unit}, {c.fraction:.0%} of grid"
+        f"{c.controller} {first}_max {c.edge:.4f} {unit}, {c.fraction:.0%} of grid"
         for c in result.controllers.values()
     ]
     summary = f"sim: roa ({result.friction}): {'; '.join(parts)}"

@@ -457,12 +457,12 @@ def _sim_cases():
             "(MAX_RUNS)",
         ),
         "roa_grid": (
-            lambda: roa.estimate(("lqr",), "none", n_theta=100_000, n_thetadot=100_000),
+            lambda: roa.estimate(("lqr",), "none", counts=[100_000, 100_000]),
             "ValueError",
             "(MAX_GRID_POINTS)",
         ),
         "dob_bandwidth": (
-            lambda: DisturbanceObserver(None, 1e300),
+            lambda: DisturbanceObserver(None, 1e300, measure=2, input=0),
             "ValueError",
             "(MAX_BANDWIDTH)",
         ),

@@ -376,9 +376,10 @@ def test_parameter_figure_survives_fewer_frequencies_than_sinusoids(tmp_path):
     from sim.compensators.output import _figures
 
     t = np.linspace(0.0, 1.0, 11)
-    result = SimpleNamespace(t=t, x=np.zeros((t.size, 4)))
+    result = SimpleNamespace(t=t, x=np.zeros((t.size, 4)), state_names=("X", "theta", "v", "w"))
     run = SimpleNamespace(
         result=result,
+        position=0,
         identification=None,
         signals={"theta": np.ones((t.size, 4))},  # two sinusoids
         options={"frequencies": [0.3]},  # one frequency known
@@ -398,3 +399,44 @@ def test_a_written_config_leaves_out_the_solvers_step_counts():
     out = portable(config)
     assert out["solver"] == {"method": "dopri5"}
     assert config["solver"]["counts"] == {"steps": 25200, "rejected": 562}  # input unchanged
+
+
+def test_compensate_on_a_furuta_goes_by_its_manifest_not_the_sipcs_defaults(tmp_path, capsys):
+    """``sim compensate`` on another plant (synth design --plant furuta): without ``--x0`` it
+    starts from the manifest's initial_state, and the Furuta declares none: one line, nothing
+    written (the SIPC's x0 was the default before); without ``--q``/``--r`` it takes the
+    folder's own controller (no SIPC weights are synthesised); the trajectory's columns are
+    the Furuta's states, inputs and contacts."""
+    import json
+
+    from sim.cli import main as sim_main
+    from sim.facts import plant_facts
+    from synth.cli import main as synth
+
+    folder = tmp_path / "furuta"
+    assert synth(["design", "--plant", "furuta", "--degree", "1", "--out", str(folder)]) == 0
+    facts = plant_facts(folder, "furuta")
+    out = tmp_path / "run"
+    argv = ["compensate", "--generated", str(folder), "--controller", "furuta_lqr",
+            "--method", "coulomb-ff", "--friction", "arm=classic", "--friction-param",
+            "arm.Fc=0.003", "--friction-param", "arm.Fv=0.0001", "--t-final", "2",
+            "--output-step", "0.01", "--out", str(out)]  # fmt: skip
+    capsys.readouterr()
+    assert sim_main(argv) == 2 and not out.exists()
+    err = capsys.readouterr().err
+    assert err.count("\n") == 1 and "furuta declares no initial_state: give x0" in err
+    x0 = (0.0, 0.2, 0.0, 0.0)
+    assert sim_main([*argv, "--x0", ",".join(map(str, x0))]) == 0
+    header = (out / "trajectory.csv").read_text().split("\n", 1)[0].split(",")
+    contacts = [f"friction_{c}" for c in facts.contact_names]
+    assert header[: 1 + facts.n + facts.m + facts.k] == [
+        "t",
+        *facts.state_names,
+        *facts.input_names,
+        *contacts,
+    ]
+    assert "X" not in header
+    with np.load(out / "trajectory.npz") as npz:
+        assert [float(npz[name][0]) for name in facts.state_names] == list(x0)
+    config = json.loads((out / "config.json").read_text())
+    assert not config["controller"]["synthesized"]

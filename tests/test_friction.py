@@ -160,7 +160,7 @@ def test_karnopp_band_balances_applied_force_up_to_fs():
 
 
 def test_lugre_presliding_damping_ratio_matches_closed_form():
-    figures = fr.lugre_figures()
+    figures = fr.lugre_figures(mass=CART)
     assert figures.damping_ratio == pytest.approx(SIGMA1 / (2 * math.sqrt(SIGMA0 * CART)))
     assert figures.damping_ratio == pytest.approx(3.5245, abs=1e-4)
     assert figures.damping_ratio_with_viscous == pytest.approx(
@@ -191,7 +191,7 @@ def _cycle_energy(model, cycles=3, v_slow=0.01, t_slow=1.5, v_fast=5.0):
 
 
 def test_table2_lugre_is_not_passive_and_a_cycle_returns_energy():
-    figures = fr.lugre_figures()
+    figures = fr.lugre_figures(mass=CART)
     assert not figures.is_passive
     assert figures.passivity_bound == pytest.approx(FV * FC / (FS - FC))
     # counterexample: a periodic velocity (always >= 0) for which the contact gives energy back
@@ -200,7 +200,7 @@ def test_table2_lugre_is_not_passive_and_a_cycle_returns_energy():
 
 def test_lugre_with_small_bristle_damping_is_passive_and_absorbs_energy():
     model = fr.LuGre(sigma1=1.0)
-    assert fr.lugre_figures(model).is_passive
+    assert fr.lugre_figures(model, mass=CART).is_passive
     assert _cycle_energy(model) > 0.0
 
 
@@ -229,9 +229,9 @@ def test_passivity_bound_is_where_fast_releases_start_returning_energy(factor):
     for V large energy comes back for some r iff sigma1 > Fv Fc / (Fs - Fc): the bound of
     lugre_figures, located here to within 5 % by simulating the model's energy balance
     (V = 1e5 m/s: the speed-independent terms are then small beside the V terms)."""
-    bound = fr.lugre_figures().passivity_bound
+    bound = fr.lugre_figures(mass=CART).passivity_bound
     model = fr.LuGre(sigma1=factor * bound)
-    assert fr.lugre_figures(model).is_passive == (factor < 1)
+    assert fr.lugre_figures(model, mass=CART).is_passive == (factor < 1)
     releases = np.linspace(0.01, 0.5, 50)  # the best release, ln(factor), lies inside
     worst = min(_release_cycle_energy(model, r) for r in releases)
     if factor < 1:

@@ -18,18 +18,32 @@ from sim.simulate import simulate
 
 pytestmark = pytest.mark.skipif(shutil.which("cc") is None, reason="no C compiler (cc)")
 
+#: The fields of a hand-made :class:`sim.roa.ROAResult` over the SIPC's default axes.
+SIPC_AXES = dict(
+    axes=("theta", "thetadot"), units=("rad", "rad/s"),
+    states=("X", "theta", "Xdot", "thetadot"), default_axes=True,
+)  # fmt: skip
+
+
+def _sipc_stabilised(run, t_final):
+    """:func:`sim.roa.stabilised` of a SIPC run over theta (column 1), bounds by its manifest."""
+    from sim.sweep import plant_names
+
+    bounds = sim.roa.stability_bounds(plant_names(), ("theta", "thetadot"))
+    return sim.roa.stabilised(run, t_final, 1, bounds)
+
 
 @pytest.fixture(scope="module")
 def frictionless():
     return estimate(
-        ["lqr", "noc3"], "none", n_theta=9, n_thetadot=5, t_final=10.0, workers=1,
+        ["lqr", "noc3"], "none", counts=[9, 5], t_final=10.0, workers=1,
         scan_step=0.02, bisection_tol=1e-4,
     )  # fmt: skip
 
 
 def test_axis_edge_matches_the_reference_engine(frictionless):
     for name in ("lqr", "noc3"):
-        edge = frictionless.controllers[name].theta_max
+        edge = frictionless.controllers[name].edge
         assert 0.5 < edge < 1.5
         inside = simulate(name, "none", (0, edge - 0.01, 0, 0), 10.0, engine="reference")
         outside = simulate(name, "none", (0, edge + 0.01, 0, 0), 10.0, engine="reference")
@@ -40,10 +54,10 @@ def test_axis_edge_matches_the_reference_engine(frictionless):
 def test_grid_contains_the_origin_and_agrees_with_the_axis_scan(frictionless):
     for c in frictionless.controllers.values():
         assert c.stable[2][4]  # theta0 = thetadot0 = 0
-        assert c.theta_max_grid <= c.theta_max + 1e-9
+        assert c.edge_grid <= c.edge + 1e-9
         assert 0 < c.fraction <= 1
         # without friction the axis set is an interval: nothing stabilised past the edge
-        assert c.theta_max_sampled == pytest.approx(c.theta_max, abs=1e-4)
+        assert c.edge_sampled == pytest.approx(c.edge, abs=1e-4)
         assert not sim.roa.not_an_interval(c)
         assert sim.roa.grid_hole_below_edge(frictionless, c) is None
     assert frictionless.scan_step <= 0.02 and frictionless.bisection_tol == 1e-4
@@ -79,12 +93,12 @@ def test_outputs_of_a_controller_that_stabilises_nothing_are_strict_json(tmp_pat
     """theta_max is NaN when theta0 = 0 is not stabilised: roa.json holds null, not NaN."""
     from sim.roa import ControllerROA, ROAResult, write_outputs
 
-    c = ControllerROA("lqr", "sipc_lqr", 0.0, 0.0, theta_max=math.nan,
-                      theta_max_sampled=math.nan, theta_max_grid=None,
+    c = ControllerROA("lqr", "sipc_lqr", 0.0, 0.0, edge=math.nan,
+                      edge_sampled=math.nan, edge_grid=None,
                       status_counts={"fell": 4}, stable=[[False, False], [False, False]],
                       seconds=0.1, axis_runs=1)  # fmt: skip
     result = ROAResult("lugre", None, None, 1.0, [-0.1, 0.1], [-1.0, 1.0], {"lqr": c}, "d",
-                       scan_step=0.005, theta_hi=1.5, bisection_tol=1e-6)  # fmt: skip
+                       scan_step=0.005, scan_end=1.5, bisection_tol=1e-6, **SIPC_AXES)  # fmt: skip
     write_outputs(result, tmp_path / "roa")
     text = (tmp_path / "roa" / "roa.json").read_text()
     assert "NaN" not in text
@@ -99,11 +113,12 @@ def test_wall_times_are_written_apart_from_the_estimate(tmp_path):
     go to timings.json (git-ignored under docs/), so a rerun of the main job changes nothing."""
     from sim.roa import TIMINGS, ControllerROA, ROAResult, write_outputs
 
-    c = ControllerROA("lqr", "sipc_lqr", 0.5, 1.25, theta_max=0.1234567891,
-                      theta_max_sampled=0.12, theta_max_grid=0.1, status_counts={"ok": 2},
+    c = ControllerROA("lqr", "sipc_lqr", 0.5, 1.25, edge=0.1234567891,
+                      edge_sampled=0.12, edge_grid=0.1, status_counts={"ok": 2},
                       stable=[[True, True], [False, False]], seconds=0.125, axis_runs=3)  # fmt: skip
     result = ROAResult("none", None, None, 1.0, [-0.1, 0.1], [-1.0, 1.0], {"lqr": c}, "d",
-                       seconds=0.25, scan_step=0.005, theta_hi=1.5, bisection_tol=1e-6)  # fmt: skip
+                       seconds=0.25, scan_step=0.005, scan_end=1.5, bisection_tol=1e-6,
+                       **SIPC_AXES)  # fmt: skip
     paths = write_outputs(result, tmp_path / "roa")
     assert tmp_path / "roa" / TIMINGS in paths
     doc = json.loads((tmp_path / "roa" / "roa.json").read_text())
@@ -138,9 +153,9 @@ def holed_predicate(monkeypatch):
 
 def test_axis_estimate_stops_at_the_first_hole(holed_predicate):
     job = SimpleNamespace(t_final=1.0, axes=("theta", "thetadot"), watch=1, bounds=())
-    axis = sim.roa.theta_axis(job, 1.5, 0.005, 1e-6)
-    assert axis.theta_max == pytest.approx(0.1, abs=1e-6)
-    assert axis.theta_max_sampled == pytest.approx(1.0, abs=0.005)
+    axis = sim.roa.scan_first_axis(job, 1.5, 0.005, 1e-6)
+    assert axis.edge == pytest.approx(0.1, abs=1e-6)
+    assert axis.edge_sampled == pytest.approx(1.0, abs=0.005)
     # a bisection on the whole of [0, 1.5] would step over the hole and land near 1.0
     whole, _ = sim.roa.bisect_edge(_holed, 0.0, 1.5, 1e-6)
     assert whole == pytest.approx(1.0, abs=1e-5)
@@ -156,19 +171,19 @@ def test_axis_scan_spacing_is_at_most_the_step_and_ends_at_hi():
 def test_axis_edge_when_the_origin_fails_or_everything_holds():
     samples = sim.roa.axis_samples(1.0, 0.1)
     origin_fails = sim.roa.axis_edge(samples, samples > 0.25, lambda t: t > 0.25, 1e-6)
-    assert math.isnan(origin_fails.theta_max) and origin_fails.theta_max_sampled == 1.0
+    assert math.isnan(origin_fails.edge) and origin_fails.edge_sampled == 1.0
     solid = sim.roa.axis_edge(samples, [True] * samples.size, lambda t: True, 1e-6)
-    assert solid.theta_max == solid.theta_max_sampled == 1.0
+    assert solid.edge == solid.edge_sampled == 1.0
     assert solid.runs == samples.size
 
 
 @pytest.mark.skipif(shutil.which("cc") is None, reason="no C compiler (cc)")
 def test_estimate_reports_the_contiguous_edge_and_notes_the_hole(holed_predicate, tmp_path):
-    result = estimate(["lqr"], "none", n_theta=7, n_thetadot=3, t_final=1.0, workers=1)
+    result = estimate(["lqr"], "none", counts=[7, 3], t_final=1.0, workers=1)
     c = result.controllers["lqr"]
-    assert c.theta_max == pytest.approx(0.1, abs=1e-6)
-    assert c.theta_max_sampled == pytest.approx(1.0, abs=0.005)
-    assert c.theta_max_grid == pytest.approx(0.8)  # the 0.4 rad grid steps over the hole
+    assert c.edge == pytest.approx(0.1, abs=1e-6)
+    assert c.edge_sampled == pytest.approx(1.0, abs=0.005)
+    assert c.edge_grid == pytest.approx(0.8)  # the 0.4 rad grid steps over the hole
     assert sim.roa.not_an_interval(c) and sim.roa.grid_hole_below_edge(result, c) is None
     sim.roa.write_outputs(result, tmp_path / "roa")
     text = (tmp_path / "roa" / "roa.md").read_text()
@@ -182,14 +197,14 @@ def test_roa_summary_cautions_when_the_grid_sees_a_hole_below_the_edge():
 
     theta0 = [-0.2, -0.1, 0.0, 0.1, 0.2, 0.3, 0.4]
     row = [True, True, True, True, False, True, True]
-    result = SimpleNamespace(theta0=theta0, thetadot0=[-1.0, 0.0, 1.0])
+    result = SimpleNamespace(first_values=theta0, second_values=[-1.0, 0.0, 1.0])
     stable = [row, row, row]
-    narrow = SimpleNamespace(theta_max=0.38, theta_max_sampled=0.38, stable=stable)
+    narrow = SimpleNamespace(edge=0.38, edge_sampled=0.38, stable=stable)
     assert grid_hole_below_edge(result, narrow) == pytest.approx(0.2)
     assert not not_an_interval(narrow)
-    short = SimpleNamespace(theta_max=0.15, theta_max_sampled=0.9, stable=stable)
+    short = SimpleNamespace(edge=0.15, edge_sampled=0.9, stable=stable)
     assert grid_hole_below_edge(result, short) is None and not_an_interval(short)
-    none = SimpleNamespace(theta_max=math.nan, theta_max_sampled=math.nan, stable=stable)
+    none = SimpleNamespace(edge=math.nan, edge_sampled=math.nan, stable=stable)
     assert grid_hole_below_edge(result, none) is None and not not_an_interval(none)
 
 
@@ -236,7 +251,7 @@ def test_a_sustained_cycle_longer_than_an_eighth_is_stabilised_at_every_phase():
     wave = lambda s: _stick_slip(s, PERIOD)  # noqa: E731
     cart = lambda s: 0.4 * np.sin(2 * np.pi * s / PERIOD)  # noqa: E731
     runs = [_fake_run(20.0, wave, cart, phase) for phase in PHASES]
-    assert all(sim.roa.stabilised(run, 20.0) for run in runs)
+    assert all(_sipc_stabilised(run, 20.0) for run in runs)
     rejected = sum(not _old_rule(run, 20.0) for run in runs)
     assert rejected >= 20  # 27: the old verdict depended on the phase at t_final
     run = runs[0]
@@ -246,16 +261,16 @@ def test_a_sustained_cycle_longer_than_an_eighth_is_stabilised_at_every_phase():
 
 
 def test_a_growing_cycle_is_not_stabilised_and_a_decaying_one_is():
-    """Amplitude x1.3 a period (within THETA_BOUND to the end): rejected at every phase (the
+    """Amplitude x1.3 a period (within SETTLED_BOUND to the end): rejected at every phase (the
     old rule let 36 of 64 through); x0.8 a period: stabilised at every phase (the old rule
     rejected 25 of 64)."""
     wave = lambda s: _stick_slip(s, PERIOD)  # noqa: E731
     growing = [_fake_run(20.0, wave, phase=phase, gain=1.3) for phase in PHASES]
-    assert max(np.abs(r.x[r.t >= 15, 1]).max() for r in growing) <= sim.roa.THETA_BOUND
-    assert not any(sim.roa.stabilised(run, 20.0) for run in growing)
+    assert max(np.abs(r.x[r.t >= 15, 1]).max() for r in growing) <= sim.roa.SETTLED_BOUND
+    assert not any(_sipc_stabilised(run, 20.0) for run in growing)
     assert sum(_old_rule(run, 20.0) for run in growing) > 0
     decaying = [_fake_run(20.0, wave, phase=phase, gain=0.8) for phase in PHASES]
-    assert all(sim.roa.stabilised(run, 20.0) for run in decaying)
+    assert all(_sipc_stabilised(run, 20.0) for run in decaying)
 
 
 def test_a_slow_divergence_is_not_stabilised_and_a_settled_run_is():
@@ -263,10 +278,10 @@ def test_a_slow_divergence_is_not_stabilised_and_a_settled_run_is():
     slow = _fake_run(20.0, lambda s: 0.002 * np.exp(s / 6.0))
     assert math.isnan(sim.roa.oscillation_period(slow.t, slow.x[:, 1], 20.0))
     assert sim.roa.growth_window(slow.t, slow.x[:, 1], 20.0) == 2.5
-    assert not sim.roa.stabilised(slow, 20.0)
+    assert not _sipc_stabilised(slow, 20.0)
     # decaying to the origin, below GROWTH_SLACK over the last quarter
     settled = _fake_run(20.0, lambda s: 0.5 * np.exp(-s) * np.cos(3 * s))
-    assert sim.roa.stabilised(settled, 20.0)
+    assert _sipc_stabilised(settled, 20.0)
 
 
 def test_a_run_too_short_for_two_periods_is_not_stabilised():
@@ -275,18 +290,18 @@ def test_a_run_too_short_for_two_periods_is_not_stabilised():
     wave = lambda s: _stick_slip(s, 7.2)  # noqa: E731
     short, long = _fake_run(20.0, wave), _fake_run(40.0, wave)
     assert sim.roa.oscillation_period(short.t, short.x[:, 1], 20.0) == pytest.approx(7.2, rel=0.01)
-    assert not sim.roa.stabilised(short, 20.0)
-    assert sim.roa.stabilised(long, 40.0)
+    assert not _sipc_stabilised(short, 20.0)
+    assert _sipc_stabilised(long, 40.0)
 
 
 def test_bounds_status_and_length_still_decide_first():
     wave = lambda s: _stick_slip(s, PERIOD)  # noqa: E731
-    assert sim.roa.stabilised(_fake_run(20.0, wave), 20.0)
-    assert not sim.roa.stabilised(_fake_run(20.0, wave, status="fell"), 20.0)
-    assert not sim.roa.stabilised(_fake_run(20.0, lambda s: 3 * wave(s)), 20.0)  # > THETA_BOUND
-    far = _fake_run(20.0, wave, lambda s: 2.5 + 0 * s)  # |X| > X_BOUND
-    assert not sim.roa.stabilised(far, 20.0)
-    assert not sim.roa.stabilised(_fake_run(20.0, wave), 25.0)  # ended before t_final
+    assert _sipc_stabilised(_fake_run(20.0, wave), 20.0)
+    assert not _sipc_stabilised(_fake_run(20.0, wave, status="fell"), 20.0)
+    assert not _sipc_stabilised(_fake_run(20.0, lambda s: 3 * wave(s)), 20.0)  # > SETTLED_BOUND
+    far = _fake_run(20.0, wave, lambda s: 2.5 + 0 * s)  # |X| > 2 m (DRIFT_BOUNDS)
+    assert not _sipc_stabilised(far, 20.0)
+    assert not _sipc_stabilised(_fake_run(20.0, wave), 25.0)  # ended before t_final
 
 
 def test_lugre_stick_slip_cycle_counts_along_the_axis_whatever_its_phase():
@@ -298,11 +313,11 @@ def test_lugre_stick_slip_cycle_counts_along_the_axis_whatever_its_phase():
     from sim.compiled import run_compiled
 
     result = estimate(
-        ["lqr"], "lugre", q=[1, 1, 1, 1], r=0.1, n_theta=3, n_thetadot=3, t_final=20.0,
-        theta_hi=0.3, scan_step=0.005, bisection_tol=1e-4, workers=1,
+        ["lqr"], "lugre", q=[1, 1, 1, 1], r=0.1, counts=[3, 3], t_final=20.0,
+        scan_end=0.3, scan_step=0.005, bisection_tol=1e-4, workers=1,
     )  # fmt: skip
     c = result.controllers["lqr"]
-    assert c.theta_max == pytest.approx(0.3) and not sim.roa.not_an_interval(c)
+    assert c.edge == pytest.approx(0.3) and not sim.roa.not_an_interval(c)
     artifact = load_controller("lqr", [1, 1, 1, 1], 0.1)
     for theta0 in (0.01, 0.2):
         run = run_compiled(
@@ -317,7 +332,7 @@ def test_lugre_stick_slip_cycle_counts_along_the_axis_whatever_its_phase():
         assert np.abs(run.x[run.t >= 15, 1]).max() == pytest.approx(0.083, abs=0.003)
         period = sim.roa.oscillation_period(run.t, run.x[:, 1], 20.0)
         assert 6.2 < period < 6.6
-        assert sim.roa.stabilised(run, 20.0) and not _old_rule(run, 20.0)
+        assert _sipc_stabilised(run, 20.0) and not _old_rule(run, 20.0)
 
 
 # ------------------------------------------------------------------ axes by the plant's names
@@ -328,13 +343,13 @@ def test_roa_over_the_cart_position_matches_the_reference_engine(tmp_path):
     from (X0, 0, 0, 0) turn from stabilised to not, and the files name the axis."""
     result = estimate(
         ["lqr"], "none", axes=("X",), ranges=[(-4.0, 4.0)], counts=[5], t_final=10.0,
-        theta_hi=40.0, scan_step=0.5, bisection_tol=1e-3, workers=1,
+        scan_end=40.0, scan_step=0.5, bisection_tol=1e-3, workers=1,
     )  # fmt: skip
     c = result.controllers["lqr"]
     assert result.units == ("m",) and len(c.stable) == 1 and len(c.stable[0]) == 5
-    edge = c.theta_max
+    edge = c.edge
     assert 1.0 < edge < 40.0, edge
-    bounds = ((0, sim.roa.THETA_BOUND),)  # X's own bound: the first axis
+    bounds = ((0, sim.roa.SETTLED_BOUND),)  # X's own bound: the first axis
     inside = simulate("lqr", "none", (edge - 0.05, 0, 0, 0), 10.0, engine="reference")
     outside = simulate("lqr", "none", (edge + 0.05, 0, 0, 0), 10.0, engine="reference")
     assert sim.roa.stabilised(inside, 10.0, 0, bounds)
@@ -384,24 +399,26 @@ def test_roa_of_a_furuta_by_its_own_states_runs_compiled_as_the_reference_engine
 
     folder = tmp_path / "furuta"
     assert synth(["design", "--plant", "furuta", "--degree", "1", "--out", str(folder)]) == 0
-    result = estimate(
-        ["furuta_lqr"], "none", axes=("alpha", "alphadot"), ranges=[(-0.4, 0.4), (-1.0, 1.0)],
-        counts=[2, 2], t_final=5.0, theta_hi=0.4, scan_step=0.2, bisection_tol=0.05,
+    result = estimate(  # the axes by default: the failure predicate's alpha and its rate
+        ["furuta_lqr"], "none", ranges=[(-0.4, 0.4), (-1.0, 1.0)],
+        counts=[2, 2], t_final=5.0, scan_end=0.4, scan_step=0.2, bisection_tol=0.05,
         workers=1, generated=folder,
     )  # fmt: skip
     c = result.controllers["furuta_lqr"]
     assert c.engine == "compiled"
     assert result.axes == ("alpha", "alphadot") and result.units == ("rad", "rad/s")
-    bounds = ((1, sim.roa.THETA_BOUND),)  # alpha is the Furuta's state 1
-    for i, alphadot in enumerate(result.thetadot0):
-        for j, alpha in enumerate(result.theta0):
+    bounds = ((1, sim.roa.SETTLED_BOUND),)  # alpha is the Furuta's state 1
+    for i, alphadot in enumerate(result.second_values):
+        for j, alpha in enumerate(result.first_values):
             run = simulate("furuta_lqr", {"arm": "none", "pendulum": "none"},
                            [0.0, alpha, 0.0, alphadot], 5.0, generated=folder,
                            engine="reference", output_step=0.01)  # fmt: skip
             assert c.stable[i][j] == sim.roa.stabilised(run, 5.0, 1, bounds), (alpha, alphadot)
     sim.roa.write_outputs(result, tmp_path / "roa")
     doc = json.loads((tmp_path / "roa" / "roa.json").read_text())
-    assert doc["axes"] == ["alpha", "alphadot"] and "alpha_max" in doc["controllers"]["furuta_lqr"]
+    assert "axes" not in doc  # the Furuta's default axes, like the SIPC's
+    assert len(doc["alpha0"]) == len(doc["alphadot0"]) == 2 and doc["alpha_hi"] == 0.4
+    assert "alpha_max" in doc["controllers"]["furuta_lqr"] and "theta0" not in doc
     md = (tmp_path / "roa" / "roa.md").read_text()
     assert "x0 = (0, alpha0, 0, alphadot0)" in md and "|alpha| <= 0.15 rad" in md
 
@@ -426,9 +443,76 @@ def test_roa_of_a_furuta_gives_each_joint_its_own_friction(tmp_path, capsys):
     assert doc["friction"] == "arm=classic(Fc=0.003, Fv=0.0001), pendulum=none"
     assert "engine" not in doc["controllers"]["furuta_lqr"]  # stated only when not compiled
     stable = doc["controllers"]["furuta_lqr"]["stable"][0]
-    bounds = ((1, sim.roa.THETA_BOUND),)
+    bounds = ((1, sim.roa.SETTLED_BOUND),)
     for alpha, verdict in zip(doc["alpha0"], stable, strict=True):
         run = simulate("furuta_lqr", {"arm": "classic"}, [0.0, alpha, 0.0, 0.0], 4.0,
                        friction_params={"arm": {"Fc": 0.003, "Fv": 1e-4}}, generated=folder,
                        engine="reference", output_step=0.01)  # fmt: skip
         assert verdict == sim.roa.stabilised(run, 4.0, 1, bounds), alpha
+
+
+# ------------------------------------------------------------------ names by axis, bounds by unit
+
+
+def test_stability_bounds_go_by_the_manifests_units_not_the_sipcs_names():
+    """The watched state (the first axis) within SETTLED_BOUND in its unit, every other state
+    in metres within DRIFT_BOUNDS['m']: the SIPC's |theta| <= 0.15 rad and |X| <= 2 m, a DIPC's
+    cart the same when its first joint is watched, a Furuta's arm (an angle) free."""
+    from sim.sweep import PlantNames, plant_names
+
+    settled, cart = sim.roa.SETTLED_BOUND, sim.roa.DRIFT_BOUNDS["m"]
+    assert (settled, cart) == (0.15, 2.0)  # the SIPC's bounds before they went by unit
+    sipc = plant_names()
+    assert sim.roa.stability_bounds(sipc, ("theta", "thetadot")) == ((1, settled), (0, cart))
+    assert sim.roa.stability_bounds(sipc, ("X",)) == ((0, settled),)
+    dipc = PlantNames(
+        "dipc", ("x", "phi1", "phi2", "xdot", "phi1dot", "phi2dot"), (), (0,) * 6,
+        ("m", "rad", "rad", "m/s", "rad/s", "rad/s"), ("cart", "joint1", "joint2"),
+    )  # fmt: skip
+    assert sim.roa.stability_bounds(dipc, ("phi1", "phi1dot")) == ((1, settled), (0, cart))
+    furuta = PlantNames(
+        "furuta", ("theta", "alpha", "thetadot", "alphadot"), (), (0,) * 4,
+        ("rad", "rad", "rad/s", "rad/s"), ("arm", "pendulum"), "Abs(alpha) > pi/2",
+    )  # fmt: skip
+    assert sim.roa.stability_bounds(furuta, ("alpha",)) == ((1, settled),)
+    assert sim.roa.default_axes(furuta) == ("alpha", "alphadot")
+    assert sim.roa.default_ranges(furuta, ("alpha", "alphadot")) == [(-1.2, 1.2), (-3.0, 3.0)]
+    with pytest.raises(ValueError, match="ranges: give one for x"):
+        sim.roa.default_ranges(dipc, ("x",))
+    with pytest.raises(ValueError, match="axes: give one or two states of dipc"):
+        sim.roa.default_axes(dipc)  # no failure predicate: no default
+
+
+@pytest.mark.parametrize(
+    "old, new",
+    [
+        ("theta_range", "ranges="),
+        ("thetadot_range", "ranges="),
+        ("n_theta", "counts="),
+        ("n_thetadot", "counts="),
+        ("theta_hi", "scan_end"),
+    ],
+)
+def test_the_sipc_keywords_of_estimate_are_refused_naming_the_new_ones(old, new):
+    with pytest.raises(TypeError, match=f"{old}= was renamed: write {re.escape(new)}"):
+        estimate(["lqr"], "none", **{old: 3})
+    with pytest.raises(TypeError, match="unexpected keyword argument 'n_phi'"):
+        estimate(["lqr"], "none", n_phi=3)
+
+
+def test_the_sipc_result_fields_are_refused_naming_the_new_ones():
+    from sim.roa import AxisEstimate, ControllerROA, ROAResult
+
+    c = ControllerROA("lqr", "sipc_lqr", 1.0, 1.0, 0.5, 0.5, 0.4, {}, [[True]], 0.0, 1)
+    result = ROAResult("none", None, None, 1.0, [0.0], [], {"lqr": c}, **SIPC_AXES)
+    for obj, old, new in (
+        (c, "theta_max", "edge"), (c, "theta_max_sampled", "edge_sampled"),
+        (c, "theta_max_grid", "edge_grid"), (result, "theta0", "first_values"),
+        (result, "thetadot0", "second_values"), (result, "theta_hi", "scan_end"),
+        (AxisEstimate(0.5, 0.5, 3), "theta_max", "edge"),
+    ):  # fmt: skip
+        with pytest.raises(AttributeError, match=f"{old} was renamed: use {new}$"):
+            getattr(obj, old)
+    assert c.edge == 0.5 and result.first_values == [0.0]
+    with pytest.raises(AttributeError, match="no attribute 'phi0'"):
+        result.phi0  # noqa: B018

@@ -224,3 +224,21 @@ def test_roa_default_ranges_go_by_the_axis_unit(tmp_path, capsys):
         == "sim: error: --range: give X=LOW,HIGH (no default range for it)\n"
     )
     assert not out.exists()
+
+
+def test_a_viscous_design_is_the_plants_own_and_never_the_sipcs(tmp_path, capsys):
+    """``--design viscous`` asks for ``<plant>_viscous`` (the SIPC's sipc_viscous): a Furuta
+    folder holds no furuta_viscous design, so it is one line naming what the folder holds,
+    nothing written, and no SIPC controller is synthesised or simulated instead."""
+    from synth.cli import main as synth
+
+    folder = tmp_path / "furuta"
+    assert synth(["design", "--plant", "furuta", "--degree", "1", "--out", str(folder)]) == 0
+    capsys.readouterr()
+    out = tmp_path / "run"
+    argv = ["run", "--generated", str(folder), "--controller", "lqr", "--design", "viscous",
+            "--x0", "0,0.1,0,0", "--t-final", "1", "--out", str(out)]  # fmt: skip
+    assert main(argv) == 2 and not out.exists()
+    err = capsys.readouterr().err
+    assert err.count("\n") == 1 and "plant furuta_viscous" in err and "furuta_lqr" in err, err
+    assert "sipc" not in err

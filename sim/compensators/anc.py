@@ -41,7 +41,6 @@ import numpy as np
 from sim.atomic import SIMULATION
 from sim.defaults import MAX_FREQUENCIES
 from sim.metrics import spectral_peaks
-from sim.plant import POSITION_INDEX
 
 __all__ = [
     "ForceCanceller",
@@ -236,12 +235,12 @@ class SignalCanceller:
     estimator : :class:`NormalizedGradientEstimator`. reference : ``(t, X_ref)`` of the
         frictionless run. feed_controller : if False, the modified position is only formed
         and reported (the controller sees ``X``): the purely signal-level reading.
-    measure : index of the measured position (default the SIPC's cart position ``X``).
+    measure : index of the measured position (:func:`sim.compensators.experiment.channels`).
     input : index of the plant input its force acts on (it has none: for the hook's record).
     """
 
     def __init__(self, estimator: NormalizedGradientEstimator, reference, *, feed_controller=True,
-                 measure: int = POSITION_INDEX, input: int = 0):  # fmt: skip
+                 measure: int, input: int):  # fmt: skip
         self.estimator = estimator
         self.reference = _Reference(*reference)
         self.feed_controller = bool(feed_controller)
@@ -282,10 +281,10 @@ class SignalCanceller:
         }
 
 
-def closed_loop_response(setup, frequencies, *, step: float = 1e-6, measure: int = POSITION_INDEX,
-                         input: int = 0) -> np.ndarray:  # fmt: skip
-    """``G(j w_i)``: force at the plant input ``input`` to the state ``measure`` (the SIPC's
-    cart position by default), nominal closed loop at 0.
+def closed_loop_response(setup, frequencies, *, measure: int, input: int,
+                         step: float = 1e-6) -> np.ndarray:  # fmt: skip
+    """``G(j w_i)``: force at the plant input ``input`` to the state ``measure`` (indices),
+    nominal closed loop at 0.
 
     The closed loop is linearised by central differences of the generated plant (design
     parameters, no friction) under the controller's feedback law: ``A_cl = d/dx f(x, u(x))``,
@@ -324,12 +323,12 @@ class ForceCanceller:
     Parameters
     ----------
     estimator : frequencies and ``Gamma``. reference : ``(t, X_ref)``. response : ``G(j w_i)``.
-    measure : index of the measured position (default the SIPC's ``X``). input : index of the
-    plant input the force acts on (default the first).
+    measure : index of the measured position. input : index of the plant input the force acts
+    on (:func:`sim.compensators.experiment.channels` resolves both from the plant's names).
     """
 
     def __init__(self, estimator: NormalizedGradientEstimator, reference, response, *,
-                 measure: int = POSITION_INDEX, input: int = 0):  # fmt: skip
+                 measure: int, input: int):  # fmt: skip
         self.measure, self.input = int(measure), int(input)
         self.estimator = estimator
         self.reference = _Reference(*reference)

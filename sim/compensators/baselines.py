@@ -30,7 +30,7 @@ from dataclasses import replace
 import numpy as np
 
 from sim.friction import LuGre
-from sim.plant import VELOCITY_INDEX, Plant
+from sim.plant import Plant
 
 __all__ = [
     "FF_WIDTH",
@@ -74,11 +74,11 @@ def scaled_lugre(model: LuGre, error: float) -> LuGre:
 
 class _Channels:
     """The plant channels a compensator works on, by index (:func:`sim.compensators.channels`
-    resolves the plant's names): ``measure``, the state it measures (a contact's velocity; the
-    SIPC's cart velocity by default), ``input``, the input its force acts on (the first)."""
+    resolves the plant's names): ``measure``, the state it measures (a contact's velocity),
+    ``input``, the input its force acts on; both required, no plant's index is a default."""
 
-    measure: int = VELOCITY_INDEX
-    input: int = 0
+    measure: int
+    input: int
 
     def _channels(self, measure, input) -> None:
         self.measure, self.input = int(measure), int(input)
@@ -104,7 +104,7 @@ class CoulombViscousFeedforward(_Stateless):
     """Static feed-forward ``Fc_hat tanh(v / width) + Fv_hat v`` (module docstring)."""
 
     def __init__(self, Fc: float, Fv: float, width: float = FF_WIDTH, *,
-                 measure: int = VELOCITY_INDEX, input: int = 0):  # fmt: skip
+                 measure: int, input: int):  # fmt: skip
         self.Fc, self.Fv, self.width = float(Fc), float(Fv), float(width)
         self._channels(measure, input)
 
@@ -129,8 +129,7 @@ class LuGreObserver(_Channels):
 
     n_states = 1
 
-    def __init__(self, model: LuGre, z0: float = 0.0, *, measure: int = VELOCITY_INDEX,
-                 input: int = 0):  # fmt: skip
+    def __init__(self, model: LuGre, z0: float = 0.0, *, measure: int, input: int):
         self.model, self.z0 = model, float(z0)
         self._channels(measure, input)
 
@@ -169,7 +168,7 @@ class DisturbanceObserver(_Channels):
     n_states = 1
 
     def __init__(self, nominal: Plant, bandwidth: float = 100.0, *,
-                 measure: int = VELOCITY_INDEX, input: int = 0):  # fmt: skip
+                 measure: int, input: int):  # fmt: skip
         self._channels(measure, input)
         bandwidth = float(bandwidth)
         if not (math.isfinite(bandwidth) and 0 < bandwidth <= MAX_BANDWIDTH):

@@ -1,7 +1,7 @@
 """``sim compensate`` (registered by :mod:`sim.cli`).
 
     sim compensate --method anc-signal --controller lqr --friction lugre \
-        --x0 0,0.3488,0,0 --t-final 120 --out DIR [--count 4 --gamma 50 --signal-only]
+        [--x0 0,0.3488,0,0] --t-final 120 --out DIR [--count 4 --gamma 50 --signal-only]
         [--parameter-error 0.2] [--dob-bandwidth 100] [--measure STATE --input INPUT]
         [all options of sim run]
 
@@ -9,9 +9,11 @@
 acts on, by the plant's names (default: the first contact's velocity, its position for the
 ANC methods, and the first input; the SIPC's ``Xdot`` / ``X`` and ``F``).
 
-(The paper's comparison table, ``sim compensate-report``, is :mod:`hjb_paper.cli`'s.) Without
-``--q``/``--r``, it uses ``Q = diag(100, 1, 1, 1), R = 1``: the weights where LQR and
-NOC3 show a LuGre limit cycle (the generated set's ``Q = I, R = 1`` loop falls under LuGre).
+(The paper's comparison table, ``sim compensate-report``, is :mod:`hjb_paper.cli`'s.) As
+``sim run``: without ``--x0`` the run starts from the manifest's ``initial_state``, without
+``--q``/``--r`` it takes the folder's generated controller. (The SIPC's generated ``Q = I,
+R = 1`` loop falls under LuGre; the paper's compensation runs pass ``--q 100,1,1,1 --r 1``,
+:data:`hjb_paper.defaults.COMPENSATION_Q`, where LQR and NOC3 keep a LuGre limit cycle.)
 Outputs are built in a temporary folder (file) beside the destination and renamed into place.
 Only the standard library is imported at module level; bad input is one line and exit code 2
 (:func:`sim.cli.main`).
@@ -21,7 +23,7 @@ from __future__ import annotations
 
 from sim.args import UsageError, friction_option, integer, number
 from sim.compensators import METHODS
-from sim.defaults import COMPENSATION_Q, COMPENSATION_R, MAX_FREQUENCIES, PAPER_X0
+from sim.defaults import MAX_FREQUENCIES
 
 __all__ = ["add_commands", "run_command"]
 
@@ -75,15 +77,13 @@ def _compensate(args, options) -> int:
     count = integer(args.count, "--count", minimum=1, maximum=MAX_FREQUENCIES)
     gamma = None if args.gamma is None else number(args.gamma, "--gamma", positive=True)
     opts = options(args)
-    if args.q is None and args.r is None:
-        opts["q"], opts["r"] = list(COMPENSATION_Q), COMPENSATION_R
     extra = {"error": number(args.parameter_error, "--parameter-error")}
     extra["bandwidth"] = number(args.dob_bandwidth, "--dob-bandwidth", positive=True)
     if args.transient is not None:
         extra["transient"] = number(args.transient, "--transient")
     from sim.compensators.experiment import compensate
 
-    x0, t_final = opts.pop("x0", PAPER_X0), opts.pop("t_final")
+    x0, t_final = opts.pop("x0", None), opts.pop("t_final")
     run = compensate(
         args.method,
         args.controller,

@@ -23,8 +23,6 @@ from dataclasses import dataclass, field, replace
 import numpy as np
 
 from sim.compensators import METHODS, anc, baselines
-from sim.defaults import PAPER_X0
-from sim.plant import POSITION_INDEX
 
 __all__ = [
     "CompensationRun",
@@ -127,15 +125,19 @@ def _position(setup, method, measure, input) -> int:
         return channels(method, setup, measure, input)[0]
 
 
-def identify(controller, friction, x0, t_final, *, count=4, transient=None,
-             measure: int = POSITION_INDEX, **options):  # fmt: skip
+def identify(controller, friction, x0, t_final, *, count=4, transient=None, measure=None,
+             **options):  # fmt: skip
     """Run the loop with and without friction from ``x0``; ``N``, its frequencies (Fig. 11),
-    on the state ``measure`` (an index; the SIPC's cart position by default)."""
-    from sim.simulate import simulate
+    on the state ``measure`` (an index or a name; default the first contact's position, the
+    ANC's, :func:`channels`: the SIPC's cart position ``X``)."""
+    from sim.simulate import prepare, simulate
 
     transient = _transient(float(t_final), transient)
     if int(count) != count or count < 1:
         raise ValueError(f"number of frequencies must be an integer >= 1, got {count!r}")
+    if measure is None or isinstance(measure, str):
+        setup = prepare(controller, friction, x0, t_final, **options)
+        measure = channels("anc-signal", setup, measure, None)[0]
     rough = simulate(controller, friction, x0, t_final, **options)
     clean_friction = {c: "none" for c in friction} if isinstance(friction, dict) else "none"
     clean = simulate(controller, clean_friction, x0, t_final, **options)
@@ -221,6 +223,9 @@ class CompensationRun:
     physical_amplitude: float
     signal_amplitude: float | None
     transient: float
+    #: the state whose amplitude is reported (index): the ANC's measured position, else the
+    #: first contact's position (the SIPC's X)
+    position: int
     identification: Identification | None = None
     signals: dict = field(default_factory=dict)
     history: list = field(default_factory=list)
@@ -278,7 +283,7 @@ def compensate(
     method,
     controller="lqr",
     friction="lugre",
-    x0=PAPER_X0,
+    x0=None,
     t_final=120.0,
     *,
     count=4,
@@ -302,6 +307,7 @@ def compensate(
     error : relative error of the believed friction parameters (coulomb-ff, lugre-observer).
     bandwidth : DOB bandwidth (rad/s). transient : start of the amplitude window (s).
     feed_controller : anc-signal, whether the controller sees the modified position.
+    x0 : initial state (default the plant manifest's ``initial_state``, as ``sim run``).
     identification : reuse an :class:`Identification` (same loop and ``x0``).
     measure, input : the compensator's measured state and input by name (:func:`channels`;
     default the first contact's velocity, or its position for the ANC methods, and the
@@ -377,6 +383,7 @@ def compensate(
         physical_amplitude=half_peak_to_peak(result.t, x, transient),
         signal_amplitude=signal_amp,
         transient=transient,
+        position=position,
         identification=ident,
         signals=signals,
         history=history,

@@ -26,8 +26,7 @@ import numpy as np
 from sim.atomic import SIMULATION, json_text, replace_folder
 from sim.compensators import FIGURES
 from sim.compensators.anc import amplitudes_phases
-from sim.output import write_columns_csv
-from sim.plant import STATE_NAMES
+from sim.output import column_names, write_columns_csv
 from sim.plotting import figure
 from sim.provenance import portable
 
@@ -35,12 +34,17 @@ __all__ = ["write_run"]
 
 
 def _columns(run) -> dict:
+    """The trajectory's columns by the plant's names (as :mod:`sim.output` names them: the
+    SIPC's ``X, theta, Xdot, thetadot, u, friction, z``), then the compensator's signals."""
     res = run.result
+    friction = column_names(res)["friction"]
     cols = {"t": res.t}
-    cols.update({name: res.x[:, i] for i, name in enumerate(STATE_NAMES)})
-    cols.update(u=res.u[:, 0], friction=res.friction[:, 0])
-    if res.z is not None:
-        cols["z"] = res.z[:, 0]
+    cols.update({name: res.x[:, i] for i, name in enumerate(res.state_names)})
+    cols.update({name: res.u[:, j] for j, name in enumerate(res.input_names)})
+    cols.update({friction[c]: res.friction[:, i] for i, c in enumerate(res.contact_names)})
+    if res.z is not None:  # the bristle states, one column per state (the SIPC's one: z)
+        cols.update({"z" if res.z.shape[1] == 1 else f"z{j}": res.z[:, j]
+                     for j in range(res.z.shape[1])})  # fmt: skip
     for key in ("compensator_force", "noise", "sns", "residual", "modified_position"):
         if key in run.signals:
             cols[key] = run.signals[key]
@@ -50,7 +54,8 @@ def _columns(run) -> dict:
 def _figures(folder: Path, run) -> None:
     from sim.metrics import cumulative_signal_energy
 
-    t, x = run.result.t, run.result.x[:, 0]
+    t, x = run.result.t, run.result.x[:, run.position]
+    name = run.result.state_names[run.position]  # the SIPC's X
     ident = run.identification
     if ident is not None:
         with figure(folder / FIGURES[0][0], dpi=100, figsize=(8, 6)) as fig:
@@ -59,7 +64,7 @@ def _figures(folder: Path, run) -> None:
             a.set(
                 xlabel="t (s)",
                 ylabel="N (m)",
-                title="Noise signal N = X(friction) - X(no friction)",
+                title=f"Noise signal N = {name}(friction) - {name}(no friction)",
             )
             keep = ident.t >= ident.pick.window[0]
             y = ident.noise[keep] - ident.noise[keep].mean()
@@ -88,11 +93,11 @@ def _figures(folder: Path, run) -> None:
             fig.tight_layout()
     with figure(folder / FIGURES[2][0], dpi=100, figsize=(8, 6)) as fig:
         a, b = fig.subplots(2, 1)
-        a.plot(t, x, label="physical X")
-        b.plot(t, cumulative_signal_energy(t, x), label="physical X")
+        a.plot(t, x, label=f"physical {name}")
+        b.plot(t, cumulative_signal_energy(t, x), label=f"physical {name}")
         if "modified_position" in run.signals:
             xm = run.signals["modified_position"]
-            a.plot(t, xm, label="modified position X + SNS")
+            a.plot(t, xm, label=f"modified position {name} + SNS")
             b.plot(t, cumulative_signal_energy(t, xm), label="modified position")
         a.set(xlabel="t (s)", ylabel="m", title=f"Cart position, {run.method}, {run.controller}")
         b.set(xlabel="t (s)", ylabel="m^2 s", title="Error energy")

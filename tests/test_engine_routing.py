@@ -307,7 +307,12 @@ def test_a_dipc_roa_over_two_of_its_states_gives_the_reference_engines_verdicts(
     c = doc["controllers"]["dipc_joints_lqr"]
     assert "engine" not in c  # stated only when not compiled
     assert {v for row in c["stable"] for v in row} == {True, False}
-    bounds = ((1, sim.roa.THETA_BOUND),)  # theta1, the first axis, is the DIPC's state 1
+    # theta1, the first axis, is the DIPC's state 1; its cart position (state 0, in metres)
+    # within 2 m, by the manifest's units (sim.roa.stability_bounds)
+    bounds = ((1, sim.roa.SETTLED_BOUND), (0, sim.roa.DRIFT_BOUNDS["m"]))
+    from sim.sweep import plant_names
+
+    assert sim.roa.stability_bounds(plant_names(folders["dipc"]), ("theta1", "phi")) == bounds
     for i, phi in enumerate(doc["phi0"]):
         for j, theta1 in enumerate(doc["theta10"]):
             run = simulate("dipc_joints_lqr", friction, [0.0, theta1, phi, 0.0, 0.0, 0.0], 4.0,

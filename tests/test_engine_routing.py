@@ -67,8 +67,11 @@ def assert_same_run(runs):
     for k, contact in enumerate(compiled.contact_names):
         a, b = mode_sequence(compiled.mode[:, k]), mode_sequence(reference.mode[:, k])
         assert a == b, contact
-    scale = np.abs(reference.x).max(axis=0)
-    np.testing.assert_array_less(np.abs(compiled.x - reference.x).max(axis=0), DRIFT * scale)
+    scale = np.abs(reference.x).max(axis=0)  # a state that stays within atol of 0 (a cart
+    # held in its Karnopp band, moved by rounding) is compared to atol, the solvers' noise
+    np.testing.assert_array_less(
+        np.abs(compiled.x - reference.x).max(axis=0), DRIFT * scale + SOLVER["atol"]
+    )
     u_scale = np.abs(reference.u).max()
     assert np.abs(compiled.u - reference.u).max() < DRIFT * u_scale
 
@@ -172,20 +175,13 @@ def test_dipc_contacts_all_at_rest_are_decided_in_contact_order_in_both_engines(
     assert 0 in mode_sequence(runs["reference"].mode[:, 2])  # joint 2 sticks on the way
 
 
-@pytest.mark.xfail(
-    strict=True,
-    reason="kernel holding_forces: a Karnopp contact clipped at +-Fs leaves the other held "
-    "band contacts at their first-solve forces (no re-solve without a stuck sticking contact)",
-)
 def test_dipc_karnopp_at_every_contact_agrees_with_the_reference(folders):
     """Karnopp at all three DIPC contacts, from rest with both links tilted: the cart's band
     force is clipped at once (its Fs is below the push it needs to be held) while the joints
-    stay in their bands. The reference engine solves the joints' forces again with the cart's
-    clipped (tests/test_stick_slip_tie.py: the closed form on two carts); the kernel keeps the
-    forces that assumed the cart held, so the joints accelerate and the runs part (by more
-    than 1e-6 from the first output row at 0.01 s, by 7e-3 m in x at 0.2 s; with the kernel's
-    clipping rule put into the reference engine they agree to 3e-9 over 2 s). A reproducer for the kernel's owner: fixed, this XPASSes (strict) and the
-    mark goes."""
+    stay in their bands. Both engines solve the joints' forces again with the cart's clipped
+    (tests/test_stick_slip_tie.py: the closed form on two carts). The kernel once kept the
+    forces that assumed the cart held, so the joints accelerated and the runs parted (by more
+    than 1e-6 from the first output row at 0.01 s, by 7e-3 m in x at 0.2 s)."""
     band = {"Fc": 0.01, "Fs": 0.02, "Fv": 0.0, "dv": 1e-3}
     runs = both_engines(
         "dipc_joints_lqr",

@@ -158,7 +158,7 @@ static int solve_small(double A[NKA][NKA], double *b, int n)
  * f = f0 + C F with f0 the plant at the held forces 0 and C = df/dF its contact columns (one
  * call of plant_columns), so the contact accelerations are vdot_a = f0[iv_a] + sum_b
  * C[iv_a][b] F_b and the holding forces solve B F = -f0[iv] (B_ab = C[iv_a][idx_b]). A
- * Karnopp force is clipped to +-Fs and the stuck contacts' forces solved again with it fixed.
+ * Karnopp force beyond +-Fs is clipped and the other held forces solved again with it fixed.
  * Stuck contacts are held exactly: their v and its integral do not move. A singular B gives
  * NaN rates (the step is rejected, or the run ends as DIVERGED). */
 static void holding_forces(const loop_t *s, const double *y, double *uf, const int *idx, int n,
@@ -174,32 +174,43 @@ static void holding_forces(const loop_t *s, const double *y, double *uf, const i
     }
     if (!solve_small(A, F, n))
         for (int a = 0; a < n; ++a) F[a] = NAN;
-    int clipped = 0, stuck = 0;
+    /* The Karnopp force furthest beyond its +-Fs (by |F| / Fs, the first of equals) is
+     * clipped and the forces of the contacts still held solved again under it, until every
+     * held Karnopp force is within its band (sim/stick_slip.py's rule; at most n rounds). */
+    int held[NKA], is_held[NKA], m = n;
     for (int a = 0; a < n; ++a) {
-        if (s->kind[idx[a]] != KERNEL_KIND_BAND) {
-            stuck = 1;
-            continue;
-        }
-        const double limit = s->fp[idx[a]][KERNEL_FP_FS];
-        if (F[a] > limit || F[a] < -limit) {
-            F[a] = F[a] > limit ? limit : -limit;
-            clipped = 1;
-        }
+        held[a] = a;
+        is_held[a] = 1;
     }
-    if (clipped && stuck) { /* the stuck contacts under the clipped Karnopp forces */
-        int sub[NKA], m = 0;
-        double r[NKA];
-        for (int a = 0; a < n; ++a)
-            if (s->kind[idx[a]] != KERNEL_KIND_BAND) sub[m++] = a;
+    for (;;) {
+        int worst = -1;
+        double worst_ratio = 1.0;
         for (int i = 0; i < m; ++i) {
-            r[i] = -f0[kernel_contacts[idx[sub[i]]].velocity];
+            const int a = held[i];
+            if (s->kind[idx[a]] != KERNEL_KIND_BAND) continue;
+            const double ratio = fabs(F[a]) / s->fp[idx[a]][KERNEL_FP_FS];
+            if (ratio > worst_ratio) {
+                worst = i;
+                worst_ratio = ratio;
+            }
+        }
+        if (worst < 0) break;
+        const int a = held[worst];
+        const double limit = s->fp[idx[a]][KERNEL_FP_FS];
+        F[a] = F[a] > 0.0 ? limit : -limit;
+        is_held[a] = 0;
+        for (int i = worst; i + 1 < m; ++i) held[i] = held[i + 1];
+        if (--m == 0) break;
+        double r[NKA];
+        for (int i = 0; i < m; ++i) {
+            r[i] = -f0[kernel_contacts[idx[held[i]]].velocity];
             for (int b = 0; b < n; ++b)
-                if (s->kind[idx[b]] == KERNEL_KIND_BAND) r[i] -= B[sub[i]][b] * F[b];
-            for (int j = 0; j < m; ++j) A[i][j] = B[sub[i]][sub[j]];
+                if (!is_held[b]) r[i] -= B[held[i]][b] * F[b];
+            for (int j = 0; j < m; ++j) A[i][j] = B[held[i]][held[j]];
         }
         if (!solve_small(A, r, m))
             for (int i = 0; i < m; ++i) r[i] = NAN;
-        for (int i = 0; i < m; ++i) F[sub[i]] = r[i];
+        for (int i = 0; i < m; ++i) F[held[i]] = r[i];
     }
     for (int i = 0; i < NX; ++i) {
         dy[i] = f0[i];

@@ -169,8 +169,14 @@ def friction_params_option(items: list[str]) -> dict:
     return nested or flat
 
 
-def friction_option(text: str):
-    """``--friction MODEL`` (a plant with one contact) or ``CONTACT=MODEL[,CONTACT=MODEL...]``."""
+def friction_option(text, default: str = "lugre"):
+    """``--friction MODEL`` (a plant with one contact) or ``CONTACT=MODEL[,CONTACT=MODEL...]``;
+    ``text`` may be the list of a repeated option (``--friction arm=lugre --friction
+    pendulum=classic``: the same as one comma-separated value), None for ``default``."""
+    if text is None:
+        text = default
+    elif not isinstance(text, str):
+        text = ",".join(text)
     items = [item.strip() for item in str(text).split(",")]
     if len(items) == 1 and "=" not in items[0]:
         if not items[0]:

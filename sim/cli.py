@@ -92,9 +92,9 @@ def _parser(extra=()) -> argparse.ArgumentParser:
     run.add_argument("--controller", default="noc3", help="lqr, noc3, noc5, eq19, ... (noc3)")
     run.add_argument(
         "--friction",
-        default="lugre",
+        action="append",
         help="none, classic, exponential, lugre, dahl, karnopp (lugre), or per contact "
-        "CONTACT=MODEL[,CONTACT=MODEL...] (contacts not named: none)",
+        "CONTACT=MODEL[,CONTACT=MODEL...], repeatable (contacts not named: none)",
     )
     run.add_argument(
         "--x0",

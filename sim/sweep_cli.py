@@ -45,9 +45,9 @@ def add_commands(commands) -> None:
     roa.add_argument("--controller", default="lqr,noc3,noc5", help="comma-separated (all three)")
     roa.add_argument(
         "--friction",
-        default="lugre",
+        action="append",
         help="MODEL at every contact (none, classic, exponential, karnopp, lugre, dahl), or "
-        "CONTACT=MODEL[,CONTACT=MODEL...] as sim run takes it (lugre)",
+        "CONTACT=MODEL[,CONTACT=MODEL...], repeatable, as sim run takes it (lugre)",
     )
     roa.add_argument(
         "--friction-param",

@@ -116,6 +116,34 @@ def test_sim_run_with_joint_friction_writes_columns_named_after_the_plant(furuta
     )
 
 
+def test_friction_repeated_per_contact_is_one_comma_separated_value(
+    furuta_folder, tmp_path, capsys
+):
+    """``--friction arm=lugre --friction pendulum=classic`` sets both contacts, as the
+    comma-separated value does (it once kept the last only); a contact named twice across the
+    options is one line, exit 2, nothing written."""
+    params = [f"arm.{k}={v!r}" for k, v in ARM.items()] + [f"pendulum.Fv={PENDULUM_FV!r}"]
+    base = ["run", "--generated", str(furuta_folder), "--controller", "furuta_noc3",
+            "--friction-param", "pendulum.Fc=0", "--x0", "0,0.1,0,0", "--t-final", "0.2"]  # fmt: skip
+    for p in params:
+        base += ["--friction-param", p]
+    configs = []
+    for name, friction in (
+        ("joined", ["--friction", "arm=lugre,pendulum=classic"]),
+        ("repeated", ["--friction", "arm=lugre", "--friction", "pendulum=classic"]),
+    ):
+        assert sim_main([*base, *friction, "--out", str(tmp_path / name)]) == 0
+        configs.append(json.loads((tmp_path / name / "config.json").read_text())["friction"])
+    assert configs[0] == configs[1]
+    assert configs[1]["contacts"]["pendulum"]["model"] == "classic"
+    capsys.readouterr()
+    twice = ["--friction", "arm=lugre", "--friction", "arm=classic"]
+    assert sim_main([*base, *twice, "--out", str(tmp_path / "twice")]) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and "'arm' given twice" in err[0]
+    assert not (tmp_path / "twice").exists()
+
+
 def test_the_readme_furuta_walkthrough_runs(furuta_folder, tmp_path, monkeypatch):
     """README's two commands: its ``synth design`` is the one this module's folder was made
     by; its ``sim run`` runs on that folder as written."""

@@ -140,9 +140,21 @@ def _manifest(folder: Path) -> dict:
     from synth.datafile import json_loads  # a manifest nested 5000 deep: one line, no traceback
 
     try:
-        return json_loads(path.read_text(), str(path))
+        text = path.read_text()
+        if text in _CHECKED_MANIFESTS:  # parsed and checked before: a fresh copy, at C speed
+            return json.loads(text)
+        manifest = json_loads(text, str(path))
     except (OSError, ValueError) as exc:
         raise ArtifactError(f"{path}: unreadable manifest ({exc})") from None
+    if len(_CHECKED_MANIFESTS) >= 64:
+        _CHECKED_MANIFESTS.clear()
+    _CHECKED_MANIFESTS.add(text)
+    return manifest
+
+
+#: Manifest texts whose nesting :func:`_manifest` has checked (a run reads its folder's
+#: manifest three times; the check, in Python, cost 0.65 ms of each read).
+_CHECKED_MANIFESTS: set[str] = set()
 
 
 def _checked_files(folder: Path, manifest: dict, names: list[str]) -> dict[str, str]:

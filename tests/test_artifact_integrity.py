@@ -109,3 +109,21 @@ def test_a_truncated_cached_library_is_rebuilt_not_loaded(generated, tmp_path):
     assert second.returncode == 0, (second.returncode, second.stderr)
     assert second.stdout.split() == [str(library), "ok"]
     assert library.stat().st_size == size  # built again
+
+
+def test_a_manifest_read_before_is_checked_again_once_its_text_changes(generated):
+    """The folder's manifest, read once and found sound, is parsed again without the nesting
+    check only while its text is the same: replaced in place by one nested 33 deep (valid
+    JSON, past MAX_DEPTH), the next read refuses it; each read returns a fresh object."""
+    from sim.artifacts import read_manifest
+
+    first = read_manifest(generated)
+    first["files"].clear()  # a caller's edit does not reach the next read
+    assert read_manifest(generated)["files"]
+    text = (generated / "manifest.json").read_text()
+    deep = text.replace('"files":', '"deep": ' + "[" * 33 + "]" * 33 + ', "files":', 1)
+    (generated / "manifest.json").write_text(deep)
+    with pytest.raises(ArtifactError, match="nested deeper than 32 levels"):
+        read_manifest(generated)
+    (generated / "manifest.json").write_text(text)
+    assert read_manifest(generated)["files"]

@@ -63,15 +63,53 @@ static double smaller(double a, double b) { return a < b ? a : b; }
 
 /* ------------------------------------------------------- the plant part (generated) */
 
-/* plant_dynamics(x, uf, p, xdot): xdot = f(x, u, p, F), uf = [u (NU), F (NK)];
- * plant_jacobian(x, uf, p, A, B): A = df/dx (NX x NX), B = df/d(u, F) (NX x (NU + NK));
- * plant_columns(x, uf, p, xdot, C): xdot = f(x, u, p, F) and C = df/dF (NX x NK) in one call;
+/* plant_constants(p, k): k = the parameter-only subexpressions of the three functions below
+ * (sipc_noc3_closed_loop_constants_t of kernel_dims.h), once per run;
+ * plant_dynamics(x, uf, p, k, xdot): xdot = f(x, u, p, F), uf = [u (NU), F (NK)];
+ * plant_jacobian(x, uf, p, k, A, B): A = df/dx (NX x NX), B = df/d(u, F) (NX x (NU + NK));
+ * plant_columns(x, uf, p, k, xdot, C): xdot = f(x, u, p, F) and C = df/dF (NX x NK) in one
+ * call;
  * feedback_law(x, u); feedback_gradient(x, G): G[j NX + i] = du_j/dx_i;
  * failure_value(x): g(x), failure when >= 0 (SIPC_NOC3_CLOSED_LOOP_HAS_FAILURE);
  * PARAMETER_SIGN[NP]: 1 a parameter must be > 0, 2 >= 0, 0 any finite value;
  * the tables sipc_noc3_closed_loop_state_names ... sipc_noc3_closed_loop_contacts of kernel.h. */
 /* kernel_plant.c: the plant part of the kernel of sipc_noc3 on sipc (generated):
  * uf = [u, F]: the inputs, then the contact forces [F]. */
+
+/* plant_constants: the fields of sipc_noc3_closed_loop_constants_t from the plant parameters p. */
+static void plant_constants(const double *p, sipc_noc3_closed_loop_constants_t *k)
+{
+    const double M1 = p[0];
+    const double M2 = p[1];
+    const double l = p[2];
+    const double g = p[3];
+    const double inv_l = 1.0/l;
+    const double k0 = 3*M2;
+    const double k1 = 4*M1 + M2;
+    const double k2 = -3*M2*g;
+    const double k3 = 4*M2*l;
+    const double k4 = M2*l;
+    const double k5 = g*(M1 + M2);
+    const double k6 = 3*inv_l;
+    const double k7 = -6*M2;
+    const double k8 = 8*M2*l;
+    const double k9 = -M2*l;
+    const double k10 = -18*M2*inv_l;
+    const double k11 = -3*inv_l;
+    k->inv_l = inv_l;
+    k->k0 = k0;
+    k->k1 = k1;
+    k->k2 = k2;
+    k->k3 = k3;
+    k->k4 = k4;
+    k->k5 = k5;
+    k->k6 = k6;
+    k->k7 = k7;
+    k->k8 = k8;
+    k->k9 = k9;
+    k->k10 = k10;
+    k->k11 = k11;
+}
 
 /* plant_dynamics, as generated for sipc_dynamics: plant dynamics xdot = f(x, u, p).
  *
@@ -83,30 +121,33 @@ static double smaller(double a, double b) { return a < b ? a : b; }
  * parameters: p[0] = M1 (default 0.815), p[1] = M2 (default 0.21), p[2] = l (default 0.305), p[3] = g (default 9.81)
  */
 
-static void plant_dynamics(const double *x, const double *u, const double *p, double *xdot)
+static void plant_dynamics(const double *x, const double *u, const double *p,
+    const sipc_noc3_closed_loop_constants_t *k, double *xdot)
 {
+    (void)p;
     const double theta = x[1];
     const double Xdot = x[2];
     const double thetadot = x[3];
     const double u_ = u[0];
     const double F = u[1];
-    const double M1 = p[0];
-    const double M2 = p[1];
-    const double l = p[2];
-    const double g = p[3];
+    const double k0 = k->k0;
+    const double k1 = k->k1;
+    const double k2 = k->k2;
+    const double k3 = k->k3;
+    const double k4 = k->k4;
+    const double k5 = k->k5;
+    const double k6 = k->k6;
 
-    const double inv_l = 1.0/l;
+    const double u_minus_F = -F + u_;
     const double t0 = sin(theta);
-    const double t1 = 3*M2;
-    const double t2 = 1.0/(4*M1 + M2 + pow(t0, 2)*t1);
-    const double t3 = cos(theta);
-    const double t4 = g*t0;
-    const double t5 = pow(thetadot, 2);
+    const double t1 = 1.0/(k0*pow(t0, 2) + k1);
+    const double t2 = cos(theta);
+    const double t3 = t0*pow(thetadot, 2);
 
     xdot[0] = Xdot;  /* dX/dt */
     xdot[1] = thetadot;  /* dtheta/dt */
-    xdot[2] = t2*(-4*F + 4*M2*l*t0*t5 - t1*t3*t4 + 4*u_);  /* dXdot/dt */
-    xdot[3] = 3*inv_l*t2*(-t3*(-F + M2*l*t0*t5 + u_) + t4*(M1 + M2));  /* dthetadot/dt */
+    xdot[2] = t1*(k2*t0*t2 + k3*t3 + 4*u_minus_F);  /* dXdot/dt */
+    xdot[3] = k6*t1*(k5*t0 - t2*(k4*t3 + u_minus_F));  /* dthetadot/dt */
 }
 
 /* plant_jacobian, as generated for sipc_dynamics_jacobian: Jacobians A = df/dx, B = df/du of the plant dynamics xdot = f(x, u, p).
@@ -119,35 +160,41 @@ static void plant_dynamics(const double *x, const double *u, const double *p, do
  * parameters: p[0] = M1 (default 0.815), p[1] = M2 (default 0.21), p[2] = l (default 0.305), p[3] = g (default 9.81)
  */
 
-static void plant_jacobian(const double *x, const double *u, const double *p, double *A, double *B)
+static void plant_jacobian(const double *x, const double *u, const double *p,
+    const sipc_noc3_closed_loop_constants_t *k, double *A, double *B)
 {
+    (void)p;
     const double theta = x[1];
     const double thetadot = x[3];
     const double u_ = u[0];
     const double F = u[1];
-    const double M1 = p[0];
-    const double M2 = p[1];
-    const double l = p[2];
-    const double g = p[3];
+    const double k0 = k->k0;
+    const double k1 = k->k1;
+    const double k2 = k->k2;
+    const double k3 = k->k3;
+    const double k4 = k->k4;
+    const double k5 = k->k5;
+    const double k6 = k->k6;
+    const double k7 = k->k7;
+    const double k8 = k->k8;
+    const double k9 = k->k9;
+    const double k10 = k->k10;
+    const double k11 = k->k11;
 
-    const double inv_l = 1.0/l;
+    const double u_minus_F = -F + u_;
     const double t0 = sin(theta);
-    const double t1 = 3*M2;
-    const double t2 = 4*M1 + M2 + pow(t0, 2)*t1;
-    const double t3 = 1.0/t2;
-    const double t4 = cos(theta);
-    const double t5 = pow(thetadot, 2);
-    const double t6 = pow(t4, 2);
-    const double t7 = g*t1;
-    const double t8 = pow(t2, -2);
-    const double t9 = M2*t0;
-    const double t10 = 6*t4*t9;
-    const double t11 = t3*thetadot;
-    const double t12 = g*(M1 + M2);
-    const double t13 = l*t5;
-    const double t14 = -F + t13*t9 + u_;
-    const double t15 = 4*t3;
-    const double t16 = 3*inv_l*t3*t4;
+    const double t1 = k0*pow(t0, 2) + k1;
+    const double t2 = 1.0/t1;
+    const double t3 = cos(theta);
+    const double t4 = pow(thetadot, 2);
+    const double t5 = k3*t4;
+    const double t6 = pow(t3, 2);
+    const double t7 = t0*t3;
+    const double t8 = t7/pow(t1, 2);
+    const double t9 = t2*thetadot;
+    const double t10 = k4*t0*t4 + u_minus_F;
+    const double t11 = k6*t2;
+    const double t12 = 4*t2;
 
     A[0] = 0;
     A[1] = 0;
@@ -158,21 +205,21 @@ static void plant_jacobian(const double *x, const double *u, const double *p, do
     A[6] = 0;
     A[7] = 1;
     A[8] = 0;
-    A[9] = -t10*t8*(-4*F + 4*M2*l*t0*t5 - t0*t4*t7 + 4*u_) + t3*(4*M2*l*t4*t5 - t7*(2*t6 - 1));
+    A[9] = k7*t8*(k2*t7 + t0*t5 + 4*u_minus_F) + t2*(k2*(2*t6 - 1) + t3*t5);
     A[10] = 0;
-    A[11] = 8*l*t11*t9;
+    A[11] = k8*t0*t9;
     A[12] = 0;
-    A[13] = 3*inv_l*t3*(-M2*t13*t6 + t0*t14 + t12*t4) - 18*inv_l*t4*t8*t9*(t0*t12 - t14*t4);
+    A[13] = k10*t8*(k5*t0 - t10*t3) + t11*(k5*t3 + k9*t4*t6 + t0*t10);
     A[14] = 0;
-    A[15] = -t10*t11;
+    A[15] = k7*t7*t9;
     B[0] = 0;
     B[1] = 0;
     B[2] = 0;
     B[3] = 0;
-    B[4] = t15;
-    B[5] = -t15;
-    B[6] = -t16;
-    B[7] = t16;
+    B[4] = t12;
+    B[5] = -t12;
+    B[6] = k11*t2*t3;
+    B[7] = t11*t3;
 }
 
 /* plant_columns, as generated for sipc_dynamics_columns: plant dynamics xdot = f(x, u, p) and its contact columns C = df/dF.
@@ -185,35 +232,38 @@ static void plant_jacobian(const double *x, const double *u, const double *p, do
  * parameters: p[0] = M1 (default 0.815), p[1] = M2 (default 0.21), p[2] = l (default 0.305), p[3] = g (default 9.81)
  */
 
-static void plant_columns(const double *x, const double *u, const double *p, double *xdot, double *C)
+static void plant_columns(const double *x, const double *u, const double *p,
+    const sipc_noc3_closed_loop_constants_t *k, double *xdot, double *C)
 {
+    (void)p;
     const double theta = x[1];
     const double Xdot = x[2];
     const double thetadot = x[3];
     const double u_ = u[0];
     const double F = u[1];
-    const double M1 = p[0];
-    const double M2 = p[1];
-    const double l = p[2];
-    const double g = p[3];
+    const double k0 = k->k0;
+    const double k1 = k->k1;
+    const double k2 = k->k2;
+    const double k3 = k->k3;
+    const double k4 = k->k4;
+    const double k5 = k->k5;
+    const double k6 = k->k6;
 
-    const double inv_l = 1.0/l;
+    const double u_minus_F = -F + u_;
     const double t0 = sin(theta);
-    const double t1 = 3*M2;
-    const double t2 = 1.0/(4*M1 + M2 + pow(t0, 2)*t1);
-    const double t3 = cos(theta);
-    const double t4 = g*t0;
-    const double t5 = pow(thetadot, 2);
-    const double t6 = 3*inv_l*t2;
+    const double t1 = 1.0/(k0*pow(t0, 2) + k1);
+    const double t2 = cos(theta);
+    const double t3 = t0*pow(thetadot, 2);
+    const double t4 = k6*t1;
 
     xdot[0] = Xdot;  /* dX/dt */
     xdot[1] = thetadot;  /* dtheta/dt */
-    xdot[2] = t2*(-4*F + 4*M2*l*t0*t5 - t1*t3*t4 + 4*u_);  /* dXdot/dt */
-    xdot[3] = t6*(-t3*(-F + M2*l*t0*t5 + u_) + t4*(M1 + M2));  /* dthetadot/dt */
+    xdot[2] = t1*(k2*t0*t2 + k3*t3 + 4*u_minus_F);  /* dXdot/dt */
+    xdot[3] = t4*(k5*t0 - t2*(k4*t3 + u_minus_F));  /* dthetadot/dt */
     C[0] = 0;
     C[1] = 0;
-    C[2] = -4*t2;
-    C[3] = t3*t6;
+    C[2] = -4*t1;
+    C[3] = t2*t4;
 }
 
 /* feedback_law, as generated for sipc_noc3: polynomial state feedback u = u(x), degree 3.
@@ -834,10 +884,12 @@ static void dob_derivative(const double *cp, double t, const double *x, const do
                            const double *u, double *dw)
 {
     double uf[NU + NKA], xdot[NX];
+    sipc_noc3_closed_loop_constants_t nominal;
     (void)t, (void)w;
     memcpy(uf, u, sizeof(double) * NU);
     for (int c = 0; c < NK; ++c) uf[NU + c] = 0.0;
-    plant_dynamics(x, uf, cp + CP_HEAD + 1, xdot);
+    plant_constants(cp + CP_HEAD + 1, &nominal);
+    plant_dynamics(x, uf, cp + CP_HEAD + 1, &nominal, xdot);
     dw[0] = -cp[CP_HEAD] * xdot[(int)cp[CP_STATE]];
 }
 
@@ -975,7 +1027,7 @@ static void holding_forces(const loop_t *s, const double *y, double *uf, const i
 {
     double f0[NX], C[NX * NKA], B[NKA][NKA], A[NKA][NKA], F[NKA];
     double *force = uf + NU;
-    plant_columns(y, uf, s->p, f0, C);
+    plant_columns(y, uf, s->p, &s->constants, f0, C);
     for (int a = 0; a < n; ++a) { /* B, and A the copy solve_small works on */
         const int iv = sipc_noc3_closed_loop_contacts[idx[a]].velocity;
         for (int b = 0; b < n; ++b) A[a][b] = B[a][b] = C[iv * NK + idx[b]];
@@ -1056,7 +1108,7 @@ static ALWAYS_INLINE void right_hand_side(const loop_t *s, const int *mode, doub
     if (n_held)
         holding_forces(s, y, uf, idx, n_held, dy);
     else
-        plant_dynamics(y, uf, s->p, dy);
+        plant_dynamics(y, uf, s->p, &s->constants, dy);
     for (int i = 0; i < NK; ++i) dy[NX + i] = zdot[i];
 #if SIPC_NOC3_CLOSED_LOOP_COMPENSATED
     COMPENSATORS[s->compensator].derivative(s->cp, y[IT], y, y + IW, command, dy + IW);
@@ -1157,7 +1209,7 @@ static void jacobian(loop_t *s, const int *mode, double d, const double *y, doub
         uf[NU + c] = moving_force(s, mode, c, y, &zdot);
         model_of(s, c)->derivatives(s->fp[c], mode[c], v, y[NX + c], dF[c]);
     }
-    plant_jacobian(y, uf, s->p, A, B);
+    plant_jacobian(y, uf, s->p, &s->constants, A, B);
     for (int i = 0; i < NY; ++i)
         for (int j = 0; j < NY; ++j) J[i][j] = 0.0;
     for (int i = 0; i < NX; ++i) {
@@ -1277,6 +1329,24 @@ static const double D1 = -12715105075.0 / 11282082432.0, D3 = 87487479700.0 / 32
                     D4 = -10690763975.0 / 1880347072.0, D5 = 701980252875.0 / 199316789632.0,
                     D6 = -1453857185.0 / 822651844.0, D7 = 69997945.0 / 29380423.0;
 
+/* (e / sk_i)^2 for component i of a step's error estimate e, sk_i = atol + rtol max(|y_i|,
+ * |y1_i|). A method's error norm sums it over the plant states, then over s->err_extra (two
+ * loops: the first of a length the compiler knows). */
+static inline double scaled_square(const loop_t *s, const double *y, const double *y1, int i,
+                                   double e)
+{
+    const double sk = s->atol + s->rtol * larger(fabs(y[i]), fabs(y1[i]));
+    return (e / sk) * (e / sk);
+}
+
+/* DOPRI5's error estimate of component i. */
+static inline double dopri5_error(const double *k1, const double *k3, const double *k4,
+                                  const double *k5, const double *k6, const double *k7, double h,
+                                  int i)
+{
+    return h * (E1 * k1[i] + E3 * k3[i] + E4 * k4[i] + E5 * k5[i] + E6 * k6[i] + E7 * k7[i]);
+}
+
 /* One DOPRI5 step of size h from (y, k1): y1 (5th order), k7 = ydot(y1), dense output;
  * returns the error norm of the embedded 4th-order estimate. */
 static double dopri5_step(loop_t *s, const int *mode, double d, double t, const double *y,
@@ -1299,11 +1369,11 @@ static double dopri5_step(loop_t *s, const int *mode, double d, double t, const 
         y1[i] = y[i] + h * (A71 * k1[i] + A73 * k3[i] + A74 * k4[i] + A75 * k5[i] + A76 * k6[i]);
     closed_loop(s, mode, d, y1, k7, NULL, NULL);
     double sum = 0.0;
-    for (int i = 0; i < NY; ++i) { /* the unused z contribute 0 */
-        const double e = h * (E1 * k1[i] + E3 * k3[i] + E4 * k4[i] + E5 * k5[i] + E6 * k6[i] +
-                              E7 * k7[i]);
-        const double sk = s->atol + s->rtol * larger(fabs(y[i]), fabs(y1[i]));
-        sum += (e / sk) * (e / sk);
+    for (int i = 0; i < NX; ++i)
+        sum += scaled_square(s, y, y1, i, dopri5_error(k1, k3, k4, k5, k6, k7, h, i));
+    for (int j = 0; j < s->ne - NX; ++j) {
+        const int i = s->err_extra[j];
+        sum += scaled_square(s, y, y1, i, dopri5_error(k1, k3, k4, k5, k6, k7, h, i));
     }
     dense_hermite(q, t, h, y, y1, k1, k7);
     for (int i = 0; i < NY; ++i)
@@ -1463,6 +1533,20 @@ static const double DP8_D_7_14 = 0.96324553959188282948394950600e+2;
 static const double DP8_D_7_15 = -0.39177261675615439165231486172e+2;
 static const double DP8_D_7_16 = -0.14972683625798562581422125276e+3;
 
+/* Component i of DOP853's 3rd- and 5th-order error estimates (b: the 8th-order weights' sum
+ * of the stages). */
+static inline double dop853_error3(const double *b, double (*k)[NY], int i)
+{
+    return b[i] - (DP8_BHH_1 * k[0][i] + DP8_BHH_9 * k[8][i] + DP8_BHH_12 * k[11][i]);
+}
+
+static inline double dop853_error5(double (*k)[NY], int i)
+{
+    return DP8_E5_1 * k[0][i] + DP8_E5_6 * k[5][i] + DP8_E5_7 * k[6][i] + DP8_E5_8 * k[7][i]
+           + DP8_E5_9 * k[8][i] + DP8_E5_10 * k[9][i] + DP8_E5_11 * k[10][i]
+           + DP8_E5_12 * k[11][i];
+}
+
 /* One DOP853 step of size h from (y, k1): y1 (8th order), k13 = ydot(y1), the dense
  * output's Hermite part (the rest pending); returns the error norm. */
 static double dop853_step(loop_t *s, const int *mode, double d, double t, const double *y,
@@ -1526,15 +1610,14 @@ static double dop853_step(loop_t *s, const int *mode, double d, double t, const 
     memcpy(k13, k[12], sizeof k[12]);
     const int ne = s->ne;
     double err5 = 0.0, err3 = 0.0;
-    for (int i = 0; i < NY; ++i) { /* the unused z contribute 0 */
-        const double sk = s->atol + s->rtol * larger(fabs(y[i]), fabs(y1[i]));
-        const double e3 = b[i] - (DP8_BHH_1 * k[0][i] + DP8_BHH_9 * k[8][i]
-                                  + DP8_BHH_12 * k[11][i]);
-        const double e5 = DP8_E5_1 * k[0][i] + DP8_E5_6 * k[5][i] + DP8_E5_7 * k[6][i]
-                          + DP8_E5_8 * k[7][i] + DP8_E5_9 * k[8][i] + DP8_E5_10 * k[9][i]
-                          + DP8_E5_11 * k[10][i] + DP8_E5_12 * k[11][i];
-        err3 += (e3 / sk) * (e3 / sk);
-        err5 += (e5 / sk) * (e5 / sk);
+    for (int i = 0; i < NX; ++i) {
+        err3 += scaled_square(s, y, y1, i, dop853_error3(b, k, i));
+        err5 += scaled_square(s, y, y1, i, dop853_error5(k, i));
+    }
+    for (int j = 0; j < ne - NX; ++j) {
+        const int i = s->err_extra[j];
+        err3 += scaled_square(s, y, y1, i, dop853_error3(b, k, i));
+        err5 += scaled_square(s, y, y1, i, dop853_error5(k, i));
     }
     double deno = err5 + 0.01 * err3;
     if (deno <= 0.0) deno = 1.0;
@@ -1693,10 +1776,9 @@ static double rodas4_step(loop_t *s, const int *mode, double d, double t, const 
     }
     closed_loop(s, mode, d, y1, k7, NULL, NULL);
     double sum = 0.0;
-    for (int i = 0; i < NY; ++i) {
-        const double sk = s->atol + s->rtol * larger(fabs(y[i]), fabs(y1[i]));
-        sum += (K[5][i] / sk) * (K[5][i] / sk);
-    }
+    for (int i = 0; i < NX; ++i) sum += scaled_square(s, y, y1, i, K[5][i]);
+    for (int j = 0; j < s->ne - NX; ++j)
+        sum += scaled_square(s, y, y1, s->err_extra[j], K[5][s->err_extra[j]]);
     dense_hermite(q, t, h, y, y1, k1, k7);
     return sqrt(sum / s->ne);
 }
@@ -1863,6 +1945,10 @@ static double locate(loop_t *s, int ev, const int *mode, double d, dense_t *q, d
     for (int it = 0; it < 200 && b - a > tol; ++it) {
         double c = (it % 3 == 2) ? 0.5 * (a + b) : (a * fb - b * fa) / (fb - fa);
         if (!(c > a && c < b)) c = 0.5 * (a + b);
+        /* at least tol / 2 inside the bracket (the least step of Dekker's and Brent's methods):
+         * an iterate that creeps up on the event from one side lands across it instead, which
+         * ends the search (b - a <= tol), where creeping took up to 50 iterations */
+        c = larger(a + 0.5 * tol, smaller(b - 0.5 * tol, c));
         dense_eval(s, q, c, y);
         const double fc = event_value(s, ev, mode, d, y);
         if (fc >= 0.0) {
@@ -2241,6 +2327,7 @@ int sipc_noc3_closed_loop_init(sipc_noc3_closed_loop_t *s, const double *y0, con
         return s->status;
     }
     if (NP > 0) memcpy(s->p, plant_p, sizeof(double) * NP);
+    plant_constants(s->p, &s->constants);
     for (int c = 0; c < NK; ++c) {
         s->friction[c] = friction[c];
         memcpy(s->fp[c], friction_p + SIPC_NOC3_CLOSED_LOOP_N_FP * c, sizeof(double) * SIPC_NOC3_CLOSED_LOOP_N_FP);
@@ -2263,17 +2350,20 @@ int sipc_noc3_closed_loop_init(sipc_noc3_closed_loop_t *s, const double *y0, con
     s->bound = SIPC_NOC3_CLOSED_LOOP_BOUND;
     s->t = 0.0;
     memcpy(s->y, y0, sizeof s->y);
-    s->ne = NX + NC;
+    /* the error norm's components beyond x: not the static contacts' z (0 throughout) nor the
+     * clock */
+    s->ne = NX;
     for (int c = 0; c < NK; ++c) {
         const int kind = s->kind[c] = model_of(s, c)->kind;
         if (kind == SIPC_NOC3_CLOSED_LOOP_KIND_DYNAMIC) {
             s->n_dynamic++;
-            s->ne++;
+            s->err_extra[s->ne++ - NX] = NX + c;
         } else {
             s->y[NX + c] = 0.0; /* no internal state: it stays 0 */
         }
         if (kind == SIPC_NOC3_CLOSED_LOOP_KIND_STICKING || kind == SIPC_NOC3_CLOSED_LOOP_KIND_BAND) s->n_holding++;
     }
+    for (int i = 0; i < NC; ++i) s->err_extra[s->ne++ - NX] = IW + i;
     s->t_fall = -1.0;
     s->log_err_old = log(1e-4);
     s->d = disturbance_at(s, 0.0);

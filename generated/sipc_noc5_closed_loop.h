@@ -91,7 +91,7 @@
  * its interpolant errs far more than its step ends), RODAS4 (Hairer & Wanner's stiffly accurate
  * Rosenbrock method of order 4(3) with the analytic Jacobian of sipc_noc5_closed_loop_linearize, for stiff
  * bristles). Error norm sqrt(mean((e_i / (atol + rtol max(|y_i|, |y1_i|)))^2)) over the plant
- * states and the internal states of dynamic contacts.
+ * states, the internal states of dynamic contacts and the compensator's states.
  *
  * Status: OK, FELL (the failure predicate fired), DIVERGED (a state non-finite or beyond the
  * bound, at t = 0 included), CHATTERING, MAX_STEPS, STEP_TOO_SMALL, BAD_INPUT (invalid
@@ -106,6 +106,26 @@
 #define SIPC_NOC5_CLOSED_LOOP_NP 4 /* parameters: M1, M2, l, g */
 #define SIPC_NOC5_CLOSED_LOOP_NK 1 /* contacts: cart */
 #define SIPC_NOC5_CLOSED_LOOP_HAS_FAILURE 1 /* failure predicate: Abs(theta) > pi/2 */
+
+/* The parameter-only subexpressions of the plant functions, computed once per run
+ * (plant_constants) instead of once per call. */
+typedef struct {
+    /* first needed by plant_dynamics */
+    double inv_l; /* 1.0/l */
+    double k0;    /* 3*M2 */
+    double k1;    /* 4*M1 + M2 */
+    double k2;    /* -3*M2*g */
+    double k3;    /* 4*M2*l */
+    double k4;    /* M2*l */
+    double k5;    /* g*(M1 + M2) */
+    double k6;    /* 3*inv_l */
+    /* first needed by plant_jacobian */
+    double k7;    /* -6*M2 */
+    double k8;    /* 8*M2*l */
+    double k9;    /* -M2*l */
+    double k10;   /* -18*M2*inv_l */
+    double k11;   /* -3*inv_l */
+} sipc_noc5_closed_loop_constants_t;
 
 #ifdef __cplusplus
 extern "C" {
@@ -228,6 +248,7 @@ extern const char *const sipc_noc5_closed_loop_method_names[SIPC_NOC5_CLOSED_LOO
 typedef struct {
     /* model */
     double p[SIPC_NOC5_CLOSED_LOOP_NP_ARRAY];                  /* plant parameters (sipc_noc5_closed_loop_parameter_names) */
+    sipc_noc5_closed_loop_constants_t constants;               /* their parameter-only subexpressions */
     int friction[SIPC_NOC5_CLOSED_LOOP_NK_ARRAY];              /* each contact's SIPC_NOC5_CLOSED_LOOP_FRICTION_* */
     double fp[SIPC_NOC5_CLOSED_LOOP_NK_ARRAY][SIPC_NOC5_CLOSED_LOOP_N_FP + 1]; /* each contact's friction parameters, then
                                                     1 / vs */
@@ -260,7 +281,10 @@ typedef struct {
     double d;                                   /* disturbance of the current segment */
     double log_err_old;                         /* DOPRI5 PI memory: log of the last error */
     int rejected_last;
-    int ne;                                     /* components of the error norm */
+    int ne;                                     /* components of the error norm: the NX
+                                                   plant states, then err_extra */
+    int err_extra[SIPC_NOC5_CLOSED_LOOP_NY];                   /* the dynamic contacts' z, the
+                                                   compensator's states */
     int kind[SIPC_NOC5_CLOSED_LOOP_NK_ARRAY];                  /* each contact's model kind */
     int n_holding, n_dynamic;                   /* contacts that may hold, with a z */
     double switch_times[SIPC_NOC5_CLOSED_LOOP_CHATTER_EVENTS]; /* ring buffer of the latest switches */

@@ -25,6 +25,7 @@ from synth.emit.base import (
 from synth.emit.c_tables import TABLE_THRESHOLD, table_map_body, used_monomials
 
 __all__ = [
+    "ParameterConstants",
     "contact_dynamics_c",
     "controller_c",
     "dynamics_c",
@@ -249,28 +250,165 @@ def parameter_reciprocals(exprs: list[sp.Expr], parameters, taken: set[str]):
     return definitions, [e.xreplace(mapping) for e in exprs]
 
 
-def _plant_body(plant, outputs, forces=()) -> list[str]:
+class ParameterConstants:
+    """The parameter-only subexpressions of a plant's functions, hoisted out of them.
+
+    A simulator calls the plant functions thousands of times with the same parameters:
+    ``1/l``, ``4*M1 + M2`` or ``3*M2*g`` need computing once per run. The functions given a
+    pool (:func:`dynamics_c` and :func:`dynamics_jacobian_c` with ``constants=``) read them
+    from a struct ``k`` of type :attr:`type_name` (:meth:`struct_c`), which
+    :meth:`init_c` fills from ``p``. Computed in C at run time, so the generated text holds
+    no machine float. Shared by the functions of one plant: one field per distinct
+    expression.
+    """
+
+    def __init__(self, type_name: str):
+        self.type_name = type_name
+        #: the function being emitted (set by the caller): the struct's comment per group
+        self.group = ""
+        self.definitions: list[tuple[sp.Symbol, sp.Expr]] = []  # in dependency order
+        self._groups: list[str] = []  # of each definition
+        self._symbols: dict[sp.Expr, sp.Symbol] = {}
+        self._idents: dict = {}  # plain parameter symbol -> (index, C local)
+
+    def constant(self, expr: sp.Expr, taken: set[str], stem: str | None = None) -> sp.Symbol:
+        """The field holding ``expr`` (a function of the parameters and earlier fields)."""
+        if expr in self._symbols:
+            return self._symbols[expr]
+        names = {str(sym) for sym, _ in self.definitions}
+        if stem is None:
+            numbered = sum(1 for name in names if re.fullmatch(r"k\d+_*", name))
+            stem = f"k{numbered}"
+        while stem in taken or stem in names:
+            stem += "_"
+        sym = sp.Symbol(stem)
+        self._symbols[expr] = sym
+        self.definitions.append((sym, expr))
+        self._groups.append(self.group)
+        return sym
+
+    def hoist(self, exprs: list[sp.Expr], parameters: set, taken: set[str]) -> list[sp.Expr]:
+        """``exprs`` with each largest parameter-only part replaced by a field: a whole
+        subexpression, or the parameter-only factors of a product and terms of a sum (a
+        lone parameter or number stays where it is)."""
+        known = set(parameters) | {sym for sym, _ in self.definitions}
+
+        def constant_part(e) -> bool:
+            return e.is_Number or (bool(e.free_symbols) and e.free_symbols <= known)
+
+        def lift(e):
+            if e.is_Atom:
+                return e
+            if constant_part(e):
+                return self.constant(e, taken)
+            args = [lift(a) if not constant_part(a) or a.is_Atom else a for a in e.args]
+            if isinstance(e, sp.Add | sp.Mul):
+                fixed = [a for a in args if constant_part(a)]
+                rest = [a for a in args if not constant_part(a)]
+                if len(fixed) > 1 or (fixed and not fixed[0].is_Atom):
+                    return e.func(self.constant(e.func(*fixed), taken), *rest)
+                return e.func(*args)
+            return e.func(*(a if a.is_Atom or not constant_part(a)
+                            else self.constant(a, taken) for a in args))  # fmt: skip
+
+        return [lift(e) for e in exprs]
+
+    def struct_c(self) -> str:
+        """The struct of the fields, a comment with each one's expression."""
+        printer = C99CodePrinter()
+        lines = [
+            "/* The parameter-only subexpressions of the plant functions, computed once per run",
+            " * (plant_constants) instead of once per call. */",
+            "typedef struct {",
+        ]
+        width = max((len(str(sym)) for sym, _ in self.definitions), default=0)
+        group = None
+        for (sym, expr), first in zip(self.definitions, self._groups, strict=True):
+            if first != group and first:
+                lines.append(f"    /* first needed by {first} */")
+            group = first
+            field = f"{sym};".ljust(width + 1)
+            lines.append(f"    double {field} /* {_comment(printer.doprint(expr))} */")
+        if not self.definitions:
+            lines.append("    double unused; /* none: the functions read p alone */")
+        lines.append(f"}} {self.type_name};")
+        return "\n".join(lines)
+
+    def init_c(self, name: str) -> str:
+        """``void <name>(const double *p, <type_name> *k)``: the fields from the parameters."""
+        printer = C99CodePrinter()
+        used = set().union(*(e.free_symbols for _, e in self.definitions))
+        lines = [
+            f"/* {name}: the fields of {self.type_name} from the plant parameters p. */",
+            f"static void {name}(const double *p, {self.type_name} *k)",
+            "{",
+        ]
+        params = sorted((v for s, v in self._idents.items() if s in used), key=lambda v: v[0])
+        if not params:
+            lines.append("    (void)p;")
+        lines += [f"    const double {ident} = p[{i}];" for i, ident in params]
+        if not self.definitions:
+            lines.append("    k->unused = 0.0;")
+        for sym, expr in self.definitions:  # each field also a local: later ones read it
+            lines.append(f"    const double {sym} = {printer.doprint(expr)};")
+        lines += [f"    k->{sym} = {sym};" for sym, _ in self.definitions]
+        lines.append("}")
+        return "\n".join(lines)
+
+
+def _plant_body(plant, outputs, forces=(), *, net_inputs=(), constants=None) -> list[str]:
     """C statements of a function of ``(x, u, p)`` (and ``F``, the contact ``forces``, if
-    given) that stores ``outputs``.
+    given; ``k``, the ``constants``' struct, if given) that stores ``outputs``.
 
     ``outputs``: ``[(lvalue, sympy expression in the plant's symbols, comment or None)]``.
     The locals read from ``x``, ``u``, ``p`` (only those used), then the temporaries of
     :func:`parameter_reciprocals` and common-subexpression elimination after
     :func:`expand_multiple_angles`, then one assignment per output.
+
+    ``net_inputs``: pairs ``(u_j, F_c)`` of inputs on which ``outputs`` depend only through
+    ``u_j - F_c`` (a force that acts where the input does, checked by the caller): the
+    difference is formed once, as a local ``u_minus_F``. ``constants``: a
+    :class:`ParameterConstants` pool; the parameter-only subexpressions (the reciprocals
+    included) are its fields, read from ``k`` instead of computed.
     """
     params = list(plant.parameters)
     symbols = list(plant.states) + list(plant.inputs) + params + list(forces)
-    idents = c_identifiers([str(s) for s in symbols], taken=("F",) if forces else ())
+    reserved = ("F",) if forces else ()
+    if constants is not None:
+        reserved += ("k",)
+    idents = c_identifiers([str(s) for s in symbols], taken=reserved)
     local = dict(zip(symbols, idents, strict=True))
     # Plain (assumption-free) symbols named as the C locals, so printing is just the name.
     plain = {s: sp.Symbol(ident) for s, ident in local.items()}
     exprs = [sp.sympify(e).xreplace(plain) for _, e, _ in outputs]
-    free = set().union(*(e.free_symbols for e in exprs)) if exprs else set()
+    taken = set(idents)  # parameter_reciprocals, the net inputs and the pool add theirs
+    differences = []
+    for u_j, f_c in net_inputs:
+        stem = f"{local[u_j].rstrip('_')}_minus_{local[f_c].rstrip('_')}"
+        while stem in taken:
+            stem += "_"
+        taken.add(stem)
+        net = sp.Symbol(stem)
+        exprs = [e.xreplace({plain[u_j]: net, plain[f_c]: 0}) for e in exprs]
+        differences.append((net, plain[u_j] - plain[f_c]))
     exprs = [expand_multiple_angles(e) for e in exprs]
-    taken = set(idents)  # parameter_reciprocals adds the names it takes
-    reciprocals, exprs = parameter_reciprocals(exprs, [plain[q] for q in params], taken)
+    plain_params = [plain[q] for q in params]
+    reciprocals, exprs = parameter_reciprocals(exprs, plain_params, taken)
+    fields = []
+    if constants is not None:
+        constants._idents.update({plain[q]: (i, local[q]) for i, q in enumerate(params)})
+        taken -= {str(sym) for sym, _ in reciprocals}  # the pool's fields now
+        rename = {sym: constants.constant(q, taken, str(sym)) for sym, q in reciprocals}
+        exprs = constants.hoist([e.xreplace(rename) for e in exprs], set(plain_params), taken)
+        taken |= {str(sym) for sym, _ in constants.definitions}
+        reciprocals = []
+        in_use = set().union(*(e.free_symbols for e in exprs)) if exprs else set()
+        fields = [sym for sym, _ in constants.definitions if sym in in_use]
     replacements, reduced = _cse(exprs, taken)
-    replacements = reciprocals + replacements
+    replacements = differences + reciprocals + replacements
+    free = set().union(
+        *(e.free_symbols for _, e in replacements), *(e.free_symbols for e in reduced)
+    )
     printer = C99CodePrinter()
     arrays = (
         [("x", i, s) for i, s in enumerate(plant.states)]
@@ -279,14 +417,15 @@ def _plant_body(plant, outputs, forces=()) -> list[str]:
         + [("F", i, s) for i, s in enumerate(forces)]
     )
     lines = []
-    unused = {"x", "u", "p", *(["F"] if forces else [])} - {
-        a for a, _, s in arrays if plain[s] in free
-    }
+    names = {"x", "u", "p", *(["F"] if forces else []), *(["k"] if constants is not None else [])}
+    unused = names - {a for a, _, s in arrays if plain[s] in free} - ({"k"} if fields else set())
     for array in sorted(unused):
         lines.append(f"    (void){array};")
     for array, i, s in arrays:
         if plain[s] in free:
             lines.append(f"    const double {local[s]} = {array}[{i}];")
+    for sym in fields:
+        lines.append(f"    const double {sym} = k->{sym};")
     if replacements:
         lines.append("")
     for sym, expr in replacements:
@@ -318,8 +457,9 @@ def _dynamics_provenance(plant, generator: str) -> list[tuple[str, str]]:
     ]
 
 
-def _plant_function(plant, name, prototype, outputs, what, generator, summary):
-    """``(source, header)`` of one C function of ``(x, u, p)`` storing ``outputs``."""
+def _plant_function(plant, name, prototype, outputs, what, generator, summary, **body):
+    """``(source, header)`` of one C function of ``(x, u, p)`` storing ``outputs`` (``body``:
+    the options of :func:`_plant_body`)."""
     lines = [
         f"/* {name}: {what}.",
         " *",
@@ -331,30 +471,40 @@ def _plant_function(plant, name, prototype, outputs, what, generator, summary):
         "",
         prototype,
         "{",
-        *_plant_body(plant, outputs),
+        *_plant_body(plant, outputs, **body),
         "}",
         "",
     ]
     return "\n".join(lines), _header(name, prototype, summary)
 
 
-def dynamics_c(plant, name: str) -> tuple[str, str]:
+def _arguments(constants) -> str:
+    """The parameter arguments of a plant function: ``p``, and the pool's struct ``k``."""
+    if constants is None:
+        return "const double *p"
+    return f"const double *p,\n    const {constants.type_name} *k"
+
+
+def dynamics_c(plant, name: str, *, net_inputs=(), constants=None) -> tuple[str, str]:
     """C source and header of ``void <name>(x, u, p, xdot)``, ``xdot = f(x, u, p)``.
 
     ``p`` holds the plant parameters in declaration order; the right-hand side is printed by
     sympy's C99 printer after :func:`expand_multiple_angles`, :func:`parameter_reciprocals` and
-    common-subexpression elimination.
+    common-subexpression elimination. ``net_inputs``, ``constants``: as for
+    :func:`_plant_body` (with a pool the function is ``<name>(x, u, p, k, xdot)``).
     """
     _check_identifier(name)
     outputs = [(f"xdot[{i}]", e, f"d{plant.state_names[i]}/dt") for i, e in enumerate(plant.rhs)]
-    prototype = f"void {name}(const double *x, const double *u, const double *p, double *xdot)"
+    prototype = (
+        f"void {name}(const double *x, const double *u, {_arguments(constants)}, double *xdot)"
+    )
     return _plant_function(
         plant, name, prototype, outputs, "plant dynamics xdot = f(x, u, p)", "dynamics_c",
-        f"{name}: dynamics of plant {plant.name}.",
+        f"{name}: dynamics of plant {plant.name}.", net_inputs=net_inputs, constants=constants,
     )  # fmt: skip
 
 
-def dynamics_jacobian_c(plant, name: str) -> tuple[str, str]:
+def dynamics_jacobian_c(plant, name: str, *, net_inputs=(), constants=None) -> tuple[str, str]:
     """C source and header of ``void <name>(x, u, p, A, B)``: the Jacobians of the dynamics,
     ``A = df/dx`` (``n x n``, row-major: ``A[i n + j] = df_i/dx_j``) and ``B = df/du``
     (``n x m``, ``B[i m + k] = df_i/du_k``), differentiated by sympy and printed as
@@ -368,12 +518,14 @@ def dynamics_jacobian_c(plant, name: str) -> tuple[str, str]:
     outputs = [(f"A[{i * n + j}]", A[i, j], None) for i in range(n) for j in range(n)]
     outputs += [(f"B[{i * m + k}]", B[i, k], None) for i in range(n) for k in range(m)]
     prototype = (
-        f"void {name}(const double *x, const double *u, const double *p, double *A, double *B)"
+        f"void {name}(const double *x, const double *u, {_arguments(constants)}, double *A, "
+        "double *B)"
     )
     return _plant_function(
         plant, name, prototype, outputs,
         "Jacobians A = df/dx, B = df/du of the plant dynamics xdot = f(x, u, p)",
         "dynamics_jacobian_c", f"{name}: Jacobians of the dynamics of {plant.name}.",
+        net_inputs=net_inputs, constants=constants,
     )  # fmt: skip
 
 

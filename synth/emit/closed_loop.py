@@ -30,6 +30,7 @@ from sympy.printing.c import C99CodePrinter
 from synth import polynomials as poly
 from synth.emit.base import c_identifiers, float_literal
 from synth.emit.c import (
+    ParameterConstants,
     _comment,
     _plant_function,
     _provenance_lines,
@@ -183,6 +184,41 @@ def _check_affine(plant) -> None:
             raise KernelError(f"plant {plant.name}: the contact forces do not enter affinely")
 
 
+def _net_inputs(plant) -> list[tuple]:
+    """Pairs ``(u_j, F_c)`` of an input and a contact force that act alike: ``full_rhs``
+    depends on them only through ``u_j - F_c`` (the SIPC's cart friction opposing the force
+    on the cart), checked at a few random points like :func:`_check_affine`. The plant part
+    then forms ``u_j - F_c`` once (:func:`synth.emit.c._plant_body`). Each input pairs with
+    at most one force."""
+    forces = list(plant.contact_forces)
+    inputs = list(plant.inputs)
+    if not forces:
+        return []
+    symbols = sorted(plant.full_rhs.free_symbols - set(forces) - set(inputs), key=str)
+    f = sp.lambdify([symbols, inputs, forces], list(plant.full_rhs))
+    rng = np.random.default_rng(1)
+    points = [(list(rng.uniform(0.2, 0.9, len(symbols))), rng.uniform(-1.0, 1.0, len(inputs)),
+               rng.uniform(-1.0, 1.0, len(forces))) for _ in range(3)]  # fmt: skip
+    pairs, paired = [], set()
+    for c, force in enumerate(forces):
+        for j, u in enumerate(inputs):
+            if j in paired:
+                continue
+            same = True
+            for point, uu, FF in points:
+                moved_u, moved_F = uu.copy(), FF.copy()
+                moved_u[j] -= FF[c]
+                moved_F[c] = 0.0
+                a = np.array(f(point, list(uu), list(FF)), dtype=float)
+                b = np.array(f(point, list(moved_u), list(moved_F)), dtype=float)
+                same = same and bool(np.allclose(a, b, 1e-12, 1e-14))
+            if same:
+                pairs.append((u, force))
+                paired.add(j)
+                break
+    return pairs
+
+
 def kernel_refusal(plant) -> str | None:
     """Why no closed-loop kernel can be emitted for controllers on ``plant``, or None."""
     try:
@@ -305,7 +341,9 @@ def plant_part(controller, plant, controller_name: str, *, law_c: str | None = N
             f"controller {controller_name} is not designed for the states and inputs of "
             f"plant {plant.name}"
         )
-    dyn_src, jac_src, col_src = plant_sources(plant) if plant_c is None else plant_c
+    dyn_src, jac_src, col_src, constants_h, constants_c = (
+        plant_sources(plant) if plant_c is None else plant_c
+    )
     law_src = controller_c(controller, controller_name)[0] if law_c is None else law_c
     names = lambda items: ", ".join(items) or "none"  # noqa: E731
     dims = "\n".join(
@@ -320,6 +358,8 @@ def plant_part(controller, plant, controller_name: str, *, law_c: str | None = N
             f"#define KERNEL_HAS_FAILURE {int(plant.failure is not None)} /* failure predicate: "
             f"{_comment(str(plant.failure))} */",
             "",
+            constants_h,
+            "",
         ]
     )
     dynamics, jacobian = f"{plant.name}_dynamics", f"{plant.name}_dynamics_jacobian"
@@ -330,6 +370,8 @@ def plant_part(controller, plant, controller_name: str, *, law_c: str | None = N
         + "["
         + ", ".join(str(f) for f in plant.contact_forces)
         + "]. */",
+        "",
+        constants_c,
         "",
         _static_body(dyn_src, dynamics, "plant_dynamics").rstrip("\n"),
         "",
@@ -349,7 +391,7 @@ def plant_part(controller, plant, controller_name: str, *, law_c: str | None = N
     return dims, "\n".join(parts)
 
 
-def _columns_c(kernel_plant, forces, name: str) -> str:
+def _columns_c(kernel_plant, forces, name: str, *, net_inputs=(), constants=None) -> str:
     """C of ``void <name>(x, uf, p, xdot, C)``: ``xdot = f(x, uf, p)`` and the contact columns
     ``C = df/dF`` (``n x k``, ``C[i k + c] = df_i/dF_c``) in one function (one set of common
     subexpressions: the mass matrix and its trigonometry once). ``f`` is affine in ``F``, so
@@ -359,11 +401,11 @@ def _columns_c(kernel_plant, forces, name: str) -> str:
     if k == 0:  # never called (no contact is ever held): the dynamics, C unused
         return "\n".join([
             f"/* {name}: no contacts, the dynamics alone. */",
-            f"void {name}(const double *x, const double *u, const double *p, double *xdot,",
-            "             double *C)",
+            f"void {name}(const double *x, const double *u, const double *p,",
+            "             const kernel_constants_t *k, double *xdot, double *C)",
             "{",
             "    (void)C;",
-            "    plant_dynamics(x, u, p, xdot);",
+            "    plant_dynamics(x, u, p, k, xdot);",
             "}",
             "",
         ])  # fmt: skip
@@ -372,25 +414,38 @@ def _columns_c(kernel_plant, forces, name: str) -> str:
     outputs = [(f"xdot[{i}]", e, f"d{kernel_plant.state_names[i]}/dt") for i, e in enumerate(f)]
     outputs += [(f"C[{i * k + c}]", C[i, c], None) for i in range(f.rows) for c in range(k)]
     prototype = (
-        f"void {name}(const double *x, const double *u, const double *p, double *xdot, double *C)"
+        f"void {name}(const double *x, const double *u, const double *p,\n"
+        f"    const {constants.type_name} *k, double *xdot, double *C)"
+        if constants is not None
+        else f"void {name}(const double *x, const double *u, const double *p, double *xdot, "
+        "double *C)"
     )
     return _plant_function(
         kernel_plant, name, prototype, outputs,
         "plant dynamics xdot = f(x, u, p) and its contact columns C = df/dF",
         "_plant_function (synth.emit.closed_loop._columns_c)", f"{name}: dynamics and columns.",
+        net_inputs=net_inputs, constants=constants,
     )[0]  # fmt: skip
 
 
-def plant_sources(plant) -> tuple[str, str, str]:
+def plant_sources(plant) -> tuple[str, str, str, str, str]:
     """C of ``plant``'s dynamics ``f(x, [u, F], p)``, its Jacobians and the dynamics with the
-    contact columns (:func:`_columns_c`) as a closed-loop kernel embeds them (the same for
-    every controller on ``plant``: emit once per build, pass to :func:`closed_loop_c`)."""
+    contact columns (:func:`_columns_c`) as a closed-loop kernel embeds them, then the struct
+    of their parameter-only subexpressions (:class:`synth.emit.c.ParameterConstants`, for
+    kernel_dims.h) and ``plant_constants`` that fills it (the same for every controller on
+    ``plant``: emit once per build, pass to :func:`closed_loop_c`). A contact force that acts
+    where an input does (:func:`_net_inputs`) enters as ``u - F``, formed once."""
     kernel_plant = _kernel_plant(plant)
-    return (
-        dynamics_c(kernel_plant, f"{plant.name}_dynamics")[0],
-        dynamics_jacobian_c(kernel_plant, f"{plant.name}_dynamics_jacobian")[0],
-        _columns_c(kernel_plant, plant.contact_forces, f"{plant.name}_dynamics_columns"),
-    )
+    constants = ParameterConstants("kernel_constants_t")
+    options = {"net_inputs": _net_inputs(plant), "constants": constants}
+    constants.group = "plant_dynamics"
+    dynamics = dynamics_c(kernel_plant, f"{plant.name}_dynamics", **options)[0]
+    constants.group = "plant_jacobian"
+    jacobian = dynamics_jacobian_c(kernel_plant, f"{plant.name}_dynamics_jacobian", **options)[0]
+    constants.group = "plant_columns"
+    columns = _columns_c(kernel_plant, plant.contact_forces, f"{plant.name}_dynamics_columns",
+                         **options)  # fmt: skip
+    return dynamics, jacobian, columns, constants.struct_c(), constants.init_c("plant_constants")
 
 
 # ---------------------------------------------------------------------------- amalgamation

@@ -188,10 +188,12 @@ static void dob_derivative(const double *cp, double t, const double *x, const do
                            const double *u, double *dw)
 {
     double uf[NU + NKA], xdot[NX];
+    kernel_constants_t nominal;
     (void)t, (void)w;
     memcpy(uf, u, sizeof(double) * NU);
     for (int c = 0; c < NK; ++c) uf[NU + c] = 0.0;
-    plant_dynamics(x, uf, cp + CP_HEAD + 1, xdot);
+    plant_constants(cp + CP_HEAD + 1, &nominal);
+    plant_dynamics(x, uf, cp + CP_HEAD + 1, &nominal, xdot);
     dw[0] = -cp[CP_HEAD] * xdot[(int)cp[CP_STATE]];
 }
 

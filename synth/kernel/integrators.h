@@ -97,6 +97,24 @@ static const double D1 = -12715105075.0 / 11282082432.0, D3 = 87487479700.0 / 32
                     D4 = -10690763975.0 / 1880347072.0, D5 = 701980252875.0 / 199316789632.0,
                     D6 = -1453857185.0 / 822651844.0, D7 = 69997945.0 / 29380423.0;
 
+/* (e / sk_i)^2 for component i of a step's error estimate e, sk_i = atol + rtol max(|y_i|,
+ * |y1_i|). A method's error norm sums it over the plant states, then over s->err_extra (two
+ * loops: the first of a length the compiler knows). */
+static inline double scaled_square(const loop_t *s, const double *y, const double *y1, int i,
+                                   double e)
+{
+    const double sk = s->atol + s->rtol * larger(fabs(y[i]), fabs(y1[i]));
+    return (e / sk) * (e / sk);
+}
+
+/* DOPRI5's error estimate of component i. */
+static inline double dopri5_error(const double *k1, const double *k3, const double *k4,
+                                  const double *k5, const double *k6, const double *k7, double h,
+                                  int i)
+{
+    return h * (E1 * k1[i] + E3 * k3[i] + E4 * k4[i] + E5 * k5[i] + E6 * k6[i] + E7 * k7[i]);
+}
+
 /* One DOPRI5 step of size h from (y, k1): y1 (5th order), k7 = ydot(y1), dense output;
  * returns the error norm of the embedded 4th-order estimate. */
 static double dopri5_step(loop_t *s, const int *mode, double d, double t, const double *y,
@@ -119,11 +137,11 @@ static double dopri5_step(loop_t *s, const int *mode, double d, double t, const 
         y1[i] = y[i] + h * (A71 * k1[i] + A73 * k3[i] + A74 * k4[i] + A75 * k5[i] + A76 * k6[i]);
     closed_loop(s, mode, d, y1, k7, NULL, NULL);
     double sum = 0.0;
-    for (int i = 0; i < NY; ++i) { /* the unused z contribute 0 */
-        const double e = h * (E1 * k1[i] + E3 * k3[i] + E4 * k4[i] + E5 * k5[i] + E6 * k6[i] +
-                              E7 * k7[i]);
-        const double sk = s->atol + s->rtol * larger(fabs(y[i]), fabs(y1[i]));
-        sum += (e / sk) * (e / sk);
+    for (int i = 0; i < NX; ++i)
+        sum += scaled_square(s, y, y1, i, dopri5_error(k1, k3, k4, k5, k6, k7, h, i));
+    for (int j = 0; j < s->ne - NX; ++j) {
+        const int i = s->err_extra[j];
+        sum += scaled_square(s, y, y1, i, dopri5_error(k1, k3, k4, k5, k6, k7, h, i));
     }
     dense_hermite(q, t, h, y, y1, k1, k7);
     for (int i = 0; i < NY; ++i)
@@ -283,6 +301,20 @@ static const double DP8_D_7_14 = 0.96324553959188282948394950600e+2;
 static const double DP8_D_7_15 = -0.39177261675615439165231486172e+2;
 static const double DP8_D_7_16 = -0.14972683625798562581422125276e+3;
 
+/* Component i of DOP853's 3rd- and 5th-order error estimates (b: the 8th-order weights' sum
+ * of the stages). */
+static inline double dop853_error3(const double *b, double (*k)[NY], int i)
+{
+    return b[i] - (DP8_BHH_1 * k[0][i] + DP8_BHH_9 * k[8][i] + DP8_BHH_12 * k[11][i]);
+}
+
+static inline double dop853_error5(double (*k)[NY], int i)
+{
+    return DP8_E5_1 * k[0][i] + DP8_E5_6 * k[5][i] + DP8_E5_7 * k[6][i] + DP8_E5_8 * k[7][i]
+           + DP8_E5_9 * k[8][i] + DP8_E5_10 * k[9][i] + DP8_E5_11 * k[10][i]
+           + DP8_E5_12 * k[11][i];
+}
+
 /* One DOP853 step of size h from (y, k1): y1 (8th order), k13 = ydot(y1), the dense
  * output's Hermite part (the rest pending); returns the error norm. */
 static double dop853_step(loop_t *s, const int *mode, double d, double t, const double *y,
@@ -346,15 +378,14 @@ static double dop853_step(loop_t *s, const int *mode, double d, double t, const 
     memcpy(k13, k[12], sizeof k[12]);
     const int ne = s->ne;
     double err5 = 0.0, err3 = 0.0;
-    for (int i = 0; i < NY; ++i) { /* the unused z contribute 0 */
-        const double sk = s->atol + s->rtol * larger(fabs(y[i]), fabs(y1[i]));
-        const double e3 = b[i] - (DP8_BHH_1 * k[0][i] + DP8_BHH_9 * k[8][i]
-                                  + DP8_BHH_12 * k[11][i]);
-        const double e5 = DP8_E5_1 * k[0][i] + DP8_E5_6 * k[5][i] + DP8_E5_7 * k[6][i]
-                          + DP8_E5_8 * k[7][i] + DP8_E5_9 * k[8][i] + DP8_E5_10 * k[9][i]
-                          + DP8_E5_11 * k[10][i] + DP8_E5_12 * k[11][i];
-        err3 += (e3 / sk) * (e3 / sk);
-        err5 += (e5 / sk) * (e5 / sk);
+    for (int i = 0; i < NX; ++i) {
+        err3 += scaled_square(s, y, y1, i, dop853_error3(b, k, i));
+        err5 += scaled_square(s, y, y1, i, dop853_error5(k, i));
+    }
+    for (int j = 0; j < ne - NX; ++j) {
+        const int i = s->err_extra[j];
+        err3 += scaled_square(s, y, y1, i, dop853_error3(b, k, i));
+        err5 += scaled_square(s, y, y1, i, dop853_error5(k, i));
     }
     double deno = err5 + 0.01 * err3;
     if (deno <= 0.0) deno = 1.0;
@@ -513,10 +544,9 @@ static double rodas4_step(loop_t *s, const int *mode, double d, double t, const 
     }
     closed_loop(s, mode, d, y1, k7, NULL, NULL);
     double sum = 0.0;
-    for (int i = 0; i < NY; ++i) {
-        const double sk = s->atol + s->rtol * larger(fabs(y[i]), fabs(y1[i]));
-        sum += (K[5][i] / sk) * (K[5][i] / sk);
-    }
+    for (int i = 0; i < NX; ++i) sum += scaled_square(s, y, y1, i, K[5][i]);
+    for (int j = 0; j < s->ne - NX; ++j)
+        sum += scaled_square(s, y, y1, s->err_extra[j], K[5][s->err_extra[j]]);
     dense_hermite(q, t, h, y, y1, k1, k7);
     return sqrt(sum / s->ne);
 }

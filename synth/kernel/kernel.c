@@ -50,9 +50,12 @@ static double smaller(double a, double b) { return a < b ? a : b; }
 
 /* ------------------------------------------------------- the plant part (generated) */
 
-/* plant_dynamics(x, uf, p, xdot): xdot = f(x, u, p, F), uf = [u (NU), F (NK)];
- * plant_jacobian(x, uf, p, A, B): A = df/dx (NX x NX), B = df/d(u, F) (NX x (NU + NK));
- * plant_columns(x, uf, p, xdot, C): xdot = f(x, u, p, F) and C = df/dF (NX x NK) in one call;
+/* plant_constants(p, k): k = the parameter-only subexpressions of the three functions below
+ * (kernel_constants_t of kernel_dims.h), once per run;
+ * plant_dynamics(x, uf, p, k, xdot): xdot = f(x, u, p, F), uf = [u (NU), F (NK)];
+ * plant_jacobian(x, uf, p, k, A, B): A = df/dx (NX x NX), B = df/d(u, F) (NX x (NU + NK));
+ * plant_columns(x, uf, p, k, xdot, C): xdot = f(x, u, p, F) and C = df/dF (NX x NK) in one
+ * call;
  * feedback_law(x, u); feedback_gradient(x, G): G[j NX + i] = du_j/dx_i;
  * failure_value(x): g(x), failure when >= 0 (KERNEL_HAS_FAILURE);
  * PARAMETER_SIGN[NP]: 1 a parameter must be > 0, 2 >= 0, 0 any finite value;
@@ -166,7 +169,7 @@ static void holding_forces(const loop_t *s, const double *y, double *uf, const i
 {
     double f0[NX], C[NX * NKA], B[NKA][NKA], A[NKA][NKA], F[NKA];
     double *force = uf + NU;
-    plant_columns(y, uf, s->p, f0, C);
+    plant_columns(y, uf, s->p, &s->constants, f0, C);
     for (int a = 0; a < n; ++a) { /* B, and A the copy solve_small works on */
         const int iv = kernel_contacts[idx[a]].velocity;
         for (int b = 0; b < n; ++b) A[a][b] = B[a][b] = C[iv * NK + idx[b]];
@@ -247,7 +250,7 @@ static ALWAYS_INLINE void right_hand_side(const loop_t *s, const int *mode, doub
     if (n_held)
         holding_forces(s, y, uf, idx, n_held, dy);
     else
-        plant_dynamics(y, uf, s->p, dy);
+        plant_dynamics(y, uf, s->p, &s->constants, dy);
     for (int i = 0; i < NK; ++i) dy[NX + i] = zdot[i];
 #if KERNEL_COMPENSATED
     COMPENSATORS[s->compensator].derivative(s->cp, y[IT], y, y + IW, command, dy + IW);
@@ -348,7 +351,7 @@ static void jacobian(loop_t *s, const int *mode, double d, const double *y, doub
         uf[NU + c] = moving_force(s, mode, c, y, &zdot);
         model_of(s, c)->derivatives(s->fp[c], mode[c], v, y[NX + c], dF[c]);
     }
-    plant_jacobian(y, uf, s->p, A, B);
+    plant_jacobian(y, uf, s->p, &s->constants, A, B);
     for (int i = 0; i < NY; ++i)
         for (int j = 0; j < NY; ++j) J[i][j] = 0.0;
     for (int i = 0; i < NX; ++i) {
@@ -502,6 +505,10 @@ static double locate(loop_t *s, int ev, const int *mode, double d, dense_t *q, d
     for (int it = 0; it < 200 && b - a > tol; ++it) {
         double c = (it % 3 == 2) ? 0.5 * (a + b) : (a * fb - b * fa) / (fb - fa);
         if (!(c > a && c < b)) c = 0.5 * (a + b);
+        /* at least tol / 2 inside the bracket (the least step of Dekker's and Brent's methods):
+         * an iterate that creeps up on the event from one side lands across it instead, which
+         * ends the search (b - a <= tol), where creeping took up to 50 iterations */
+        c = larger(a + 0.5 * tol, smaller(b - 0.5 * tol, c));
         dense_eval(s, q, c, y);
         const double fc = event_value(s, ev, mode, d, y);
         if (fc >= 0.0) {
@@ -880,6 +887,7 @@ int kernel_init(kernel_t *s, const double *y0, const double *plant_p, const int 
         return s->status;
     }
     if (NP > 0) memcpy(s->p, plant_p, sizeof(double) * NP);
+    plant_constants(s->p, &s->constants);
     for (int c = 0; c < NK; ++c) {
         s->friction[c] = friction[c];
         memcpy(s->fp[c], friction_p + KERNEL_N_FP * c, sizeof(double) * KERNEL_N_FP);
@@ -902,17 +910,20 @@ int kernel_init(kernel_t *s, const double *y0, const double *plant_p, const int 
     s->bound = KERNEL_BOUND;
     s->t = 0.0;
     memcpy(s->y, y0, sizeof s->y);
-    s->ne = NX + NC;
+    /* the error norm's components beyond x: not the static contacts' z (0 throughout) nor the
+     * clock */
+    s->ne = NX;
     for (int c = 0; c < NK; ++c) {
         const int kind = s->kind[c] = model_of(s, c)->kind;
         if (kind == KERNEL_KIND_DYNAMIC) {
             s->n_dynamic++;
-            s->ne++;
+            s->err_extra[s->ne++ - NX] = NX + c;
         } else {
             s->y[NX + c] = 0.0; /* no internal state: it stays 0 */
         }
         if (kind == KERNEL_KIND_STICKING || kind == KERNEL_KIND_BAND) s->n_holding++;
     }
+    for (int i = 0; i < NC; ++i) s->err_extra[s->ne++ - NX] = IW + i;
     s->t_fall = -1.0;
     s->log_err_old = log(1e-4);
     s->d = disturbance_at(s, 0.0);

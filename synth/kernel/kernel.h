@@ -78,7 +78,7 @@
  * its interpolant errs far more than its step ends), RODAS4 (Hairer & Wanner's stiffly accurate
  * Rosenbrock method of order 4(3) with the analytic Jacobian of kernel_linearize, for stiff
  * bristles). Error norm sqrt(mean((e_i / (atol + rtol max(|y_i|, |y1_i|)))^2)) over the plant
- * states and the internal states of dynamic contacts.
+ * states, the internal states of dynamic contacts and the compensator's states.
  *
  * Status: OK, FELL (the failure predicate fired), DIVERGED (a state non-finite or beyond the
  * bound, at t = 0 included), CHATTERING, MAX_STEPS, STEP_TOO_SMALL, BAD_INPUT (invalid
@@ -210,6 +210,7 @@ extern const char *const kernel_method_names[KERNEL_N_METHODS];
 typedef struct {
     /* model */
     double p[KERNEL_NP_ARRAY];                  /* plant parameters (kernel_parameter_names) */
+    kernel_constants_t constants;               /* their parameter-only subexpressions */
     int friction[KERNEL_NK_ARRAY];              /* each contact's KERNEL_FRICTION_* */
     double fp[KERNEL_NK_ARRAY][KERNEL_N_FP + 1]; /* each contact's friction parameters, then
                                                     1 / vs */
@@ -242,7 +243,10 @@ typedef struct {
     double d;                                   /* disturbance of the current segment */
     double log_err_old;                         /* DOPRI5 PI memory: log of the last error */
     int rejected_last;
-    int ne;                                     /* components of the error norm */
+    int ne;                                     /* components of the error norm: the NX
+                                                   plant states, then err_extra */
+    int err_extra[KERNEL_NY];                   /* the dynamic contacts' z, the
+                                                   compensator's states */
     int kind[KERNEL_NK_ARRAY];                  /* each contact's model kind */
     int n_holding, n_dynamic;                   /* contacts that may hold, with a z */
     double switch_times[KERNEL_CHATTER_EVENTS]; /* ring buffer of the latest switches */

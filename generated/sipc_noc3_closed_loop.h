@@ -15,10 +15,12 @@
  *
  * This header and kernel.c, friction.h and integrators.h beside it are the fixed C of every
  * closed-loop kernel hjb-synth writes; only the plant part is generated per controller
- * (kernel_dims.h: the dimensions; kernel_plant.c: dynamics, Jacobians, law, gradient, failure
- * predicate, contact table; synth/emit/closed_loop.py). For embedded use synth amalgamates them
- * into one translation unit NAME_closed_loop.c / .h, with every public name sipc_noc3_closed_loop_... and
- * SIPC_NOC3_CLOSED_LOOP_... renamed NAME_closed_loop_... and NAME_CLOSED_LOOP_...
+ * (kernel_dims.h: the dimensions and sipc_noc3_closed_loop_constants_t, the plant's parameter-only
+ * subexpressions; kernel_plant.c: plant_constants, which computes them once per run, dynamics,
+ * Jacobians, law, gradient, failure predicate, contact table; synth/emit/closed_loop.py). For
+ * embedded use synth amalgamates them into one translation unit NAME_closed_loop.c / .h, with
+ * every public name sipc_noc3_closed_loop_... and SIPC_NOC3_CLOSED_LOOP_... renamed NAME_closed_loop_... and
+ * NAME_CLOSED_LOOP_...
  *
  * One compiled kernel serves a whole sweep: plant parameters, each contact's friction model and
  * parameters, the disturbance pulse, the actuator limit, the integrator and its tolerances are
@@ -100,7 +102,7 @@
 #ifndef SIPC_NOC3_CLOSED_LOOP_H
 #define SIPC_NOC3_CLOSED_LOOP_H
 
-/* kernel_dims.h: the dimensions of plant sipc (generated). */
+/* kernel_dims.h: the dimensions of plant sipc and the struct of its parameter-only subexpressions (generated). */
 #define SIPC_NOC3_CLOSED_LOOP_NX 4 /* states: X, theta, Xdot, thetadot */
 #define SIPC_NOC3_CLOSED_LOOP_NU 1 /* inputs: u */
 #define SIPC_NOC3_CLOSED_LOOP_NP 4 /* parameters: M1, M2, l, g */

@@ -6,6 +6,9 @@
   :mod:`sim.friction`, and each model's C functions give the force, the bristle rate, the
   breakaway force and the derivatives of its Python class (the reference, called, not copied).
 - The C integrator table has the names :data:`sim.compiled.METHODS` lists.
+- The plant part's functions, with the parameter-only subexpressions computed once
+  (``plant_constants``) and a force that acts where an input does entering as ``u - F``,
+  give the plant's ``full_rhs`` and its Jacobians (sympy, lambdified) at random parameters.
 """
 
 import ctypes
@@ -15,12 +18,19 @@ import subprocess
 
 import numpy as np
 import pytest
+import sympy as sp
 
 from sim.cbuild import FP_FLAGS
 from sim.compiled import METHODS, load_kernel
 from sim.friction import MODEL_NAMES, from_name
-from synth.emit.closed_loop import KERNEL_DIR, KERNEL_SOURCES, plant_part, simulated_plant
-from synth.plants import scalar_cubic, sipc
+from synth.emit.closed_loop import (
+    KERNEL_DIR,
+    KERNEL_SOURCES,
+    _net_inputs,
+    plant_part,
+    simulated_plant,
+)
+from synth.plants import furuta, scalar_cubic, sipc
 
 pytestmark = pytest.mark.skipif(shutil.which("cc") is None, reason="no C compiler (cc)")
 
@@ -49,6 +59,105 @@ def test_fixed_sources_compile_as_they_are_against_a_plant_part(tmp_path, plant)
     if symbols.returncode == 0:  # the public names before the amalgamation renames them
         for name in ("kernel_init", "kernel_step", "kernel_simulate", "kernel_linearize"):
             assert f" T {name}" in symbols.stdout
+
+
+#: the plant part's static functions, exported with the constants filled per call
+PLANT_SHIM = r"""
+#include <math.h>
+#include <string.h>
+#include "kernel.h"
+#define M_PI 3.14159265358979323846
+#include "kernel_plant.c"
+void shim_dynamics(const double *x, const double *uf, const double *p, double *xdot)
+{
+    kernel_constants_t k;
+    plant_constants(p, &k);
+    plant_dynamics(x, uf, p, &k, xdot);
+}
+void shim_jacobian(const double *x, const double *uf, const double *p, double *A, double *B)
+{
+    kernel_constants_t k;
+    plant_constants(p, &k);
+    plant_jacobian(x, uf, p, &k, A, B);
+}
+void shim_columns(const double *x, const double *uf, const double *p, double *xdot, double *C)
+{
+    kernel_constants_t k;
+    plant_constants(p, &k);
+    plant_columns(x, uf, p, &k, xdot, C);
+}
+"""
+
+
+def _dipc_joints():
+    from pathlib import Path
+
+    from synth.specs import load_plant
+
+    return load_plant(f"{Path(__file__).resolve().parents[1] / 'examples' / 'dipc.py'}:dipc_joints")
+
+
+@pytest.mark.filterwarnings("ignore::synth.errors.ValidityWarning")  # the law is not tested
+@pytest.mark.parametrize("make", [sipc, furuta, _dipc_joints], ids=["sipc", "furuta", "dipc"])
+def test_plant_part_with_hoisted_constants_gives_the_plants_equations(tmp_path, make):
+    plant = simulated_plant(make())
+    dims, plant_c = plant_part(_controller(plant), plant, f"{plant.name}_lqr")
+    (tmp_path / "kernel_dims.h").write_text(dims)
+    (tmp_path / "kernel_plant.c").write_text(plant_c)
+    (tmp_path / "shim.c").write_text(PLANT_SHIM)
+    lib = tmp_path / "shim.so"
+    # the law, the failure predicate and the tables are not the shim's: unused here
+    cmd = ["cc", *STRICT, "-Wno-unused-function", "-fPIC", "-shared", f"-I{tmp_path}",
+           f"-I{KERNEL_DIR}", "-o", str(lib),
+           str(tmp_path / "shim.c"), "-lm"]  # fmt: skip
+    build = subprocess.run(cmd, capture_output=True, text=True)
+    assert build.returncode == 0 and build.stderr == "", build.stderr
+    shim = ctypes.CDLL(str(lib))
+    forces = list(plant.contact_forces)
+    n, m, k = plant.n, plant.m, len(forces)
+    params = list(plant.parameters)
+    inputs = [*plant.inputs, *forces]
+    f = sp.Matrix(plant.full_rhs)
+    exact = sp.lambdify(
+        [list(plant.states), inputs, params],
+        [f, f.jacobian(list(plant.states)), f.jacobian(inputs)],
+    )
+    rng = np.random.default_rng(3)
+    for _ in range(5):
+        # parameters away from their defaults: constants computed from this p, not baked in
+        p = np.array([float(plant.parameters[q]) * rng.uniform(0.5, 2.0) for q in params])
+        x, uf = rng.uniform(-1.0, 1.0, n), rng.uniform(-1.0, 1.0, m + k)
+        want_f, want_A, want_B = (np.asarray(v, dtype=float) for v in exact(x, uf, p))
+        got = {name: np.zeros(size) for name, size in
+               [("f", n), ("A", n * n), ("B", n * (m + k)), ("g", n), ("C", n * k)]}  # fmt: skip
+        ptr = {key: v.ctypes.data_as(ctypes.c_void_p) for key, v in got.items()}
+        args = [a.ctypes.data_as(ctypes.c_void_p) for a in (x, uf, p)]
+        shim.shim_dynamics(*args, ptr["f"])
+        shim.shim_jacobian(*args, ptr["A"], ptr["B"])
+        if k:
+            shim.shim_columns(*args, ptr["g"], ptr["C"])
+            np.testing.assert_allclose(got["g"], want_f.ravel(), rtol=1e-12, atol=1e-12)
+            np.testing.assert_allclose(got["C"], want_B[:, m:].ravel(), rtol=1e-12, atol=1e-12)
+        np.testing.assert_allclose(got["f"], want_f.ravel(), rtol=1e-12, atol=1e-12)
+        np.testing.assert_allclose(got["A"], want_A.ravel(), rtol=1e-11, atol=1e-11)
+        np.testing.assert_allclose(got["B"], want_B.ravel(), rtol=1e-12, atol=1e-12)
+
+
+@pytest.mark.filterwarnings("ignore::synth.errors.ValidityWarning")
+def test_a_force_acting_where_the_input_does_enters_as_their_difference():
+    """The SIPC's cart friction opposes the force on the cart: f depends on u - F alone, formed
+    once; the DIPC's joint torques act where no input does, so only its cart pairs."""
+    plant = simulated_plant(sipc())
+    (u,), (force,) = plant.inputs, plant.contact_forces
+    assert _net_inputs(plant) == [(u, force)]
+    _, plant_c = plant_part(_controller(plant), plant, "sipc_lqr")
+    dynamics = plant_c.split("static void plant_dynamics", 1)[1].split("\n}", 1)[0]
+    assert "const double u_minus_F = -F + u_;" in dynamics
+    assert "F*" not in dynamics and "*F" not in dynamics  # F only through the difference
+    assert "1.0/l" not in dynamics and "const double l = p[2];" not in dynamics  # hoisted
+    dipc = simulated_plant(_dipc_joints())
+    cart = next(c.force for c in dipc.contacts if c.name == "cart")
+    assert _net_inputs(dipc) == [(dipc.inputs[0], cart)]
 
 
 @pytest.fixture(scope="module")

@@ -293,8 +293,10 @@ class ParameterConstants:
         lone parameter or number stays where it is)."""
         known = set(parameters) | {sym for sym, _ in self.definitions}
 
-        def constant_part(e) -> bool:
-            return e.is_Number or (bool(e.free_symbols) and e.free_symbols <= known)
+        def constant_part(e) -> bool:  # a number, or an expression of parameters alone
+            if not isinstance(e, sp.Expr):  # a condition (of a Piecewise) stays in place
+                return False
+            return bool(e.is_number) or (bool(e.free_symbols) and e.free_symbols <= known)
 
         def lift(e):
             if e.is_Atom:

@@ -5,10 +5,14 @@ contact, the friction models, output, the init/step/simulate/linearize interface
 ``synth/kernel/`` (:data:`KERNEL_SOURCES`): ``kernel.h``, ``kernel.c``, ``friction.h``,
 ``integrators.h``. Only the plant part is generated here (:func:`plant_part`):
 
-- ``kernel_dims.h``: the dimensions (states, inputs, parameters, contacts, a failure predicate);
-- ``kernel_plant.c``: the dynamics ``f(x, u, p, F)`` from the plant's ``full_rhs`` (the contact
-  forces as arguments) and its Jacobians, the feedback law and its gradient, the failure
-  predicate as an event function ``g(x)``, and the tables of names and contacts.
+- ``kernel_dims.h``: the dimensions (states, inputs, parameters, contacts, a failure predicate)
+  and ``kernel_constants_t``, the parameter-only subexpressions of the plant functions
+  (:class:`synth.emit.c.ParameterConstants`);
+- ``kernel_plant.c``: ``plant_constants`` (those subexpressions from ``p``, once per run), the
+  dynamics ``f(x, u, p, F)`` from the plant's ``full_rhs`` (the contact forces as arguments;
+  one that acts where an input does enters as their difference, :func:`_net_inputs`) and its
+  Jacobians, the feedback law and its gradient, the failure predicate as an event function
+  ``g(x)``, and the tables of names and contacts.
 
 For a controller ``NAME``, :func:`closed_loop_c` amalgamates both into one self-contained
 translation unit ``NAME_closed_loop.c`` / ``.h`` (it includes only ``<math.h>``,
@@ -348,7 +352,8 @@ def plant_part(controller, plant, controller_name: str, *, law_c: str | None = N
     names = lambda items: ", ".join(items) or "none"  # noqa: E731
     dims = "\n".join(
         [
-            f"/* kernel_dims.h: the dimensions of plant {plant.name} (generated). */",
+            f"/* kernel_dims.h: the dimensions of plant {plant.name} and the struct of its"
+            " parameter-only subexpressions (generated). */",
             f"#define KERNEL_NX {plant.n} /* states: {names(plant.state_names)} */",
             f"#define KERNEL_NU {plant.m} /* inputs: {names(plant.input_names)} */",
             f"#define KERNEL_NP {len(plant.parameters)} /* parameters: "

@@ -2,10 +2,12 @@
  *
  * This header and kernel.c, friction.h and integrators.h beside it are the fixed C of every
  * closed-loop kernel hjb-synth writes; only the plant part is generated per controller
- * (kernel_dims.h: the dimensions; kernel_plant.c: dynamics, Jacobians, law, gradient, failure
- * predicate, contact table; synth/emit/closed_loop.py). For embedded use synth amalgamates them
- * into one translation unit NAME_closed_loop.c / .h, with every public name kernel_... and
- * KERNEL_... renamed NAME_closed_loop_... and NAME_CLOSED_LOOP_...
+ * (kernel_dims.h: the dimensions and kernel_constants_t, the plant's parameter-only
+ * subexpressions; kernel_plant.c: plant_constants, which computes them once per run, dynamics,
+ * Jacobians, law, gradient, failure predicate, contact table; synth/emit/closed_loop.py). For
+ * embedded use synth amalgamates them into one translation unit NAME_closed_loop.c / .h, with
+ * every public name kernel_... and KERNEL_... renamed NAME_closed_loop_... and
+ * NAME_CLOSED_LOOP_...
  *
  * One compiled kernel serves a whole sweep: plant parameters, each contact's friction model and
  * parameters, the disturbance pulse, the actuator limit, the integrator and its tolerances are

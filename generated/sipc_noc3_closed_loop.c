@@ -1909,8 +1909,9 @@ static int event_active(const loop_t *s, int ev, const int *mode)
 }
 
 /* Earliest th in [0, 1] with event_value >= 0 on the dense output, given that it holds at
- * th = 1: Illinois regula falsi, bisecting every third iteration, to a bracket below
- * 4 eps (1 + |t|) in time. Returns the end of the final bracket (the fired side). */
+ * th = 1: Illinois regula falsi, bisecting every third iteration and each iterate at least
+ * half the tolerance inside the bracket, to a bracket below 4 eps (1 + |t|) in time. Returns
+ * the end of the final bracket (the fired side). */
 static double locate(loop_t *s, int ev, const int *mode, double d, dense_t *q, double f_end)
 {
     double y[NY];

@@ -654,15 +654,10 @@ def load_kernel(
 
 
 def _unchanged(paths, stamps, candidate) -> bool:
-    """The files have their stamps (:func:`sim.cbuild.file_stamp`) and no ``candidate`` has
-    appeared: one stat per file, one access call for the candidate."""
-    for path, stamp in zip(paths, stamps, strict=True):
-        try:
-            st = os.stat(path)
-        except OSError:
-            return False
-        if (st.st_ino, st.st_size, st.st_mtime_ns) != stamp:
-            return False
+    """The files have their stamps (:func:`sim.cbuild.file_stamp`; taken when they existed)
+    and no ``candidate`` has appeared: one stat per file, one access call for the candidate."""
+    if tuple(map(file_stamp, paths)) != stamps:
+        return False
     return candidate is None or not os.access(candidate, os.F_OK)
 
 

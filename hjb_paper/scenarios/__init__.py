@@ -77,8 +77,6 @@ METRICS = (
 )
 _TOP = {"title", "paper_figures", "model", "controller", "friction", "measure", "figure", "solver"}
 _MODEL = {"plant", "x0", "t_final", "scale", "disturbance"}
-#: Keys of [model] that were renamed, and what to write instead.
-_RENAMED = {"cart_mass_scale": "scale.M1", "pendulum_mass_scale": "scale.M2"}
 #: Parameters of the SIPC that are masses (how :meth:`Scenario.describe` calls their scales).
 _MASSES = ("M1", "M2")
 _CONTROLLER = {"names", "design", "q", "r"}
@@ -262,12 +260,14 @@ def _parse(data: dict, name: str, path: Path) -> Scenario:
         _fail(where, "title (a non-empty string) is required")
     papers = _strings(data.get("paper_figures", []), where, "paper_figures", nonempty=False)
 
+    from sim.sweep import RENAMED  # the keys of [model] renamed as a sweep's parameters were
+
     renamed = (
-        sorted(set(data["model"]) & set(_RENAMED)) if isinstance(data.get("model"), dict) else []
+        sorted(set(data["model"]) & set(RENAMED)) if isinstance(data.get("model"), dict) else []
     )
     if renamed:
         old = renamed[0]
-        _fail(where, f"model.{old} was renamed: write model.{_RENAMED[old]} (the plant's names)")
+        _fail(where, f"model.{old} was renamed: write model.{RENAMED[old]} (the plant's names)")
     model = _table(data, "model", where, _MODEL)
     plant = model.get("plant", "sipc")
     if plant not in _PLANTS:

@@ -76,6 +76,7 @@ from pathlib import Path
 import numpy as np
 
 from sim.atomic import SIMULATION, json_text, replace_folder
+from sim.defaults import ROA_RANGES
 from sim.study import Grid, Listed, Study, run_study
 
 __all__ = [
@@ -587,34 +588,44 @@ def stability_bounds(names, axes) -> tuple:
     return tuple(bounds)
 
 
+#: Default grid range of an axis by its unit (:data:`sim.defaults.ROA_RANGES`).
+RANGES = ROA_RANGES
+
+
 def default_axes(names) -> tuple:
-    """The plant's default axes (:func:`sim.sweep_cli.default_axes`: the state its failure
-    predicate names and that state's rate).
+    """The axes when none are given, from the plant's manifest (``names``:
+    :class:`sim.sweep.PlantNames`): the first state its failure predicate names
+    (``Abs(theta) > pi/2``: ``theta``) and, in a state ``[q, qdot]`` of even length, that
+    coordinate's rate half the state further on (``thetadot``).
 
     Raises
     ------
     ValueError
         No failure predicate naming a state (then ``axes`` must be given).
     """
-    from sim.args import UsageError
-    from sim.sweep_cli import default_axes as by_manifest
+    import re
 
-    try:
-        return tuple(by_manifest(names))
-    except UsageError as exc:
-        raise ValueError(str(exc).removeprefix("--")) from None
+    tokens = re.findall(r"[A-Za-z_][A-Za-z_0-9]*", names.failure or "")
+    named = [t for t in dict.fromkeys(tokens) if t in names.states]
+    if not named:
+        raise ValueError(
+            f"axes: give one or two states of {names.name} ({', '.join(names.states)}); "
+            "its failure predicate names none to default to"
+        )
+    n, i = len(names.states), names.states.index(named[0])
+    if n % 2 == 0 and i < n // 2:
+        return (named[0], names.states[i + n // 2])
+    return (named[0],)
 
 
 def default_ranges(names, axes) -> list:
-    """The grid range of each axis by its unit (:data:`sim.sweep_cli.RANGES`).
+    """The grid range of each axis by its unit (:data:`RANGES`).
 
     Raises
     ------
     ValueError
         An axis of a unit without a default range (then ``ranges`` must be given).
     """
-    from sim.sweep_cli import RANGES
-
     unit_of = dict(zip(names.states, names.units or ("",) * len(names.states), strict=True))
     missing = [a for a in axes if unit_of[a] not in RANGES]
     if missing:

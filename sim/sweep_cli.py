@@ -22,6 +22,7 @@ import math
 import sys
 
 from sim.args import UsageError, integer, integers, names, number, numbers, workers
+from sim.defaults import ROA_RANGES
 
 __all__ = ["COMMANDS", "RANGES", "add_commands", "default_axes", "run_command"]
 
@@ -130,36 +131,25 @@ def _same(a, b) -> bool:
     return a == b
 
 
-#: Default grid range of an axis by the unit of its state (the manifest's): an angle and an
-#: angular rate (the SIPC's pendulum, theta and thetadot); an axis of another unit needs
-#: ``--range``.
-RANGES = {"rad": (-1.2, 1.2), "rad/s": (-3.0, 3.0)}
+#: Default grid range of an axis by the unit of its state (:data:`sim.defaults.ROA_RANGES`).
+RANGES = ROA_RANGES
 
 
 def default_axes(plant) -> list[str]:
-    """The axes of ``sim roa`` when ``--axes`` is not given, from the plant's manifest
-    (``plant``: :class:`sim.sweep.PlantNames`): the first state its failure predicate names
-    (``Abs(theta) > pi/2``: ``theta``) and, in a state ``[q, qdot]`` of even length, that
-    coordinate's rate half the state further on (``thetadot``).
+    """The axes of ``sim roa`` when ``--axes`` is not given: :func:`sim.roa.default_axes`
+    (``plant``: :class:`sim.sweep.PlantNames`).
 
     Raises
     ------
     UsageError
         No failure predicate naming a state (then ``--axes`` must name them).
     """
-    import re
+    from sim.roa import default_axes as by_manifest
 
-    tokens = re.findall(r"[A-Za-z_][A-Za-z_0-9]*", plant.failure or "")
-    named = [t for t in dict.fromkeys(tokens) if t in plant.states]
-    if not named:
-        raise UsageError(
-            f"--axes: give one or two states of {plant.name} ({', '.join(plant.states)}); "
-            "its failure predicate names none to default to"
-        )
-    n, i = len(plant.states), plant.states.index(named[0])
-    if n % 2 == 0 and i < n // 2:
-        return [named[0], plant.states[i + n // 2]]
-    return [named[0]]
+    try:
+        return list(by_manifest(plant))
+    except ValueError as exc:
+        raise UsageError(f"--{exc}") from None
 
 
 def _ranges(args, axes: list[str], plant) -> list[tuple[float, float]]:

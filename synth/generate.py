@@ -321,7 +321,9 @@ def build_files(specs) -> dict[str, bytes]:
 
     entries = []
     no_kernel: dict[str, str] = {}  # controller name -> why no closed-loop kernel
-    loop_plants: dict[str, tuple[str, str]] = {}  # plant name -> plant_sources: once a build
+    loop_plants: dict[
+        str, tuple[str, str, str, str, str]
+    ] = {}  # plant name -> plant_sources: once a build
     for spec in specs:
         name = spec.name
         if isinstance(spec, DynamicsSpec):

@@ -35,6 +35,7 @@ from synth import polynomials as poly
 from synth.emit.base import c_identifiers, float_literal
 from synth.emit.c import (
     ParameterConstants,
+    _arguments,
     _comment,
     _plant_function,
     _provenance_lines,
@@ -396,18 +397,21 @@ def plant_part(controller, plant, controller_name: str, *, law_c: str | None = N
     return dims, "\n".join(parts)
 
 
-def _columns_c(kernel_plant, forces, name: str, *, net_inputs=(), constants=None) -> str:
+def _columns_c(kernel_plant, forces, name: str, *, net_inputs=(), constants) -> str:
     """C of ``void <name>(x, uf, p, xdot, C)``: ``xdot = f(x, uf, p)`` and the contact columns
     ``C = df/dF`` (``n x k``, ``C[i k + c] = df_i/dF_c``) in one function (one set of common
     subexpressions: the mass matrix and its trigonometry once). ``f`` is affine in ``F``, so
     the holding forces of the stuck contacts take this one call instead of ``1 + |S|``
     evaluations of ``f``."""
+    prototype = (
+        f"void {name}(const double *x, const double *u, {_arguments(constants)}, double *xdot, "
+        "double *C)"
+    )
     k = len(forces)
     if k == 0:  # never called (no contact is ever held): the dynamics, C unused
         return "\n".join([
             f"/* {name}: no contacts, the dynamics alone. */",
-            f"void {name}(const double *x, const double *u, const double *p,",
-            "             const kernel_constants_t *k, double *xdot, double *C)",
+            prototype,
             "{",
             "    (void)C;",
             "    plant_dynamics(x, u, p, k, xdot);",
@@ -418,13 +422,6 @@ def _columns_c(kernel_plant, forces, name: str, *, net_inputs=(), constants=None
     C = f.jacobian(sp.Matrix(list(forces)))
     outputs = [(f"xdot[{i}]", e, f"d{kernel_plant.state_names[i]}/dt") for i, e in enumerate(f)]
     outputs += [(f"C[{i * k + c}]", C[i, c], None) for i in range(f.rows) for c in range(k)]
-    prototype = (
-        f"void {name}(const double *x, const double *u, const double *p,\n"
-        f"    const {constants.type_name} *k, double *xdot, double *C)"
-        if constants is not None
-        else f"void {name}(const double *x, const double *u, const double *p, double *xdot, "
-        "double *C)"
-    )
     return _plant_function(
         kernel_plant, name, prototype, outputs,
         "plant dynamics xdot = f(x, u, p) and its contact columns C = df/dF",

@@ -289,6 +289,8 @@ typedef struct {
                                                    compensator's states */
     int kind[SIPC_NOC3_CLOSED_LOOP_NK_ARRAY];                  /* each contact's model kind */
     int n_holding, n_dynamic;                   /* contacts that may hold, with a z */
+    int model_all;                              /* every contact's model if all share one,
+                                                   else -1 */
     double switch_times[SIPC_NOC3_CLOSED_LOOP_CHATTER_EVENTS]; /* ring buffer of the latest switches */
 } sipc_noc3_closed_loop_t;
 

@@ -1338,20 +1338,34 @@ static void input_forces(const loop_t *s, double d, const double *y, double *uf,
     uf[NU == 1 ? 0 : s->disturbance_input] += d; /* one input: the index known here */
 }
 
-/* Does contact i's force hold it (a stuck sticking contact, a Karnopp contact in its band)? */
-static inline int held(const loop_t *s, const int *mode, int i, const double *y)
+/* Does contact i, of model kind `kind`, hold (a stuck sticking contact, a Karnopp contact in
+ * its band)? */
+static inline int held_as(const loop_t *s, int kind, const int *mode, int i, const double *y)
 {
-    if (s->kind[i] == SIPC_NOC5_CLOSED_LOOP_KIND_STICKING) return mode[i] == STUCK;
-    if (s->kind[i] == SIPC_NOC5_CLOSED_LOOP_KIND_BAND)
+    if (kind == SIPC_NOC5_CLOSED_LOOP_KIND_STICKING) return mode[i] == STUCK;
+    if (kind == SIPC_NOC5_CLOSED_LOOP_KIND_BAND)
         return fabs(y[sipc_noc5_closed_loop_contacts[i].velocity]) < s->fp[i][SIPC_NOC5_CLOSED_LOOP_FP_DV];
     return 0;
 }
 
-/* Contact i's force while it moves (friction.h), *zdot its internal state's rate. */
-static inline double moving_force(const loop_t *s, const int *mode, int i, const double *y, double *zdot)
+static inline int held(const loop_t *s, const int *mode, int i, const double *y)
 {
-    return friction_force(s->friction[i], s->fp[i], mode[i], y[sipc_noc5_closed_loop_contacts[i].velocity],
-                          y[NX + i], zdot);
+    return held_as(s, s->kind[i], mode, i, y);
+}
+
+/* Contact i's force while it moves under friction model `model` (friction.h), *zdot its
+ * internal state's rate. */
+static inline double moving_force_as(const loop_t *s, int model, const int *mode, int i,
+                                     const double *y, double *zdot)
+{
+    return friction_force(model, s->fp[i], mode[i], y[sipc_noc5_closed_loop_contacts[i].velocity], y[NX + i],
+                          zdot);
+}
+
+static inline double moving_force(const loop_t *s, const int *mode, int i, const double *y,
+                                  double *zdot)
+{
+    return moving_force_as(s, s->friction[i], mode, i, y, zdot);
 }
 
 /* Solve A x = b (n x n, n <= NK) in place by Gaussian elimination with partial pivoting;
@@ -1463,22 +1477,28 @@ static void holding_forces(const loop_t *s, const double *y, double *uf, const i
 }
 
 /* The closed loop's right-hand side ydot at y in the contacts' modes under disturbance d:
- * the command and the contact forces to u_out and F_out (may be NULL). Not counted. */
+ * the command and the contact forces to u_out and F_out (may be NULL). Not counted.
+ * model_all, kind_all: every contact's model and kind when all share one (s->model_all),
+ * constants in closed_loop's copies, so that the friction force is inlined there without a
+ * dispatch; model_all < 0: each contact's own (s->friction, s->kind). */
 static ALWAYS_INLINE void right_hand_side(const loop_t *s, const int *mode, double d,
                                           const double *y, double *dy, double *u_out,
-                                          double *F_out)
+                                          double *F_out, int model_all, int kind_all)
 {
     double uf[NU + NKA], zdot[NKA], command[NU];
     int idx[NKA], n_held = 0;
     double *F = uf + NU;
     input_forces(s, d, y, uf, u_out, SIPC_NOC5_CLOSED_LOOP_COMPENSATED ? command : NULL);
     for (int i = 0; i < NK; ++i) {
+        const int model = model_all >= 0 ? model_all : s->friction[i];
+        const int kind = model_all >= 0 ? kind_all : s->kind[i];
+        const int may_hold = kind == SIPC_NOC5_CLOSED_LOOP_KIND_STICKING || kind == SIPC_NOC5_CLOSED_LOOP_KIND_BAND;
         zdot[i] = 0.0;
-        if (s->n_holding && held(s, mode, i, y)) {
+        if (may_hold && held_as(s, kind, mode, i, y)) {
             idx[n_held++] = i;
             F[i] = 0.0;
         } else {
-            F[i] = moving_force(s, mode, i, y, &zdot[i]);
+            F[i] = moving_force_as(s, model, mode, i, y, &zdot[i]);
         }
     }
     if (n_held)
@@ -1497,15 +1517,27 @@ static ALWAYS_INLINE void right_hand_side(const loop_t *s, const int *mode, doub
 static NOINLINE void evaluate(const loop_t *s, const int *mode, double d, const double *y,
                               double *dy, double *u_out, double *F_out)
 {
-    right_hand_side(s, mode, d, y, dy, u_out, F_out);
+    right_hand_side(s, mode, d, y, dy, u_out, F_out, -1, 0);
 }
 
-/* right_hand_side, counted as one of the integration (inlined: the integrators' stages). */
+/* right_hand_side, counted as one of the integration (the integrators' stages): one copy per
+ * friction model for contacts that all share it (one dispatch here instead of one per contact
+ * inside, which cost 7 % of a SIPC LuGre run, docs/benchmarks.md), the general one else. */
 static void closed_loop(loop_t *s, const int *mode, double d, const double *y, double *dy,
                         double *u_out, double *F_out)
 {
     s->n_rhs++;
-    right_hand_side(s, mode, d, y, dy, u_out, F_out);
+#define CLOSED_LOOP_CASE(name, CODE, parameters, n_states, kind, ...)                          \
+    case SIPC_NOC5_CLOSED_LOOP_FRICTION_##CODE:                                                               \
+        right_hand_side(s, mode, d, y, dy, u_out, F_out, SIPC_NOC5_CLOSED_LOOP_FRICTION_##CODE,               \
+                        SIPC_NOC5_CLOSED_LOOP_KIND_##kind);                                                   \
+        return;
+    switch (s->model_all) {
+        FRICTION_MODEL_LIST(CLOSED_LOOP_CASE)
+    default:
+        right_hand_side(s, mode, d, y, dy, u_out, F_out, -1, 0);
+    }
+#undef CLOSED_LOOP_CASE
 }
 
 /* loop_forces with a held contact: a whole evaluation (kept out of line, so that the common
@@ -2740,6 +2772,9 @@ int sipc_noc5_closed_loop_init(sipc_noc5_closed_loop_t *s, const double *y0, con
         }
         if (kind == SIPC_NOC5_CLOSED_LOOP_KIND_STICKING || kind == SIPC_NOC5_CLOSED_LOOP_KIND_BAND) s->n_holding++;
     }
+    s->model_all = NK > 0 ? s->friction[0] : -1;
+    for (int c = 1; c < NK; ++c)
+        if (s->friction[c] != s->friction[0]) s->model_all = -1;
     for (int i = 0; i < NC; ++i) s->err_extra[s->ne++ - NX] = IW + i;
     s->t_fall = -1.0;
     s->log_err_old = log(1e-4);

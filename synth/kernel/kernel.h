@@ -251,6 +251,8 @@ typedef struct {
                                                    compensator's states */
     int kind[KERNEL_NK_ARRAY];                  /* each contact's model kind */
     int n_holding, n_dynamic;                   /* contacts that may hold, with a z */
+    int model_all;                              /* every contact's model if all share one,
+                                                   else -1 */
     double switch_times[KERNEL_CHATTER_EVENTS]; /* ring buffer of the latest switches */
 } kernel_t;
 

@@ -584,7 +584,8 @@ static inline double friction_force(int model, const double *fp, int mode, doubl
  * compensator of sim/compensators/ once in C, with the hook of sim/simulate.py:
  *   measurement(t, x, w) -> the state the controller sees,
  *   force(t, x, w)       -> added to the controller's command on input `input`,
- *   derivative(t, x, w, u) -> w', u the controller's command;
+ *   derivative(t, x, w, u, nominal) -> w', u the controller's command, nominal the
+ *     constants of the nominal plant its block holds (nominal_at; sipc_lqr_closed_loop_init fills them);
  * w its states (y[NX + NK ..]), t the clock state. Its parameters are a caller's block
  * cp[0 .. n_cp) (sipc_lqr_closed_loop_init's compensator_p), laid out as each one's comment says; every
  * block starts with the compensator's code, the input its force acts on and the state it
@@ -670,8 +671,9 @@ static double anc_signal_force(const double *cp, double t, const double *x, cons
 }
 
 static void anc_signal_derivative(const double *cp, double t, const double *x, const double *w,
-                                  const double *u, double *dw)
+                                  const double *u, const sipc_lqr_closed_loop_constants_t *nominal, double *dw)
 {
+    (void)nominal;
     const int nf = (int)cp[ANC_NF], nref = (int)cp[ANC_NREF];
     const double *f = cp + CP_HEAD + 4, *tk = f + nf, *xk = tk + nref;
     double psi[SIPC_LQR_CLOSED_LOOP_NC + 2];
@@ -697,8 +699,9 @@ static double anc_force_force(const double *cp, double t, const double *x, const
 }
 
 static void anc_force_derivative(const double *cp, double t, const double *x, const double *w,
-                                 const double *u, double *dw)
+                                 const double *u, const sipc_lqr_closed_loop_constants_t *nominal, double *dw)
 {
+    (void)nominal;
     const int nf = (int)cp[ANC_NF], nref = (int)cp[ANC_NREF];
     const double *f = cp + CP_HEAD + 3, *gain = f + nf, *phase = gain + nf;
     const double *tk = phase + nf, *xk = tk + nref;
@@ -727,9 +730,9 @@ static double coulomb_ff_force(const double *cp, double t, const double *x, cons
 }
 
 static void no_derivative(const double *cp, double t, const double *x, const double *w,
-                          const double *u, double *dw)
+                          const double *u, const sipc_lqr_closed_loop_constants_t *nominal, double *dw)
 {
-    (void)cp, (void)t, (void)x, (void)w, (void)u, (void)dw;
+    (void)cp, (void)t, (void)x, (void)w, (void)u, (void)nominal, (void)dw;
 }
 
 /* lugre-observer: head (state: the velocity), then a friction block of the LuGre parameters
@@ -747,16 +750,20 @@ static double lugre_observer_force(const double *cp, double t, const double *x, 
 }
 
 static void lugre_observer_derivative(const double *cp, double t, const double *x,
-                                      const double *w, const double *u, double *dw)
+                                      const double *w, const double *u, const sipc_lqr_closed_loop_constants_t *nominal, double *dw)
 {
+    (void)nominal;
     (void)t, (void)u;
     const double v = x[(int)cp[CP_STATE]];
     (void)lugre_force(cp + CP_HEAD, v >= 0.0 ? 1 : -1, v, w[0], dw);
 }
 
-/* dob: head (state: the velocity), L, then the nominal (design) plant parameters (NP).
+/* dob: head (state: the velocity), L, then the nominal (design) plant parameters (NP), whose
+ * constants (plant_constants) sipc_lqr_closed_loop_init computes once into *nominal.
  * d_hat = xi + L v, force -d_hat; xi' = -L (a(x) + b(x) u), the nominal plant's acceleration
  * of that velocity under the command u with no contact force (Chen et al. 2000). */
+#define DOB_NOMINAL (CP_HEAD + 1)
+
 static double dob_force(const double *cp, double t, const double *x, const double *w)
 {
     (void)t;
@@ -764,15 +771,13 @@ static double dob_force(const double *cp, double t, const double *x, const doubl
 }
 
 static void dob_derivative(const double *cp, double t, const double *x, const double *w,
-                           const double *u, double *dw)
+                           const double *u, const sipc_lqr_closed_loop_constants_t *nominal, double *dw)
 {
     double uf[NU + NKA], xdot[NX];
-    sipc_lqr_closed_loop_constants_t nominal;
     (void)t, (void)w;
     memcpy(uf, u, sizeof(double) * NU);
     for (int c = 0; c < NK; ++c) uf[NU + c] = 0.0;
-    plant_constants(cp + CP_HEAD + 1, &nominal);
-    plant_dynamics(x, uf, cp + CP_HEAD + 1, &nominal, xdot);
+    plant_dynamics(x, uf, cp + DOB_NOMINAL, nominal, xdot);
     dw[0] = -cp[CP_HEAD] * xdot[(int)cp[CP_STATE]];
 }
 
@@ -785,20 +790,21 @@ typedef struct {
                         double *seen);
     double (*force)(const double *cp, double t, const double *x, const double *w);
     void (*derivative)(const double *cp, double t, const double *x, const double *w,
-                       const double *u, double *dw);
+                       const double *u, const sipc_lqr_closed_loop_constants_t *nominal, double *dw);
+    int nominal_at; /* where its block holds a nominal plant's NP parameters, or -1 */
 } compensator_t;
 
 #define COMPENSATOR_NONE 0
 #define N_COMPENSATORS 6
 static const compensator_t COMPENSATORS[N_COMPENSATORS] = {
-    {"none", no_states, same_measurement, anc_signal_force, no_derivative},
+    {"none", no_states, same_measurement, anc_signal_force, no_derivative, -1},
     {"anc-signal", anc_signal_states, anc_signal_measurement, anc_signal_force,
-     anc_signal_derivative},
-    {"anc-force", anc_signal_states, same_measurement, anc_force_force, anc_force_derivative},
-    {"coulomb-ff", no_states, same_measurement, coulomb_ff_force, no_derivative},
+     anc_signal_derivative, -1},
+    {"anc-force", anc_signal_states, same_measurement, anc_force_force, anc_force_derivative, -1},
+    {"coulomb-ff", no_states, same_measurement, coulomb_ff_force, no_derivative, -1},
     {"lugre-observer", one_state, same_measurement, lugre_observer_force,
-     lugre_observer_derivative},
-    {"dob", one_state, same_measurement, dob_force, dob_derivative},
+     lugre_observer_derivative, -1},
+    {"dob", one_state, same_measurement, dob_force, dob_derivative, DOB_NOMINAL},
 };
 
 /* The table's names, for a caller that sees only the library (sim/compiled.py). */
@@ -1014,7 +1020,8 @@ static ALWAYS_INLINE void right_hand_side(const loop_t *s, const int *mode, doub
         plant_dynamics(y, uf, s->p, &s->constants, dy);
     for (int i = 0; i < NK; ++i) dy[NX + i] = zdot[i];
 #if SIPC_LQR_CLOSED_LOOP_COMPENSATED
-    COMPENSATORS[s->compensator].derivative(s->cp, y[IT], y, y + IW, command, dy + IW);
+    COMPENSATORS[s->compensator].derivative(s->cp, y[IT], y, y + IW, command, &s->nominal,
+                                            dy + IW);
     dy[IT] = 1.0;
 #endif
     if (F_out) memcpy(F_out, F, sizeof(double) * NK);
@@ -2255,6 +2262,8 @@ int sipc_lqr_closed_loop_init(sipc_lqr_closed_loop_t *s, const double *y0, const
         s->cp = compensator_p;
         s->compensator = (int)compensator_p[CP_CODE];
         s->comp_input = (int)compensator_p[CP_INPUT];
+        const int at = COMPENSATORS[s->compensator].nominal_at;
+        if (at >= 0) plant_constants(compensator_p + at, &s->nominal);
     }
     s->saturation = isfinite(saturation) ? saturation : 0.0;
     s->method = method;

@@ -251,6 +251,7 @@ typedef struct {
     /* model */
     double p[SIPC_NOC3_CLOSED_LOOP_NP_ARRAY];                  /* plant parameters (sipc_noc3_closed_loop_parameter_names) */
     sipc_noc3_closed_loop_constants_t constants;               /* their parameter-only subexpressions */
+    sipc_noc3_closed_loop_constants_t nominal;                 /* those of a compensator's nominal plant */
     int friction[SIPC_NOC3_CLOSED_LOOP_NK_ARRAY];              /* each contact's SIPC_NOC3_CLOSED_LOOP_FRICTION_* */
     double fp[SIPC_NOC3_CLOSED_LOOP_NK_ARRAY][SIPC_NOC3_CLOSED_LOOP_N_FP + 1]; /* each contact's friction parameters, then
                                                     1 / vs */

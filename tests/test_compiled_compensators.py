@@ -70,3 +70,21 @@ def test_a_compensator_the_kernel_has_not_takes_the_reference_engine():
     setup = prepare("lqr", "lugre", X0, 0.5, **OPTIONS)
     result = run(replace(setup, compensator=Nudge()))
     assert result.config["solver"]["engine"] == "reference"
+
+
+def test_the_compiled_dob_observes_with_its_nominal_plant_not_the_simulated_one():
+    # The observer's model is the design plant; the simulated cart is 1.5x heavier and the
+    # pendulum 0.8x as long, so a kernel that used the simulated plant's constants (or none)
+    # for the observer parts from the Python class.
+    scales = {"M1": 1.5, "l": 0.8}
+    runs = {}
+    for engine in ("reference", "compiled"):
+        setup = prepare("lqr", "lugre", X0, 3.0, engine=engine, rtol=1e-11, atol=1e-13,
+                        parameter_scales=scales, **OPTIONS)  # fmt: skip
+        assert setup.config["plant"]["parameters"] != setup.config["plant"]["design_parameters"]
+        runs[engine] = run(replace(setup, compensator=build("dob", setup)))
+    ref, compiled = runs["reference"], runs["compiled"]
+    assert compiled.config["solver"]["engine"] == "compiled"
+    assert np.abs(compiled.x - ref.x).max() < 1e-7
+    a, b = np.asarray(compiled.compensator["force"]), np.asarray(ref.compensator["force"])
+    assert np.abs(a - b).max() < 1e-6 * max(1.0, np.abs(b).max())

@@ -273,7 +273,8 @@ static ALWAYS_INLINE void right_hand_side(const loop_t *s, const int *mode, doub
         plant_dynamics(y, uf, s->p, &s->constants, dy);
     for (int i = 0; i < NK; ++i) dy[NX + i] = zdot[i];
 #if KERNEL_COMPENSATED
-    COMPENSATORS[s->compensator].derivative(s->cp, y[IT], y, y + IW, command, dy + IW);
+    COMPENSATORS[s->compensator].derivative(s->cp, y[IT], y, y + IW, command, &s->nominal,
+                                            dy + IW);
     dy[IT] = 1.0;
 #endif
     if (F_out) memcpy(F_out, F, sizeof(double) * NK);
@@ -932,6 +933,8 @@ int kernel_init(kernel_t *s, const double *y0, const double *plant_p, const int 
         s->cp = compensator_p;
         s->compensator = (int)compensator_p[CP_CODE];
         s->comp_input = (int)compensator_p[CP_INPUT];
+        const int at = COMPENSATORS[s->compensator].nominal_at;
+        if (at >= 0) plant_constants(compensator_p + at, &s->nominal);
     }
     s->saturation = isfinite(saturation) ? saturation : 0.0;
     s->method = method;

@@ -213,6 +213,7 @@ typedef struct {
     /* model */
     double p[KERNEL_NP_ARRAY];                  /* plant parameters (kernel_parameter_names) */
     kernel_constants_t constants;               /* their parameter-only subexpressions */
+    kernel_constants_t nominal;                 /* those of a compensator's nominal plant */
     int friction[KERNEL_NK_ARRAY];              /* each contact's KERNEL_FRICTION_* */
     double fp[KERNEL_NK_ARRAY][KERNEL_N_FP + 1]; /* each contact's friction parameters, then
                                                     1 / vs */

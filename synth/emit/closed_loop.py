@@ -169,24 +169,42 @@ def _kernel_plant(plant):
 def _check_affine(plant) -> None:
     """KernelError unless ``full_rhs`` is affine in the contact forces (``f(x, u, F) =
     f(x, u, 0) + C F``, checked at a few random points: the expressions need not simplify)."""
-    forces = list(plant.contact_forces)
-    if not forces:
+    k = len(plant.contact_forces)
+    if not k:
         return
-    symbols = sorted(plant.full_rhs.free_symbols - set(forces), key=str)
-    f = sp.lambdify([symbols, forces], list(plant.full_rhs))
+    f, n_symbols = _numeric_rhs(plant)
     rng = np.random.default_rng(0)
-    k = len(forces)
     for _ in range(3):
-        point = list(rng.uniform(0.2, 0.9, len(symbols)))
+        point = list(rng.uniform(0.2, 0.9, n_symbols))
+        u = list(rng.uniform(0.2, 0.9, len(plant.inputs)))
         F = rng.uniform(-1.0, 1.0, k)
-        f0 = np.array(f(point, [0.0] * k), dtype=float)
+        f0 = np.array(f(point, u, [0.0] * k), dtype=float)
         linear = f0.copy()
         for j in range(k):
             unit = [0.0] * k
             unit[j] = 1.0
-            linear += F[j] * (np.array(f(point, unit), dtype=float) - f0)
-        if not np.allclose(np.array(f(point, list(F)), dtype=float), linear, 1e-9, 1e-12):
+            linear += F[j] * (np.array(f(point, u, unit), dtype=float) - f0)
+        if not np.allclose(np.array(f(point, u, list(F)), dtype=float), linear, 1e-9, 1e-12):
             raise KernelError(f"plant {plant.name}: the contact forces do not enter affinely")
+
+
+#: _numeric_rhs's functions by plant object (the plant kept, so its id is not reused).
+_NUMERIC_RHS: dict[int, tuple] = {}
+
+
+def _numeric_rhs(plant):
+    """``plant.full_rhs`` lambdified as ``f(symbols, inputs, forces)`` (the other free symbols
+    sorted by name: states, parameters) and the number of those symbols; made once per plant
+    object for :func:`_check_affine` and :func:`_net_inputs`."""
+    kept = _NUMERIC_RHS.get(id(plant))
+    if kept is None or kept[0] is not plant:
+        forces, inputs = list(plant.contact_forces), list(plant.inputs)
+        symbols = sorted(plant.full_rhs.free_symbols - set(forces) - set(inputs), key=str)
+        f = sp.lambdify([symbols, inputs, forces], list(plant.full_rhs))
+        if len(_NUMERIC_RHS) >= 8:
+            _NUMERIC_RHS.clear()
+        kept = _NUMERIC_RHS[id(plant)] = (plant, f, len(symbols))
+    return kept[1], kept[2]
 
 
 def _net_inputs(plant) -> list[tuple]:
@@ -199,10 +217,9 @@ def _net_inputs(plant) -> list[tuple]:
     inputs = list(plant.inputs)
     if not forces:
         return []
-    symbols = sorted(plant.full_rhs.free_symbols - set(forces) - set(inputs), key=str)
-    f = sp.lambdify([symbols, inputs, forces], list(plant.full_rhs))
+    f, n_symbols = _numeric_rhs(plant)
     rng = np.random.default_rng(1)
-    points = [(list(rng.uniform(0.2, 0.9, len(symbols))), rng.uniform(-1.0, 1.0, len(inputs)),
+    points = [(list(rng.uniform(0.2, 0.9, n_symbols)), rng.uniform(-1.0, 1.0, len(inputs)),
                rng.uniform(-1.0, 1.0, len(forces))) for _ in range(3)]  # fmt: skip
     pairs, paired = [], set()
     for c, force in enumerate(forces):

@@ -23,7 +23,7 @@ import numpy as np
 from sim.atomic import json_text, replace_folder
 from sim.provenance import portable
 
-__all__ = ["FILES", "write_columns_csv", "write_outputs"]
+__all__ = ["FILES", "column_names", "contact_columns", "write_columns_csv", "write_outputs"]
 
 FILES = ("trajectory.csv", "trajectory.npz", "metrics.json", "config.json", "trajectory.png")
 
@@ -43,15 +43,24 @@ def _columns(result) -> dict[str, np.ndarray]:
     columns.update({name: result.x[:, i] for i, name in enumerate(result.state_names)})
     columns.update({name: result.u[:, j] for j, name in enumerate(result.input_names)})
     columns["disturbance"] = result.disturbance
+    columns.update(contact_columns(result))
+    return columns
+
+
+def contact_columns(result, kinds=("friction", "mode", "z")) -> dict[str, np.ndarray]:
+    """The per-contact columns of ``kinds`` by their :func:`column_names`, kind by kind in
+    contact order: each contact's force (``friction``) and mode, and the internal state
+    (``z``) of each contact whose model has one."""
     names = column_names(result)
-    for i, c in enumerate(result.contact_names):
-        columns[names["friction"][c]] = result.friction[:, i]
-    for i, c in enumerate(result.contact_names):
-        columns[names["mode"][c]] = result.mode[:, i]
-    if result.z is not None:
-        internal = [c for c in result.contact_names if _has_state(result.config, c)]
-        for j, c in enumerate(internal):
-            columns[names["z"][c]] = result.z[:, j]
+    columns = {}
+    for kind in kinds:
+        if kind == "z":
+            if result.z is not None:
+                internal = [c for c in result.contact_names if _has_state(result.config, c)]
+                columns.update({names["z"][c]: result.z[:, j] for j, c in enumerate(internal)})
+            continue
+        rows = getattr(result, kind)
+        columns.update({names[kind][c]: rows[:, i] for i, c in enumerate(result.contact_names)})
     return columns
 
 

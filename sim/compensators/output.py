@@ -26,7 +26,7 @@ import numpy as np
 from sim.atomic import SIMULATION, json_text, replace_folder
 from sim.compensators import FIGURES
 from sim.compensators.anc import amplitudes_phases
-from sim.output import column_names, write_columns_csv
+from sim.output import contact_columns, write_columns_csv
 from sim.plotting import figure
 from sim.provenance import portable
 
@@ -35,16 +35,13 @@ __all__ = ["write_run"]
 
 def _columns(run) -> dict:
     """The trajectory's columns by the plant's names (as :mod:`sim.output` names them: the
-    SIPC's ``X, theta, Xdot, thetadot, u, friction, z``), then the compensator's signals."""
+    SIPC's ``X, theta, Xdot, thetadot, u, friction, z``; ``friction_<contact>`` and
+    ``z_<contact>`` for several contacts), then the compensator's signals."""
     res = run.result
-    friction = column_names(res)["friction"]
     cols = {"t": res.t}
     cols.update({name: res.x[:, i] for i, name in enumerate(res.state_names)})
     cols.update({name: res.u[:, j] for j, name in enumerate(res.input_names)})
-    cols.update({friction[c]: res.friction[:, i] for i, c in enumerate(res.contact_names)})
-    if res.z is not None:  # the bristle states, one column per state (the SIPC's one: z)
-        cols.update({"z" if res.z.shape[1] == 1 else f"z{j}": res.z[:, j]
-                     for j in range(res.z.shape[1])})  # fmt: skip
+    cols.update(contact_columns(res, ("friction", "z")))
     for key in ("compensator_force", "noise", "sns", "residual", "modified_position"):
         if key in run.signals:
             cols[key] = run.signals[key]

@@ -91,6 +91,16 @@ def _signal(t: np.ndarray, y, name: str = "y") -> np.ndarray:
     return y
 
 
+def _inputs(t: np.ndarray, u) -> np.ndarray:
+    """``u`` as (N, m): one input (N,) is one column; no inputs (size 0) none."""
+    u = np.asarray(u, dtype=float)
+    if u.size == 0:
+        return np.zeros((t.size, 0))
+    if u.ndim > 2 or u.shape[0] != t.size:
+        raise ValueError(f"u must have shape ({t.size},) or ({t.size}, m), got {u.shape}")
+    return u.reshape(t.size, -1)
+
+
 def _states(t: np.ndarray, x) -> np.ndarray:
     x = np.asarray(x, dtype=float)
     if x.ndim != 2 or x.shape[0] != t.size or x.shape[1] < 1:
@@ -178,8 +188,12 @@ def error_energy(t, x, states=None, *, names=None) -> float:
 
 
 def control_energy(t, u) -> float:
-    """Control energy ``int u^2 dt`` (trapezoid rule)."""
-    return signal_energy(t, u)
+    """Control energy ``int sum_j u_j^2 dt`` (trapezoid rule on the summed squares) of one
+    input, ``u`` of shape (N,), or of every input, (N, m): the one definition of
+    :func:`summary` and the sweeps."""
+    t = _times(t)
+    u = _inputs(t, u)
+    return float(np.trapezoid(np.sum(u * u, axis=1), t))
 
 
 def max_abs_u(u) -> float:
@@ -650,10 +664,7 @@ def summary(
     x = np.asarray(x, dtype=float)
     if x.ndim != 2 or x.shape[0] != t.size or x.shape[1] < 1:
         raise ValueError(f"x must have shape ({t.size}, n), one row per time, got {x.shape}")
-    u = np.asarray(u, dtype=float)
-    u = u.reshape(t.size, -1) if u.size else np.zeros((t.size, 0))
-    if u.shape[0] != t.size:
-        raise ValueError(f"u must have {t.size} rows, got {u.shape}")
+    u = _inputs(t, u)
     n, m = x.shape[1], u.shape[1]
     states = tuple(state_names) if state_names is not None else tuple(f"x{i}" for i in range(n))
     inputs = tuple(input_names) if input_names is not None else tuple(f"u{j}" for j in range(m))
@@ -665,7 +676,7 @@ def summary(
     if not coords:
         coords = list(range(n))
     energies = {s: float(_cumtrapz(t, x[:, i] * x[:, i])[-1]) for i, s in enumerate(states)}
-    controls = {v: float(np.trapezoid(u[:, j] * u[:, j], t)) for j, v in enumerate(inputs)}
+    controls = {v: control_energy(t, u[:, j]) for j, v in enumerate(inputs)}
     squares = x[:, coords] * x[:, coords]
     out = {
         "error_energy": _json_float(float(_cumtrapz(t, np.sum(squares, axis=1))[-1])),
@@ -677,7 +688,7 @@ def summary(
             for i, s in enumerate(states)
         },
         "settling_tolerance": float(settling_tolerance),
-        "control_energy": _json_float(float(np.trapezoid(np.sum(u * u, axis=1), t))),
+        "control_energy": _json_float(control_energy(t, u)),
         **{f"control_energy_{v}": _json_float(e) for v, e in controls.items()},
         "max_abs_u": _json_float(max_abs_u(u) if m else 0.0),
         "fell": bool(fell),

@@ -621,8 +621,7 @@ def _row(sweep: Sweep, index: int, params: dict, run=None, status=None) -> dict:
         row[f"final.{state}"] = float(run.x_end[k])
     if run.t.size >= 2:
         row["error_energy"] = metrics.error_energy(run.t, run.x)
-        u = run.u.reshape(run.t.size, -1)
-        row["control_energy"] = float(sum(metrics.control_energy(run.t, c) for c in u.T))
+        row["control_energy"] = metrics.control_energy(run.t, run.u)
         row["max_abs_u"] = metrics.max_abs_u(run.u)
     if run.status == "ok":
         positions = metrics.configuration(len(names.states))  # the error signal's states

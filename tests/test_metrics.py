@@ -56,6 +56,23 @@ def test_repeated_event_instants_add_no_energy():
     assert mt.control_energy(t, u) == pytest.approx(1.0 + 9.0)
 
 
+def test_control_energy_of_two_inputs_is_the_integral_of_their_summed_squares():
+    """u = (a sin t, b cos t) over [0, 2 pi]: int (a^2 sin^2 + b^2 cos^2) dt = pi (a^2 + b^2);
+    one column alone is its own input's energy, and summary's total is the same function's."""
+    a, b = 1.5, -0.4
+    t = np.linspace(0.0, 2 * math.pi, 20_001)
+    u = np.column_stack([a * np.sin(t), b * np.cos(t)])
+    assert mt.control_energy(t, u) == pytest.approx(math.pi * (a * a + b * b), rel=1e-9)
+    assert mt.control_energy(t, u[:, :1]) == pytest.approx(math.pi * a * a, rel=1e-9)
+    assert mt.control_energy(t, u[:, 1]) == pytest.approx(math.pi * b * b, rel=1e-9)
+    x = states(t, np.zeros_like(t), np.zeros_like(t))
+    s = mt.summary(t, x, u, input_names=("F", "tau"))
+    assert s["control_energy"] == mt.control_energy(t, u)
+    assert s["control_energy_tau"] == mt.control_energy(t, u[:, 1])
+    with pytest.raises(ValueError, match="u must have shape"):
+        mt.control_energy(t, u[:-1])
+
+
 def test_control_energy_and_peak_of_a_sine_input():
     t = np.linspace(0.0, 4.0, 40_001)  # four whole periods of a 1 Hz sine
     u = -2.5 * np.sin(2 * math.pi * t)

@@ -459,3 +459,24 @@ def test_a_furuta_sweep_gives_each_joint_its_own_friction(tmp_path):
     by_contact = {"sweep": {"runs": 2},
                   "parameters": {"friction": {"cart": "classic"}, "cart": {"Fc": 0.3}}}  # fmt: skip
     assert parse_config(by_contact).digest == parse_config(plain).digest
+
+
+def test_a_sweep_rows_control_energy_is_summarys_for_two_inputs():
+    """The sweep's row and :func:`sim.metrics.summary` (``sim run``'s metrics) take the
+    control energy of several inputs by one definition: equal to the last bit on a
+    non-uniform grid (the sum of per-input trapezoids differs there by an ulp)."""
+    from types import SimpleNamespace
+
+    from sim.metrics import summary
+    from sim.sweep import _row
+
+    sweep = parse_config({"sweep": {"runs": 1, "t_final": 3.0}, "parameters": {}})
+    for seed in range(8):  # ulps differ for about half of such draws
+        rng = np.random.default_rng(seed)
+        t = np.concatenate([[0.0], np.sort(rng.uniform(0.0, 3.0, 198)), [3.0]])
+        u = rng.normal(size=(t.size, 2))
+        x = rng.normal(size=(t.size, 4))
+        run = SimpleNamespace(t=t, x=x, u=u, status="fell", time_of_fall=3.0, t_end=3.0,
+                              x_end=x[-1], n_steps=1, n_rhs=1, method="dopri5")  # fmt: skip
+        row = _row(sweep, 0, sample(sweep, 0), run)
+        assert row["control_energy"] == summary(t, x, u)["control_energy"], seed

@@ -649,6 +649,18 @@ RENAMED = {
 }
 
 
+def _folder_key(folder) -> str:
+    return str(Path(folder).resolve())
+
+
+def _checked(names, axes, friction, friction_params) -> tuple:
+    """``(names, contacts)`` of a folder's plant ``names`` (:class:`sim.sweep.PlantNames`):
+    ``axes`` checked (:func:`check_axes`) and the friction resolved at its contacts
+    (:func:`contact_friction`)."""
+    check_axes(names, axes)
+    return names, contact_friction(names, friction, friction_params)
+
+
 def _renamed_attribute(cls, name: str):
     if name in RENAMED:
         raise AttributeError(f"{cls.__name__}.{name} was renamed: use {RENAMED[name]}")
@@ -710,16 +722,19 @@ def estimate(
     sim.artifacts.ArtifactError, sim.compiled.CompiledError
         A controller or its kernel cannot be made.
     """
-    from sim.artifacts import load_controller
+    from sim.artifacts import generated_dir, load_controller
     from sim.compiled import load_kernel
     from sim.sweep import plant_names
 
     _refuse_renamed(renamed)
-    if not isinstance(friction, dict):  # a bad name fails before anything is synthesised
+    if not isinstance(friction, dict):  # a bad name fails before the folder is read
         friction = _check_model(str(friction).strip().lower())
     plant = plant_names(generated)
     axes = default_axes(plant) if axes is None else tuple(axes)
-    check_axes(plant, axes)
+    # the checks of a folder's plant, once per folder; the folder's own first, before
+    # anything is synthesised (a controller synthesised on demand lives in another folder)
+    home = _folder_key(generated_dir(generated))
+    checked = {home: _checked(plant, axes, friction, friction_params)}
     ranges = default_ranges(plant, axes) if ranges is None else list(ranges)
     counts = [41] * len(axes) if counts is None else list(counts)
     if len(ranges) != len(axes) or len(counts) != len(axes):
@@ -749,9 +764,10 @@ def estimate(
     for controller in controllers:
         t0 = time.perf_counter()
         artifact = load_controller(controller, q, r, generated=generated)
-        names = plant_names(artifact.folder)
-        check_axes(names, axes)
-        contacts = contact_friction(names, friction, friction_params)
+        key = _folder_key(artifact.folder)
+        if key not in checked:
+            checked[key] = _checked(plant_names(artifact.folder), axes, friction, friction_params)
+        names, contacts = checked[key]
         unit_of = dict(zip(names.states, names.units, strict=True))
         units = tuple(unit_of[a] for a in axes)
         engine = "reference"

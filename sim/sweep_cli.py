@@ -176,7 +176,7 @@ def _roa(args) -> int:
     check_folder(args.out)  # before computing: a folder hjb-synth did not write is refused
     controllers = names(args.controller, "--controller")
     from sim.args import friction_option, friction_params_option
-    from sim.roa import check_axes, contact_friction
+    from sim.roa import check_axes
     from sim.sweep import plant_names
 
     names_of_plant = plant_names(args.generated)
@@ -184,10 +184,9 @@ def _roa(args) -> int:
         axes = default_axes(names_of_plant)
     else:
         axes = names(args.axes, "--axes")
-    check_axes(names_of_plant, axes)  # before any synthesis
-    friction = friction_option(args.friction)
+    check_axes(names_of_plant, axes)  # before the ranges, by the axes' units
+    friction = friction_option(args.friction)  # estimate checks it before any synthesis
     friction_params = friction_params_option(args.friction_param)
-    contact_friction(names_of_plant, friction, friction_params)
     counts = [41] * len(axes)
     if args.grid is not None:
         counts = integers(args.grid, "--grid", len(axes), minimum=2)

@@ -516,3 +516,32 @@ def test_the_sipc_result_fields_are_refused_naming_the_new_ones():
     assert c.edge == 0.5 and result.first_values == [0.0]
     with pytest.raises(AttributeError, match="no attribute 'phi0'"):
         result.phi0  # noqa: B018
+
+
+def test_estimate_checks_a_folders_plant_once_and_the_friction_before_any_controller(
+    monkeypatch,
+):
+    """Controllers of one folder share its checks (axes, friction at its contacts): one
+    :func:`sim.roa.contact_friction` for three controllers; a friction parameter for a contact
+    the plant does not have is refused before any controller is loaded or synthesised."""
+    import sim.artifacts
+
+    real, calls = sim.roa.contact_friction, []
+
+    def counted(*args, **kwargs):
+        calls.append(args)
+        return real(*args, **kwargs)
+
+    monkeypatch.setattr(sim.roa, "contact_friction", counted)
+    result = estimate(
+        ["lqr", "noc3", "noc5"], "none", counts=[2, 2], t_final=1.0, scan_end=0.1,
+        scan_step=0.05, bisection_tol=0.01, workers=1,
+    )  # fmt: skip
+    assert set(result.controllers) == {"lqr", "noc3", "noc5"} and len(calls) == 1
+
+    def refused(*args, **kwargs):
+        raise AssertionError("a controller was loaded before the friction was checked")
+
+    monkeypatch.setattr(sim.artifacts, "load_controller", refused)
+    with pytest.raises(ValueError, match="friction_params: plant sipc has no contact 'nope'"):
+        estimate(["lqr"], {"cart": "lugre"}, friction_params={"nope": {"Fc": 0.1}})

@@ -10,6 +10,7 @@ import numpy as np
 import pytest
 
 from hjb_paper.cli import main
+from sim.compensators import METHODS
 from sim.compensators.anc import (
     NormalizedGradientEstimator,
     amplitudes_phases,
@@ -440,3 +441,34 @@ def test_compensate_on_a_furuta_goes_by_its_manifest_not_the_sipcs_defaults(tmp_
         assert [float(npz[name][0]) for name in facts.state_names] == list(x0)
     config = json.loads((out / "config.json").read_text())
     assert not config["controller"]["synthesized"]
+
+
+def _setup(contacts, rhs):
+    """A loop of two states ``q, v`` and one input ``F`` with the contacts at ``v``."""
+    from types import SimpleNamespace
+
+    names = ("q", "v")
+    facts = SimpleNamespace(
+        name="toy", n=2, m=1, k=len(contacts), state_names=names,
+        contacts=[SimpleNamespace(velocity_index=1, velocity="v") for _ in contacts],
+        state_index=names.index, input_index=("F",).index,
+    )  # fmt: skip
+    return SimpleNamespace(facts=facts, plant=SimpleNamespace(facts=facts, rhs=rhs))
+
+
+def test_a_run_reports_the_contacts_position_else_the_measured_state():
+    """Every method reports the amplitude of the first contact's position (q, whose rate is
+    its velocity v); where there is none (no kinematic row, no contact) the measured state."""
+    from sim.compensators.experiment import _position
+
+    mechanical = _setup(["joint"], lambda t, x, u, f: np.array([x[1], -x[0]]))
+    assert {_position(mechanical, m, None, None) for m in METHODS if m != "none"} == {0}
+    assert _position(mechanical, "dob", "v", "F") == 0
+    assert _position(mechanical, "anc-signal", "v", None) == 1  # the ANC's measured state
+    first_order = _setup(["joint"], lambda t, x, u, f: -x)  # no q' = v row
+    assert _position(first_order, "dob", None, None) == 1  # the contact's velocity
+    assert _position(_setup([], lambda t, x, u, f: -x), "dob", "q", None) == 0
+    with pytest.raises(ValueError, match="has no contact; name the measured state"):
+        _position(_setup([], lambda t, x, u, f: -x), "dob", None, None)
+    with pytest.raises(ValueError, match="no state of plant toy has the rate v"):
+        _position(first_order, "anc-force", None, None)

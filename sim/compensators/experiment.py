@@ -83,8 +83,6 @@ def channels(method, setup, measure=None, input=None) -> tuple[int, int]:
         An unknown state or input, or no default (a plant with no contact, a contact velocity
         that is no position's rate): name it.
     """
-    from sim.simulate import kinematic_rows
-
     facts = setup.facts
     u = 0 if input is None else facts.input_index(str(input))
     if measure is not None:
@@ -94,13 +92,24 @@ def channels(method, setup, measure=None, input=None) -> tuple[int, int]:
     v = facts.contacts[0].velocity_index
     if method not in POSITION_METHODS:
         return v, u
-    positions = [i for i, j in kinematic_rows(setup.plant).items() if j == v]
-    if not positions:
+    position = _contact_position(setup)
+    if position is None:
         raise ValueError(
             f"{method}: no state of plant {facts.name} has the rate {facts.state_names[v]}; "
             "name the measured position"
         )
-    return positions[0], u
+    return position, u
+
+
+def _contact_position(setup) -> int | None:
+    """The state whose rate is the first contact's velocity (:func:`sim.simulate.kinematic_rows`;
+    the SIPC's ``X``), None for a plant with no contact or no such state."""
+    from sim.simulate import kinematic_rows
+
+    if not setup.facts.contacts:
+        return None
+    v = setup.facts.contacts[0].velocity_index
+    return next((i for i, j in kinematic_rows(setup.plant).items() if j == v), None)
 
 
 def _contact_model(setup, measure: int):
@@ -116,13 +125,10 @@ def _contact_model(setup, measure: int):
 
 def _position(setup, method, measure, input) -> int:
     """The state whose amplitude a run reports: the ANC's measured position, else the first
-    contact's position (:func:`channels` of anc-signal; the SIPC's ``X``)."""
-    if method in POSITION_METHODS:
-        return channels(method, setup, measure, input)[0]
-    try:
-        return channels("anc-signal", setup, None, input)[0]
-    except ValueError:
-        return channels(method, setup, measure, input)[0]
+    contact's position (:func:`_contact_position`; the SIPC's ``X``), else (a plant with no
+    contact, or no position whose rate is its velocity) the state the compensator measures."""
+    position = None if method in POSITION_METHODS else _contact_position(setup)
+    return channels(method, setup, measure, input)[0] if position is None else position
 
 
 def identify(controller, friction, x0, t_final, *, count=4, transient=None, measure=None,

@@ -245,13 +245,11 @@ def _run(job: _Job, point: dict):
     x0 = [float(point.get(name, 0.0)) for name in job.states]
     friction = _contact_friction(job)
     if job.engine == "reference":
-        from sim.simulate import simulate
+        from sim.sweep import reference_simulation
 
-        return simulate(
-            job.name, {c: model for c, (model, _) in friction.items()}, x0, job.t_final,
-            friction_params={c: params for c, (_, params) in friction.items()},
-            rtol=job.rtol, atol=job.atol, output_step=job.out_step, generated=job.folder,
-            engine="reference",
+        return reference_simulation(
+            job.name, job.folder, friction, x0, job.t_final, rtol=job.rtol, atol=job.atol,
+            output_step=job.out_step,
         )  # fmt: skip
     from sim.compiled import run_compiled
 

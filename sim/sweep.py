@@ -106,6 +106,7 @@ __all__ = [
     "parameter_names",
     "parse_config",
     "plant_names",
+    "reference_simulation",
     "replay",
     "run_one",
     "run_sweep",
@@ -654,7 +655,7 @@ def _factory(sweep: Sweep, kernels: dict, once, params: dict) -> _Run:
             x0,
             t_final=sweep.t_final,
             parameters=plant,
-            friction={c: (model, fp) for c, (model, fp) in friction.items()},
+            friction=friction,
             saturation=params.get("saturation"),
             method=sweep.solver["method"],
             rtol=sweep.solver["rtol"],
@@ -700,25 +701,35 @@ class _ReferenceRun:
     method: str | None
 
 
-def _reference_run(sweep: Sweep, kernel: dict, params: dict, friction: dict) -> _Run:
-    """The run of ``params`` in the reference engine (``friction``: :func:`_contact_friction`)."""
+def reference_simulation(controller, folder, friction: dict, x0, t_final, **options):
+    """:func:`sim.simulate.simulate` of ``controller`` in ``folder`` on the reference engine,
+    with ``friction`` as the compiled kernel takes it (:func:`sim.compiled.run_compiled`):
+    ``{contact: (model, {parameter: value})}``. The reference run of a study's compiled one
+    (a sweep's, an ROA's); ``options`` as :func:`sim.simulate.simulate`'s."""
     from sim.simulate import simulate
 
+    return simulate(
+        controller, {c: model for c, (model, _) in friction.items()}, x0, t_final,
+        friction_params={c: params for c, (_, params) in friction.items()},
+        generated=folder, engine="reference", **options,
+    )  # fmt: skip
+
+
+def _reference_run(sweep: Sweep, kernel: dict, params: dict, friction: dict) -> _Run:
+    """The run of ``params`` in the reference engine (``friction``: :func:`_contact_friction`)."""
     names = sweep.plant
     try:
-        result = simulate(
+        result = reference_simulation(
             kernel["name"],
-            {c: model for c, (model, _) in friction.items()},
+            kernel["folder"],
+            friction,
             [params[f"x0.{s}"] for s in names.states],
             sweep.t_final,
             parameter_scales={p: params[f"scale.{p}"] for p in names.parameters},
-            friction_params={c: fp for c, (_, fp) in friction.items()},
             saturation=params.get("saturation"),
             rtol=sweep.solver["rtol"],
             atol=sweep.solver["atol"],
             output_step=sweep.solver["out_step"],
-            generated=kernel["folder"],
-            engine="reference",
         )
     except ValueError as exc:
         return _Run(None, " ".join(str(exc).split()))

@@ -480,3 +480,55 @@ def test_a_sweep_rows_control_energy_is_summarys_for_two_inputs():
                               x_end=x[-1], n_steps=1, n_rhs=1, method="dopri5")  # fmt: skip
         row = _row(sweep, 0, sample(sweep, 0), run)
         assert row["control_energy"] == summary(t, x, u)["control_energy"], seed
+
+
+def test_a_folder_without_kernels_sweeps_and_maps_the_roa_on_the_reference_engine(tmp_path):
+    """A Furuta folder whose closed-loop kernel was removed: a sweep's rows and an ROA's cells
+    are runs of the reference engine with each joint's own friction parameters (the arm's
+    Coulomb level drawn), as :func:`sim.simulate.simulate` takes them; the ROA's verdicts are
+    those of the folder with its kernel."""
+    import sim.roa
+    from sim.simulate import simulate
+    from synth.cli import main as synth
+
+    full, bare = tmp_path / "furuta", tmp_path / "bare"
+    assert synth(["design", "--plant", "furuta", "--degree", "1", "--out", str(full)]) == 0
+    shutil.copytree(full, bare)
+    for path in bare.glob("furuta_lqr_closed_loop.*"):
+        path.unlink()
+    config = {
+        "sweep": {"runs": 2, "seed": 3, "t_final": 1.0},
+        "solver": {"out_step": 0.01},
+        "parameters": {
+            "controller": "furuta_lqr", "friction": {"arm": "classic", "pendulum": "classic"},
+            "arm": {"Fc": {"uniform": [0.01, 0.05]}, "Fv": 0.0},
+            "pendulum": {"Fc": 0.0, "Fv": 2e-4},
+            "x0": {"alpha": {"uniform": [-0.2, 0.2]}},
+        },
+    }  # fmt: skip
+    rows = run_sweep(parse_config(config, bare), tmp_path / "out", workers=1, progress=False,
+                     generated=bare)  # fmt: skip
+    kernels = json.loads((tmp_path / "out" / "sweep.json").read_text())["kernels"]
+    assert [k["engine"] for k in kernels.values()] == ["reference"]
+    assert len({row["arm.Fc"] for row in rows}) == 2
+    for row in rows:
+        again = simulate(
+            "furuta_lqr", {"arm": "classic", "pendulum": "classic"},
+            [0.0, row["x0.alpha"], 0.0, 0.0], 1.0,
+            friction_params={"arm": {"Fc": row["arm.Fc"], "Fv": 0.0},
+                             "pendulum": {"Fc": 0.0, "Fv": 2e-4}},
+            generated=bare, engine="reference", output_step=0.01,
+        )  # fmt: skip
+        for k, state in enumerate(again.state_names):
+            assert row[f"final.{state}"] == pytest.approx(float(again.x[-1, k]), abs=1e-12)
+    options = dict(
+        friction={"arm": "classic"}, friction_params={"arm": {"Fc": 0.003, "Fv": 1e-4}},
+        axes=("alpha",), ranges=[(-1.5, 1.5)], counts=[5], t_final=3.0, scan_end=1.5,
+        scan_step=0.1, bisection_tol=0.05, workers=1,
+    )  # fmt: skip
+    reference = sim.roa.estimate(["furuta_lqr"], generated=bare, **options)
+    compiled = sim.roa.estimate(["furuta_lqr"], generated=full, **options)
+    ref, comp = reference.controllers["furuta_lqr"], compiled.controllers["furuta_lqr"]
+    assert (ref.engine, comp.engine) == ("reference", "compiled")
+    assert ref.stable == comp.stable and {True, False} == set(ref.stable[0])  # both kinds
+    assert ref.edge == pytest.approx(comp.edge, abs=0.05) and 0.3 < ref.edge < 1.5

@@ -8,9 +8,10 @@ Runs the main job's compensation run (docs/compensation_run: ANC signal reading,
 Q = diag(100,1,1,1), R = 1, 10 ms output; ``--t-final`` s) and, with ``--figures``, ``sim
 figures``, each in a subprocess under this machine's default paths and under another
 machine's (:func:`tests.test_generated_on_any_cpu.other_machine`: an older OpenBLAS kernel,
-glibc's non-FMA libm, numpy's baseline SIMD), recording every call of
-:func:`sim.plotting.pixel_path` (the device coordinates before quantisation) and of
-:func:`sim.plotting.view_limits`. Per figure it prints
+glibc's non-FMA libm, numpy's baseline SIMD), recording the cells of every drawn line and
+scatter (``sim.plotting._cells``, :func:`sim.plotting.pixel_path`'s step: the device
+coordinates before quantisation) and every call of :func:`sim.plotting.view_limits`. Per
+figure it prints
 
 - the largest difference of a drawn coordinate between the two (pixels), and of an
   autoscaled limit (in units of its rounding quantum);
@@ -45,20 +46,11 @@ def record(out: Path, argv: list[str]) -> None:
     from sim.cli import main
 
     calls = []
-    path, limits, line = plotting.pixel_path, plotting.view_limits, plotting._quantise_line
-    placing = []  # the pass that places a legend at "best" draws nothing: not recorded
+    cells, limits = plotting._cells, plotting.view_limits
 
-    def pixel_path(x, y, reduce=True):
-        if not placing:
-            calls.append(("path", np.array(x, float), np.array(y, float), reduce))
-        return path(x, y, reduce)
-
-    def quantise_line(artist, reduce):
-        placing.extend([True] * (not reduce))
-        try:
-            return line(artist, reduce)
-        finally:
-            placing.clear()
+    def recorded_cells(x, y, reduce):  # each line once per drawing, scatter points too
+        calls.append(("path", np.array(x, float), np.array(y, float), reduce))
+        return cells(x, y, reduce)
 
     def view_limits(lo, hi, log=False, keep=()):
         calls.append(("limits", lo, hi, log, plotting.LIMIT_DIGITS))
@@ -80,8 +72,7 @@ def record(out: Path, argv: list[str]) -> None:
         calls.append(("draw",))
         return draw(self, renderer)
 
-    plotting.pixel_path, plotting.view_limits = pixel_path, view_limits
-    plotting._quantise_line = quantise_line
+    plotting._cells, plotting.view_limits = recorded_cells, view_limits
     cls.savefig, cls.draw = saved, drawn
     code = main(argv)
     assert code == 0, code

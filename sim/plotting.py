@@ -119,12 +119,17 @@ def pixel_path(x, y, reduce: bool = True) -> tuple[np.ndarray, np.ndarray]:
     """Device coordinates ``x, y`` (pixels) as drawn: each quantised to the centre of its
     :data:`PIXEL_QUANTUM` cell and, with ``reduce``, only the vertices :func:`column_extremes`
     keeps."""
+    xq, yq, keep = _cells(x, y, reduce)
+    return (xq[keep], yq[keep]) if reduce else (xq, yq)
+
+
+def _cells(x, y, reduce: bool) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """``(xq, yq, keep)``: every vertex of :func:`pixel_path` and which of them it keeps
+    (all without ``reduce``)."""
     xq = _quantised(np.asarray(x, dtype=float))
     yq = _quantised(np.asarray(y, dtype=float))
-    if not reduce:
-        return xq, yq
-    keep = column_extremes(xq, yq)
-    return xq[keep], yq[keep]
+    keep = column_extremes(xq, yq) if reduce else np.ones(xq.size, dtype=bool)
+    return xq, yq, keep
 
 
 def column_extremes(x: np.ndarray, y: np.ndarray) -> np.ndarray:
@@ -153,25 +158,23 @@ def column_extremes(x: np.ndarray, y: np.ndarray) -> np.ndarray:
     return keep
 
 
-def _quantised_data(transform, xy: np.ndarray, reduce: bool) -> np.ndarray:
-    """Data points ``xy`` moved to their :func:`pixel_path` under ``transform`` and mapped
-    back: that lands within 1e-12 px of the cell centres, far from Agg's 1/256-px rounding."""
+def _quantised_data(transform, xy: np.ndarray, reduce: bool) -> tuple[np.ndarray, np.ndarray]:
+    """``(data, keep)``: the data points ``xy`` moved to the centres of their
+    :data:`PIXEL_QUANTUM` cells under ``transform`` and mapped back (every point: that lands
+    within 1e-12 px of the cell centres, far from Agg's 1/256-px rounding), and which of them
+    :func:`pixel_path` keeps with ``reduce`` (all without)."""
     device = transform.transform(xy)
-    x, y = pixel_path(device[:, 0], device[:, 1], reduce=reduce)
+    x, y, keep = _cells(device[:, 0], device[:, 1], reduce)
     with np.errstate(all="ignore"):
-        return transform.inverted().transform(np.column_stack([x, y]))
+        return transform.inverted().transform(np.column_stack([x, y])), keep
 
 
-def _quantise_line(line, reduce: bool) -> None:
-    """Set ``line``'s data to its :func:`_quantised_data` (``reduce`` for a plain line: no
-    markers, no steps)."""
-    xy = line.get_xydata()
-    if len(xy) == 0:
-        return
+def _quantised_line(line) -> tuple[np.ndarray, np.ndarray]:
+    """:func:`_quantised_data` of ``line``'s data, reduced if it is a plain line (no markers,
+    no steps)."""
     plain = line.get_marker() in (None, "", " ", "None", "none")
     plain = plain and line.get_drawstyle() == "default"
-    data = _quantised_data(line.get_transform(), xy, reduce and plain)
-    line.set_data(data[:, 0], data[:, 1])
+    return _quantised_data(line.get_transform(), line.get_xydata(), plain)
 
 
 def _best_location(legend, renderer) -> int:
@@ -226,6 +229,8 @@ def _figure_class():
             locator = self.get_axes_locator()
             self.apply_aspect(locator(self, renderer) if locator else None)
             lines = [(line, line.get_data(orig=True)) for line in self.lines]
+            # each line quantised once, from its own data (before any is set)
+            drawn = [(line, *_quantised_line(line)) for line, _ in lines if len(line.get_xydata())]
             scattered = [
                 (c, c.get_offsets())
                 for c in self.collections
@@ -236,17 +241,15 @@ def _figure_class():
             default = best and legend._loc_used_default
             try:
                 for c, offsets in scattered:
-                    c.set_offsets(_quantised_data(c.get_offset_transform(), offsets, False))
+                    c.set_offsets(_quantised_data(c.get_offset_transform(), offsets, False)[0])
                 # a legend at "best" is placed from every (quantised) vertex, as matplotlib
                 # places it from every vertex it is given; only then are the lines cut
                 if best:
-                    for line, _ in lines:
-                        _quantise_line(line, reduce=False)
+                    for line, data, _ in drawn:
+                        line.set_data(data[:, 0], data[:, 1])
                     legend._loc = _best_location(legend, renderer)
-                    for line, data in lines:
-                        line.set_data(*data)
-                for line, _ in lines:
-                    _quantise_line(line, reduce=True)
+                for line, data, keep in drawn:
+                    line.set_data(data[keep, 0], data[keep, 1])
                 super().draw(renderer)
             finally:
                 for line, data in lines:

@@ -227,3 +227,25 @@ def test_scatter_points_and_sticky_mesh_edges():
     assert ax.get_xlim() == (0.1234, 0.9012)
     assert ax.collections[1].get_offsets().tolist() == [[0.2, 0.5], [0.31415, 0.25]]
     assert buf.getvalue().startswith(b"\x89PNG")
+
+
+def test_a_legend_at_best_costs_no_second_quantisation(monkeypatch):
+    """Each line is quantised once per drawing: the legend at "best" is placed from the
+    vertices the line is then cut from (savefig draws the figure once)."""
+    import sim.plotting
+
+    calls = []
+    quantised = sim.plotting._quantised_data
+
+    def counted(transform, xy, reduce):
+        calls.append(len(xy))
+        return quantised(transform, xy, reduce)
+
+    monkeypatch.setattr(sim.plotting, "_quantised_data", counted)
+    t = np.linspace(0.0, 1.0, 500)
+    with figure(io.BytesIO(), dpi=50, format="png", figsize=(3, 2)) as fig:
+        ax = fig.subplots()
+        ax.plot(t, np.sin(6 * t), label="sin")
+        ax.plot(t, np.cos(6 * t), label="cos")
+        ax.legend()
+    assert ax.get_legend()._loc == 0 and calls == [500, 500]

@@ -377,7 +377,8 @@ def test_parameter_figure_survives_fewer_frequencies_than_sinusoids(tmp_path):
     from sim.compensators.output import _figures
 
     t = np.linspace(0.0, 1.0, 11)
-    result = SimpleNamespace(t=t, x=np.zeros((t.size, 4)), state_names=("X", "theta", "v", "w"))
+    result = SimpleNamespace(t=t, x=np.zeros((t.size, 4)), state_names=("X", "theta", "v", "w"),
+                             config={"plant": {"units": {"X": "m"}}})  # fmt: skip
     run = SimpleNamespace(
         result=result,
         position=0,

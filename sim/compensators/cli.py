@@ -98,11 +98,15 @@ def _compensate(args, options) -> int:
         **extra,
         **opts,
     )
-    from sim.compensators.output import write_run
+    from sim.compensators.output import reported_state, write_run
 
     write_run(out, run)
-    line = f"sim: {run.result.status}; physical amplitude {run.physical_amplitude:.3g} m"
+    name, unit = reported_state(run)
+    unit = f" {unit}" if unit else ""
+    line = (
+        f"sim: {run.result.status}; physical amplitude of {name} {run.physical_amplitude:.3g}{unit}"
+    )
     if run.signal_amplitude is not None:
-        line += f", signal amplitude {run.signal_amplitude:.3g} m"
+        line += f", signal amplitude {run.signal_amplitude:.3g}{unit}"
     print(f"{line}; wrote {out}")
     return 0

@@ -55,6 +55,7 @@ Q = (100.0, 1.0, 1.0, 1.0)
 X0 = (0.0, 0.2325, 0.0, 0.0)
 FRICTION = ("none", "classic", "lugre")
 ROUNDS = 5
+C_ROUNDS = 11  # the C driver's rounds: cheap, and the closest call (LuGre DOPRI5)
 DIPC_TARGET_MS = 3.0
 
 GENERATE = r"""
@@ -362,18 +363,23 @@ def main(write: bool, rev: str) -> None:
                 c = {k: [] for k in drivers}
                 py = {k: [] for k in drivers}
                 check = {}
-                for _ in range(ROUNDS):
+                for r in range(C_ROUNDS):
                     for k, exe in drivers.items():
                         t, check[k] = c_time(exe, model, m_code)
                         c[k].append(t)
-                        py[k].append(python_time(trees[k], folders[k], friction, method, 41))
+                        if r < ROUNDS:
+                            py[k].append(python_time(trees[k], folders[k], friction, method, 41))
                 counts = {k: v.split()[:2] for k, v in check.items()}  # steps, RHS of each
                 sources = [(f / "sipc_lqr_closed_loop.c").read_text() for f in folders.values()]
                 assert sources[0] != sources[1], "the two trees wrote the same kernel"
                 ir = {k: instructions(exe, model, m_code) for k, exe in drivers.items()}
+                paired = statistics.median(
+                    n / o for n, o in zip(c["this tree"], c["main"], strict=True)
+                )
                 rows.append((friction, method, counts,
                              {k: statistics.median(v) for k, v in c.items()},
-                             {k: statistics.median(v) for k, v in py.items()}, ir))  # fmt: skip
+                             {k: statistics.median(v) for k, v in py.items()}, ir,
+                             paired))  # fmt: skip
         overhead = overhead_figures(trees, folders)
         routing = routing_figures(tmp)
         dipc = dipc_figures(tmp)
@@ -384,11 +390,12 @@ def main(write: bool, rev: str) -> None:
         "`bench/kernel_regression_bench.py`: the SIPC run of the section above (20 s, LQR",
         "Q = diag(100, 1, 1, 1), R = 1, theta0 = 0.2325, rtol 1e-8, atol 1e-10, 10 ms grid) in the",
         f"kernel `main` ({rev}) writes and in this tree's (issue 13: the fixed C in synth/kernel/,",
-        "a model per contact), timed in one run, alternately, medians of "
-        f"{ROUNDS} rounds of CPU times (the process's clock: the wall times of a shared machine "
-        "vary with its load): from C (a driver linked to each kernel, 201 runs a round) and from",
-        "Python (`run_compiled` by name in a process of each tree, 41 runs a round). Steps and "
-        "RHS of",
+        "a model per contact), timed in one run, alternately, in CPU time (the process's clock:",
+        "the wall times of a shared machine vary with its load): from C (a driver linked to each",
+        f"kernel, {C_ROUNDS} rounds of 201 runs; the times are medians of the rounds, new / main",
+        "the median of the rounds' ratios, each round timing both kernels back to back) and from",
+        f"Python (`run_compiled` by name in a process of each tree, {ROUNDS} rounds of 41 runs,",
+        "medians). Steps and RHS of",
         "both kernels (main / new where they differ). Instructions: one run of the C driver under callgrind, which",
         "does not depend on the machine's load (the times do: 2 cores shared). Measured "
         f"{time.strftime('%Y-%m-%d %H:%M')}, load average {load:.2f} at the start (2 cores).",
@@ -398,7 +405,7 @@ def main(write: bool, rev: str) -> None:
         "| new / main |",
         "|---|---|---|---|---|---|---|---|---|---|---|---|",
     ]
-    for friction, method, counts, c, py, ir in rows:
+    for friction, method, counts, c, py, ir, paired in rows:
         # "main / new" where the kernels took different steps (the stick-slip rule of
         # 04560cf re-decides a located breakaway on the state the step reached)
         steps, rhs = (
@@ -408,7 +415,7 @@ def main(write: bool, rev: str) -> None:
         ir_cells = f"{ir['main']} | {ir['this tree'] / ir['main']:.3f}" if ir["main"] else "– | –"
         lines.append(
             f"| {friction} | {method.upper()} | {steps} | {rhs} | {c['main'] * 1e3:.3g} | "
-            f"{c['this tree'] * 1e3:.3g} | {c['this tree'] / c['main']:.2f} | "
+            f"{c['this tree'] * 1e3:.3g} | {paired:.2f} | "
             f"{py['main'] * 1e3:.3g} | {py['this tree'] * 1e3:.3g} | "
             f"{py['this tree'] / py['main']:.2f} | {ir_cells} |"
         )

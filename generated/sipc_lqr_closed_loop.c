@@ -1036,7 +1036,8 @@ static NOINLINE void evaluate(const loop_t *s, const int *mode, double d, const 
 
 /* right_hand_side, counted as one of the integration (the integrators' stages): one copy per
  * friction model for contacts that all share it (one dispatch here instead of one per contact
- * inside, which cost 7 % of a SIPC LuGre run, docs/benchmarks.md), the general one else. */
+ * inside: about 7 % of the time of a SIPC LuGre DOPRI5 run, bench/sipc_lqr_closed_loop_regression_bench.py),
+ * the general one else. */
 static void closed_loop(loop_t *s, const int *mode, double d, const double *y, double *dy,
                         double *u_out, double *F_out)
 {

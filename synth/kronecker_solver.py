@@ -53,7 +53,6 @@ __all__ = [
     "ModalSolveError",
     "SplitClosedLoop",
     "apply",
-    "gradient",
     "multinomials",
     "product_ranks",
     "raise_table",
@@ -75,96 +74,6 @@ GROUP_SHARE = 8
 
 class ModalSolveError(SynthesisError):
     """The eigenbasis of ``A_cl`` is too ill-conditioned for the modal solve at this degree."""
-
-
-def _scatter_add(index: np.ndarray, weights: np.ndarray, size: int) -> np.ndarray:
-    """``out[index] += weights`` (repeated indices add up) → ``(size,)``, real or complex
-    (``np.bincount`` takes real weights: a complex scatter is two of them)."""
-    index, weights = index.ravel(), weights.ravel()
-    if np.iscomplexobj(weights):
-        out = np.bincount(index, weights=weights.real, minlength=size).astype(complex)
-        out.imag = np.bincount(index, weights=weights.imag, minlength=size)
-        return out
-    return np.bincount(index, weights=weights, minlength=size)
-
-
-def gradient(c: np.ndarray, n: int, k: int) -> np.ndarray:
-    """:func:`synth.polynomials.gradient`, by :func:`_gradient_cubic` for one cubic of
-    numbers."""
-    c = np.asarray(c)
-    if k == 3 and c.ndim == 1 and c.dtype.kind in "fc":
-        return _gradient_cubic(c, n)
-    return poly.gradient(c, n, k)
-
-
-def _raise_sum(H: np.ndarray, n: int, d: int) -> np.ndarray:
-    """``Σ_j x_j h_j(x)`` for ``H (n, N_d)`` → degree ``d + 1`` (:func:`_raise_quadratic` at
-    ``d = 2``)."""
-    if d == 2 and H.ndim == 2 and H.dtype == float:
-        return _raise_quadratic(H, n)
-    return _scatter_add(raise_table(n, d), H, poly.count(n, d + 1))
-
-
-# The colex ranks of degree 3: a sorted triple (a <= b <= c) has rank a + C(b+1, 2) + C(c+2, 3),
-# so the triples of largest index c are the run [C(c+2, 3), C(c+3, 3)), a packed symmetric
-# (c+1) x (c+1) matrix (the pair (a, b) at a + C(b+1, 2)); and a pair (a <= b) has rank
-# a + C(b+1, 2), so the pairs of largest index b are the run [C(b+1, 2), C(b+2, 2)).
-
-
-def _pair_unpack(n: int) -> np.ndarray:
-    """``U[x, y]`` = colex rank of the pair ``{x, y}`` (``n × n``): its top-left ``(c+1)²``
-    corner unpacks the run of triples of largest index ``c``."""
-    j = np.arange(n)
-    low, high = np.minimum.outer(j, j), np.maximum.outer(j, j)
-    return low + high * (high + 1) // 2
-
-
-def _gradient_cubic(c: np.ndarray, n: int, b0: int = 0, b1: int | None = None) -> np.ndarray:
-    """Columns ``[C(b0+1, 2), C(b1+1, 2))`` (the pairs of largest index ``b0 <= b < b1``) of
-    :func:`gradient` of cubic ``c`` without the ``n × N_2`` raise-table gather.
-
-    ``∂_i`` at the pair ``μ = (a <= b)`` reads the triple ``sort(i, a, b)``: for ``i > b`` the
-    triple ``(a, b, i)``, ranks ``C(i+2, 3) + rank(μ)``: one contiguous copy per row ``i``; for
-    ``i <= b`` the triple of largest index ``b``, entry ``[i, a]`` of its unpacked run: one
-    ``(b+1) × (b+1)`` block per ``b``, times ``1 + [i = a] + [i = b]`` (the exponent of
-    ``x_i`` in ``x^μ``, plus one). About ``n`` slice operations in all, each reading one
-    contiguous run, where the table gather reads ``n N_2`` scattered entries."""
-    b1 = n if b1 is None else b1
-    lo, hi = b0 * (b0 + 1) // 2, b1 * (b1 + 1) // 2
-    G = np.empty((n, hi - lo), dtype=c.dtype)
-    for i in range(b0 + 1, n):  # rows i > b: the pairs of largest index < i in the range
-        top = min(hi, i * (i + 1) // 2)
-        start = i * (i + 1) * (i + 2) // 6
-        G[i, : top - lo] = c[start + lo : start + top]
-    unpack = _pair_unpack(b1)
-    for b in range(b0, b1):
-        start = b * (b + 1) * (b + 2) // 6
-        block = c[start + unpack[: b + 1, : b + 1]]  # [i, a] = T[i, a, b], i, a <= b
-        diagonal = np.arange(b + 1)
-        block[diagonal, diagonal] *= 2.0  # i = a
-        block[b] *= 2.0  # i = b
-        block[b, b] *= 0.75  # i = a = b: 3, not 4
-        G[: b + 1, b * (b + 1) // 2 - lo : (b + 1) * (b + 2) // 2 - lo] = block
-    return G
-
-
-def _raise_quadratic(H: np.ndarray, n: int) -> np.ndarray:
-    """``Σ_j x_j h_j(x)`` for quadratic ``h`` (``H (n, N_2)``) → cubic: the adjoint of the
-    index map of :func:`_gradient_cubic` (without its factors), each run added at once."""
-    out = np.zeros(poly.count(n, 3))
-    for j in range(1, n):  # rows j > b: contiguous adds
-        start, width = j * (j + 1) * (j + 2) // 6, j * (j + 1) // 2
-        out[start : start + width] += H[j, :width]
-    rows, cols = np.tril_indices(n)  # the pairs (a <= y) in colex order, as (y, a)
-    for b in range(n):
-        start, col = b * (b + 1) * (b + 2) // 6, b * (b + 1) // 2
-        block = H[: b + 1, col : col + b + 1]  # [i, a] → the triple sort(i, a, b)
-        folded = block + block.T
-        diagonal = np.arange(b + 1)
-        folded[diagonal, diagonal] *= 0.5
-        size = (b + 1) * (b + 2) // 2
-        out[start : start + size] += folded[rows[:size], cols[:size]]
-    return out
 
 
 #: :meth:`SplitClosedLoop.of` keeps the split when the sparse part has at most this share of
@@ -209,8 +118,8 @@ def apply(v: np.ndarray, A: np.ndarray, k: int, split: SplitClosedLoop | None = 
     """``L v = ∇v · A x`` on degree-``k`` ``v``: ``Σ_j x_j (A' ∇v)_j`` (matrix-free); ``A'
     ∇v`` through ``split`` when given (the same ``A`` as ``split.A + split.B split.K``)."""
     n = A.shape[0]
-    G = gradient(v, n, k)
-    return _raise_sum(A.T @ G if split is None else split.transpose_times(G), n, k - 1)
+    G = poly.gradient(v, n, k)
+    return poly.raise_sum(A.T @ G if split is None else split.transpose_times(G), n, k - 1)
 
 
 # ---------------------------------------------------------------------------------------------
@@ -338,7 +247,8 @@ def _substitute_cubic(c: np.ndarray, M: np.ndarray) -> np.ndarray:
     partially transformed tensor: ``T'[a, b, c] = Σ T[i, j, l] M[i, a] M[j, b] M[l, c]``.
 
     1. ``Y = M' T₍₁₎`` (``n × n`` times ``n × N_2``), ``T₍₁₎[i, (j ≤ l)] = ∂_i p / (3 mult(j, l))``
-       read off the gradient (:func:`_gradient_cubic`, in column chunks): ``Y[b, j, l]`` has
+       read off the gradient (:func:`synth.polynomials.cubic_gradient_columns`, in column
+       chunks): ``Y[b, j, l]`` has
        ``b`` transformed.
     2. For a group of ``b`` (:func:`_middle_groups`), each ``Y[b]`` unpacked to a full
        symmetric ``n × n`` matrix ``S_b``; ``M[:, :b1]' S_b`` gives ``T'[a, b, l]`` for the
@@ -361,11 +271,13 @@ def _substitute_cubic(c: np.ndarray, M: np.ndarray) -> np.ndarray:
         b1 = b0 + 1
         while b1 < n and n * ((b1 + 1) * (b1 + 2) - b0 * (b0 + 1)) // 2 <= CHUNK_ELEMENTS:
             b1 += 1
-        Y[:, b0 * (b0 + 1) // 2 : b1 * (b1 + 1) // 2] = M.T @ _gradient_cubic(c, n, b0, b1)
+        Y[:, b0 * (b0 + 1) // 2 : b1 * (b1 + 1) // 2] = M.T @ poly.cubic_gradient_columns(
+            c, n, b0, b1
+        )
         b0 = b1
     Y /= 3.0 * multinomials(n, 2)
     j = np.arange(n)
-    unpack = _pair_unpack(n)  # colex rank of the pair {j, l}
+    unpack = poly.pair_ranks(n)  # colex rank of the pair {j, l}
     tetra = j * (j + 1) * (j + 2) // 6  # C(c + 2, 3)
     out = np.empty(poly.count(n, 3), dtype=dtype)
     for b0, b1 in _middle_groups(n):
@@ -477,7 +389,7 @@ def _forward_substitution(c: np.ndarray, diag: np.ndarray, U: np.ndarray, k: int
             g = w[table[i, mu]] * (counts[i, mu] + 1)  # ∂_i w_s at μ
             contrib = U[i, :] * g[:, None]  # (μ, j): U[i, j] ∂_i w_s, zero for j <= i
             target = table[:, mu].T  # rank of y_j x^μ
-            pushed += _scatter_add(target, contrib, size)
+            pushed += poly.scatter_add(target, contrib, size)
     return w
 
 

@@ -62,7 +62,7 @@ def synthesize_polynomial(
 
     V: dict = {2: poly.from_kronecker(P.ravel(), n, 2)}
     U: dict = {1: K.copy()}
-    grads: dict = {2: ks.gradient(V[2], n, 2)}
+    grads: dict = {2: poly.gradient(V[2], n, 2)}
 
     def input_part(j: int, a: int, col: int) -> np.ndarray:
         """``[∇v_j · g_col]`` of degree ``j - 1 + a`` from ``G_a`` (``a >= 1``)."""
@@ -98,7 +98,7 @@ def synthesize_polynomial(
             V[k] = -r
         else:
             V[k] = solve_operator(-r, A_cl, k, solver, split)
-        grads[k] = ks.gradient(V[k], n, k)
+        grads[k] = poly.gradient(V[k], n, k)
         g = B.T @ grads[k]  # (m, N_{k-1}): the a = 0 term, j = k
         for j in range(2, k):
             a = k - j
@@ -137,7 +137,7 @@ def hjb_residual(plant: PolynomialPlant, ctrl: Controller, X) -> np.ndarray:
     X = np.atleast_2d(np.asarray(X, dtype=float))
     n = plant.n
     # ∇V through the raise tables (Controller.value_gradient builds an N_k × n table)
-    grad = poly.evaluate({k - 1: ks.gradient(c, n, k) for k, c in ctrl.value_terms.items()}, X)
+    grad = poly.evaluate({k - 1: poly.gradient(c, n, k) for k, c in ctrl.value_terms.items()}, X)
     g = evaluate_input_map(plant.taylor, X)  # (N, n, m)
     u = -0.5 * np.einsum("ij,nkj,nk->ni", np.linalg.inv(ctrl.R), g, grad)
     f = evaluate_rhs(plant.taylor, X, u)

@@ -42,7 +42,12 @@ __all__ = [
     "multinomials",
     "index_sums",
     "index_products",
+    "pair_ranks",
+    "RUNS_FROM",
     "gradient",
+    "cubic_gradient_columns",
+    "scatter_add",
+    "raise_sum",
     "multiply",
     "dot",
     "monomial_values",
@@ -181,6 +186,25 @@ def raise_table(n: int, d: int) -> np.ndarray:
     return out
 
 
+@lru_cache(maxsize=8)
+def pair_ranks(n: int) -> np.ndarray:
+    """``U[x, y]`` = colex rank of the pair ``{x, y}``, ``min + C(max + 1, 2)`` (``n × n``,
+    int64, read-only). Ranks do not depend on ``n``: the top-left ``(b+1)²`` corner is the
+    table of ``b + 1`` variables, and it unpacks the run of triples of largest index ``b``
+    (their pairs ``{i, a}`` below ``b``, see :func:`_raise_table_pairs`)."""
+    j = np.arange(n, dtype=np.int64)
+    low, high = np.minimum.outer(j, j), np.maximum.outer(j, j)
+    out = low + high * (high + 1) // 2
+    out.setflags(write=False)
+    return out
+
+
+# The colex ranks of degree 3: a sorted triple (a <= b <= c) has rank a + C(b+1, 2) + C(c+2, 3),
+# so the triples of largest index c are the run [C(c+2, 3), C(c+3, 3)), a packed symmetric
+# (c+1) x (c+1) matrix (the pair (a, b) at a + C(b+1, 2)); and a pair (a <= b) has rank
+# a + C(b+1, 2), so the pairs of largest index b are the run [C(b+1, 2), C(b+2, 2)).
+
+
 def _raise_table_pairs(n: int) -> np.ndarray:
     """:func:`raise_table` at ``d = 2`` from the colex runs: the triple ``(a <= b <= c)`` has
     rank ``a + C(b+1, 2) + C(c+2, 3)`` and the pair ``(a <= b)`` rank ``a + C(b+1, 2)``, so
@@ -188,9 +212,7 @@ def _raise_table_pairs(n: int) -> np.ndarray:
     the rows ``i <= b`` at the pairs ``(a, b)`` are ``C(b+2, 3)`` plus the rank of ``{i, a}``:
     ``2n`` slice assignments instead of ``n`` passes over ``N_2`` gathers."""
     out = np.empty((n, count(n, 2)), dtype=_index_dtype(count(n, 3)))
-    j = np.arange(n, dtype=np.int64)
-    low, high = np.minimum.outer(j, j), np.maximum.outer(j, j)
-    pair = low + high * (high + 1) // 2  # rank of the pair {x, y}
+    pair = pair_ranks(n)
     for i in range(1, n):
         width = i * (i + 1) // 2
         out[i, :width] = i * (i + 1) * (i + 2) // 6 + np.arange(width)
@@ -273,19 +295,140 @@ def _gradient_matrix(n: int, k: int) -> sp.csr_matrix:
     )
 
 
+#: From this many variables on, :func:`gradient` of a cubic (and the column ranges of it that
+#: :func:`synth.kronecker_solver.substitute` reads) and :func:`raise_sum` of quadratics run by
+#: colex runs (:func:`_cubic_gradient_runs`, :func:`_raise_quadratic_runs`) instead of the
+#: gather and scatter through the raise table: about ``2n`` slice operations of Python
+#: overhead against ``n N_2`` scattered entries, which stay in cache below about this size.
+#: The same numbers either way. Crossover measured by ``bench/polynomial_kernels_bench.py``
+#: (docs/benchmarks.md, "The cubic gradient and the quadratic raise"): runs / table 1.07
+#: (gradient) and 1.08 (raise) at n = 128, 1.06 and 0.98 at 144, 1.00 and 0.80 at 160.
+RUNS_FROM = 144
+
+
+def _gradient_gather(c: np.ndarray, n: int, k: int, cols=slice(None)) -> np.ndarray:
+    """:func:`gradient` (its columns ``cols``) by the gather through the raise table."""
+    table = raise_table(n, k - 1)[:, cols]
+    factor = exponent_counts(n, k - 1)[:, cols] + 1
+    if c.dtype == object:
+        factor = factor.astype(np.int64).astype(object)
+    return c[..., table] * factor
+
+
 def gradient(c: np.ndarray, n: int, k: int) -> np.ndarray:
     """Gradient of homogeneous ``c`` (``(..., N_k)``) → ``(..., n, N_{k-1})``: a gather through
     the raise table, ``∂_i x^μ⁺ = (E[i, μ] + 1) x^μ`` read off ``x^μ⁺ = x_i x^μ`` (no sparse
     matrix of ``k N_k`` entries, no ``N_k × n`` exponent table). Float arrays and object
     arrays (exact or ball numbers, see :mod:`synth.exact`) alike: each output takes one term.
+    Cubics of float or complex numbers in :data:`RUNS_FROM` or more variables take
+    :func:`_cubic_gradient_runs` instead: the same numbers, bit for bit.
     """
     c = np.asarray(c)
     if k == 0:
         return np.zeros(c.shape[:-1] + (n, 1), dtype=c.dtype)
-    factor = exponent_counts(n, k - 1) + 1
-    if c.dtype == object:
-        factor = factor.astype(np.int64).astype(object)
-    return c[..., raise_table(n, k - 1)] * factor
+    if k == 3:
+        return cubic_gradient_columns(c, n, 0, n)
+    return _gradient_gather(c, n, k)
+
+
+def cubic_gradient_columns(c: np.ndarray, n: int, b0: int, b1: int) -> np.ndarray:
+    """Columns ``[C(b0+1, 2), C(b1+1, 2))`` of :func:`gradient` of cubic ``c``, i.e. those of
+    the pairs of largest index ``b0 <= b < b1`` (``(..., n, C(b1+1, 2) - C(b0+1, 2))``): by
+    colex runs from :data:`RUNS_FROM` variables on (float and complex ``c``), else
+    by the gather. Complex ``c`` part by part (a complex product by the real factor, ``(f +
+    0j)``, would turn signed zeros in one part by the sign of the other)."""
+    c = np.asarray(c)
+    if c.dtype.kind == "c":  # each part as a real cubic: no product by a complex (f + 0j)
+        real = cubic_gradient_columns(c.real, n, b0, b1)
+        out = np.empty(real.shape, dtype=c.dtype)
+        out.real, out.imag = real, cubic_gradient_columns(c.imag, n, b0, b1)
+        return out
+    if n >= RUNS_FROM and c.dtype.kind == "f":
+        return _cubic_gradient_runs(c, n, b0, b1)
+    return _gradient_gather(c, n, 3, slice(b0 * (b0 + 1) // 2, b1 * (b1 + 1) // 2))
+
+
+def _cubic_gradient_runs(c: np.ndarray, n: int, b0: int, b1: int) -> np.ndarray:
+    """:func:`cubic_gradient_columns` without the ``n × N_2`` raise-table gather.
+
+    ``∂_i`` at the pair ``μ = (a <= b)`` reads the triple ``sort(i, a, b)``: for ``i > b`` the
+    triple ``(a, b, i)``, ranks ``C(i+2, 3) + rank(μ)``: one contiguous copy per row ``i``; for
+    ``i <= b`` the triple of largest index ``b``, entry ``[i, a]`` of its unpacked run: one
+    ``(b+1) × (b+1)`` block per ``b``, times ``1 + [i = a] + [i = b]`` (the exponent of
+    ``x_i`` in ``x^μ``, plus one; ``3`` as ``2 · 1.5``, the first product exact, so every
+    entry is the gather's product to the bit, overflow included). About ``n`` slice operations in all,
+    each reading one contiguous run, where the table gather reads ``n N_2`` scattered
+    entries."""
+    lo, hi = b0 * (b0 + 1) // 2, b1 * (b1 + 1) // 2
+    G = np.empty(c.shape[:-1] + (n, hi - lo), dtype=c.dtype)
+    for i in range(b0 + 1, n):  # rows i > b: the pairs of largest index < i in the range
+        top = min(hi, i * (i + 1) // 2)
+        start = i * (i + 1) * (i + 2) // 6
+        G[..., i, : top - lo] = c[..., start + lo : start + top]
+    unpack = pair_ranks(n)
+    for b in range(b0, b1):
+        start, size = b * (b + 1) * (b + 2) // 6, (b + 1) * (b + 2) // 2
+        block = c[..., start : start + size][..., unpack[: b + 1, : b + 1]]  # T[i, a, b]
+        flat = block.reshape(block.shape[:-2] + (-1,))
+        flat[..., :: b + 2] *= 2.0  # i = a (the diagonal as a strided view)
+        block[..., b, :b] *= 2.0  # i = b
+        block[..., b, b] *= 1.5  # i = a = b: 3 = 2 · 1.5, one rounding as the gather's 3x
+        G[..., : b + 1, b * (b + 1) // 2 - lo : (b + 1) * (b + 2) // 2 - lo] = block
+    return G
+
+
+def scatter_add(index: np.ndarray, weights: np.ndarray, size: int) -> np.ndarray:
+    """``out[index] += weights`` (repeated indices add up, in the order of ``weights``
+    flattened) → ``(size,)``, real or complex (``np.bincount`` takes real weights: a complex
+    scatter is two of them)."""
+    index, weights = index.ravel(), weights.ravel()
+    if np.iscomplexobj(weights):
+        out = np.bincount(index, weights=weights.real, minlength=size).astype(complex)
+        out.imag = np.bincount(index, weights=weights.imag, minlength=size)
+        return out
+    return np.bincount(index, weights=weights, minlength=size)
+
+
+def raise_sum(H: np.ndarray, n: int, d: int) -> np.ndarray:
+    """``Σ_j x_j h_j(x)`` for ``H (n, N_d)`` (float or complex) → degree ``d + 1``: the
+    scatter through :func:`raise_table`, the adjoint of :func:`gradient`'s gather without its
+    factors (``L v = raise_sum(A' ∇v)`` is the operator of eq. (18)). Quadratics in
+    :data:`RUNS_FROM` or more variables take :func:`_raise_quadratic_runs`: the same
+    sums in the same order, bit for bit."""
+    H = np.asarray(H)
+    if d == 2 and n >= RUNS_FROM and H.ndim == 2:
+        return _raise_quadratic_runs(H, n)
+    return scatter_add(raise_table(n, d), H, count(n, d + 1))
+
+
+def _raise_quadratic_runs(H: np.ndarray, n: int) -> np.ndarray:
+    """:func:`raise_sum` of quadratics by the runs of :func:`_cubic_gradient_runs`, each run
+    added at once.
+
+    The scatter adds the (at most three) terms of the triple ``a <= b <= c`` in the order of
+    their rows, ``(H[a, bc] + H[b, ac]) + H[c, ab]`` from ``0``; here the terms of rows
+    ``a, b <= c`` come first, folded as ``block + block'`` from the unpacked block of largest
+    index ``c`` (a single term where ``a = b``: the diagonal is copied, not halved), then the
+    row ``c`` (``b < c``) by contiguous adds: the same additions in the same order, so the
+    same bits (two terms commute; the first addition to ``0`` is exact, also for ``-0``)."""
+    dtype = np.result_type(H, float)
+    out = np.zeros(count(n, 3), dtype=dtype)
+    rows, cols = np.tril_indices(n)  # the pairs (a <= y) in colex order, as (y, a)
+    packed = rows * n + cols  # their places in an n × n buffer, whatever the block size
+    buffer = np.empty((n, n), dtype=dtype)
+    flat, diagonal = buffer.reshape(-1), buffer.reshape(-1)[:: n + 1]
+    for b in range(n):
+        start, col = b * (b + 1) * (b + 2) // 6, b * (b + 1) // 2
+        block = H[: b + 1, col : col + b + 1]  # [i, a] → the triple sort(i, a, b)
+        # [y, a] = H[a, (y, b)] + H[y, (a, b)]: row a first; one term on the diagonal
+        np.add(block.T, block, out=buffer[: b + 1, : b + 1])
+        diagonal[: b + 1] = np.diagonal(block)
+        size = (b + 1) * (b + 2) // 2
+        out[start : start + size] += flat[packed[:size]]  # 0 + x, as the scatter
+    for j in range(1, n):  # rows j > b: contiguous adds, after rows a, b
+        start, width = j * (j + 1) * (j + 2) // 6, j * (j + 1) // 2
+        out[start : start + width] += H[j, :width]
+    return out
 
 
 def exponent_rows(n: int, k: int, ranks) -> np.ndarray:

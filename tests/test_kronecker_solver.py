@@ -12,7 +12,7 @@ from synth import polynomials as poly
 @pytest.mark.parametrize("n, d", [(1, 3), (3, 0), (4, 2), (1, 2), (23, 2), (6, 3), (5, 4)])
 def test_raise_table_equals_sorted_product_ranks(n, d):
     expected = poly._product_table(n, 1, d).reshape(n, -1)
-    np.testing.assert_array_equal(ks.raise_table(n, d), expected)
+    np.testing.assert_array_equal(poly.raise_table(n, d), expected)
 
 
 @pytest.mark.parametrize("n, k", [(2, 3), (4, 3), (5, 4), (3, 6)])
@@ -133,29 +133,6 @@ def test_cubic_substitution_in_groups_of_middle_indices_is_the_same_polynomial(m
     y = rng.standard_normal((4, 30))
     direct = poly.evaluate({3: c}, (M @ y.T).T)  # p(M y) at points
     np.testing.assert_allclose(poly.evaluate({3: ks._substitute_cubic(c, M)}, y), direct, 1e-12)
-
-
-@pytest.mark.parametrize("n", [1, 2, 3, 8, 23])
-def test_cubic_gradient_and_raise_by_runs_equal_the_raise_table_gather_and_scatter(n):
-    """``_gradient_cubic`` (contiguous runs and unpacked blocks) against the raise-table
-    gather of ``polynomials.gradient``, whole and in column ranges, real and complex; its
-    adjoint ``_raise_quadratic`` against the scatter through the same table."""
-    rng = np.random.default_rng(n)
-    c = rng.standard_normal(poly.count(n, 3))
-    for values in (c, c + 1j * rng.standard_normal(c.shape)):
-        expected = poly.gradient(values, n, 3)
-        np.testing.assert_array_equal(ks._gradient_cubic(values, n), expected)
-        for b0, b1 in [(0, (n + 1) // 2), (n // 3, n), (n // 2, n // 2 + 1)]:
-            if b0 < b1 <= n:
-                cols = slice(b0 * (b0 + 1) // 2, b1 * (b1 + 1) // 2)
-                np.testing.assert_array_equal(
-                    ks._gradient_cubic(values, n, b0, b1), expected[:, cols]
-                )
-    H = rng.standard_normal((n, poly.count(n, 2)))
-    scatter = np.bincount(
-        poly.raise_table(n, 2).ravel(), weights=H.ravel(), minlength=poly.count(n, 3)
-    )
-    np.testing.assert_allclose(ks._raise_quadratic(H, n), scatter, rtol=0, atol=1e-14 * n)
 
 
 def _stencil(n: int, diagonal: float) -> sps.csr_matrix:

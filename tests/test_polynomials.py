@@ -128,3 +128,93 @@ def test_index_sums_and_products_follow_the_exponent_rows(n, k):
     exps = poly.exponents(n, k)  # the dense exponent table: an independent derivation
     np.testing.assert_allclose(poly.index_sums(lam, k), exps @ lam, rtol=0, atol=1e-14)
     np.testing.assert_allclose(poly.index_products(s, k), np.prod(s**exps, axis=1), rtol=1e-14)
+
+
+def _assert_same_bits(got: np.ndarray, expected: np.ndarray) -> None:
+    """The same numbers to the bit (so ``-0.0`` is not ``0.0``)."""
+    assert got.shape == expected.shape and got.dtype == expected.dtype
+    assert got.tobytes() == expected.tobytes()
+
+
+def _gather(values: np.ndarray, n: int) -> np.ndarray:
+    """The raise-table gather of the cubic gradient; complex part by part."""
+    if values.dtype.kind != "c":
+        return poly._gradient_gather(values, n, 3)
+    out = np.empty(values.shape[:-1] + (n, poly.count(n, 2)), dtype=complex)
+    out.real, out.imag = _gather(values.real, n), _gather(values.imag, n)
+    return out
+
+
+def _awkward(rng, shape) -> np.ndarray:
+    """Random numbers of very different sizes (the order of a sum shows), signed zeros and a
+    few near the overflow limit (``5e307``: 3x is finite, 4x is not; ``1.7e308``: x is
+    finite, 2x is not)."""
+    out = rng.standard_normal(shape) * rng.choice([1.0, 1e-16, 1e16], size=shape)
+    out[rng.random(shape) < 0.1] = -0.0
+    big = rng.random(shape) < 0.02
+    out[big] = rng.choice([5e307, -1.7e308], size=int(big.sum()))
+    return out
+
+
+@pytest.mark.filterwarnings("ignore:overflow encountered:RuntimeWarning")
+@pytest.mark.parametrize("n", [1, 2, 3, 8, 23])
+def test_cubic_gradient_and_quadratic_raise_by_runs_are_the_gather_and_scatter_to_the_bit(n):
+    """The colex-run paths against the raise-table gather and scatter (the table itself is
+    checked against sorted product ranks in test_kronecker_solver): the same bytes, signed
+    zeros and overflow included, real and complex, with leading axes and in column ranges."""
+    rng = np.random.default_rng(n)
+    N2, N3 = poly.count(n, 2), poly.count(n, 3)
+    c = _awkward(rng, N3)
+    b = np.arange(n)
+    c[b + b * (b + 1) // 2 + b * (b + 1) * (b + 2) // 6] = 5e307  # x_b³: ∂_b is 3 · 5e307
+    for values in (c, _awkward(rng, (2, N3)), c + 1j * _awkward(rng, N3)):
+        parts = [values] if values.dtype.kind == "f" else [values.real, values.imag]
+        for part in parts:  # complex goes part by part through the real kernel
+            _assert_same_bits(poly._cubic_gradient_runs(part, n, 0, n), _gather(part, n))
+        for b0, b1 in [(0, n), (0, (n + 1) // 2), (n // 3, n), (n // 2, n // 2 + 1)]:
+            if b0 < b1 <= n:
+                cols = slice(b0 * (b0 + 1) // 2, b1 * (b1 + 1) // 2)
+                for part in parts:
+                    got = poly._cubic_gradient_runs(part, n, b0, b1)
+                    _assert_same_bits(got, _gather(part, n)[..., cols])
+                got = poly.cubic_gradient_columns(values, n, b0, b1)
+                _assert_same_bits(got, _gather(values, n)[..., cols])
+    H = _awkward(rng, (n, N2))
+    for weights in (H, H + 1j * _awkward(rng, H.shape)):
+        scatter = poly.scatter_add(poly.raise_table(n, 2), weights, N3)
+        _assert_same_bits(poly._raise_quadratic_runs(weights, n), scatter)
+
+
+@pytest.mark.filterwarnings("ignore:overflow encountered:RuntimeWarning")
+@pytest.mark.parametrize("n", [poly.RUNS_FROM - 1, poly.RUNS_FROM])
+def test_gradient_and_raise_sum_give_the_table_paths_bits_on_both_sides_of_the_threshold(n):
+    """What the callers get (:func:`poly.gradient`, :func:`poly.raise_sum`) just below and at
+    ``RUNS_FROM``, where they switch paths: the gather's and the scatter's bytes."""
+    rng = np.random.default_rng(n)
+    c = _awkward(rng, poly.count(n, 3))
+    _assert_same_bits(poly.gradient(c, n, 3), _gather(c, n))
+    H = _awkward(rng, (n, poly.count(n, 2)))
+    expected = poly.scatter_add(poly.raise_table(n, 2), H, poly.count(n, 3))
+    _assert_same_bits(poly.raise_sum(H, n, 2), expected)
+
+
+def test_the_run_paths_are_taken_from_their_thresholds_on(monkeypatch):
+    """:func:`poly.gradient` and :func:`poly.raise_sum` switch at the measured thresholds."""
+    taken = []
+    for name in ("_gradient_gather", "_cubic_gradient_runs", "_raise_quadratic_runs"):
+        real = getattr(poly, name)
+        monkeypatch.setattr(
+            poly, name, lambda *a, name=name, real=real: taken.append(name) or real(*a)
+        )
+    for n in (poly.RUNS_FROM - 1, poly.RUNS_FROM):
+        taken.clear()
+        poly.gradient(np.zeros(poly.count(n, 3)), n, 3)
+        assert taken == ["_gradient_gather" if n < poly.RUNS_FROM else "_cubic_gradient_runs"]
+    for n in (poly.RUNS_FROM - 1, poly.RUNS_FROM):
+        taken.clear()
+        poly.raise_sum(np.zeros((n, poly.count(n, 2))), n, 2)
+        assert taken == ([] if n < poly.RUNS_FROM else ["_raise_quadratic_runs"])
+    taken.clear()
+    exact = np.zeros(poly.count(poly.RUNS_FROM, 3), dtype=object)
+    poly.gradient(exact, poly.RUNS_FROM, 3)  # exact numbers: always the gather
+    assert taken == ["_gradient_gather"]

@@ -24,8 +24,8 @@ import time
 import numpy as np
 from scipy.integrate import solve_ivp
 
-from synth import kronecker_solver, synthesize
 from synth import polynomials as poly
+from synth import synthesize
 from synth.plants.burgers import burgers
 from synth.polynomial_plant import evaluate_rhs
 
@@ -36,11 +36,6 @@ def _feedback_jacobian(grads: dict, x: np.ndarray) -> np.ndarray:
     return sum(g @ poly.monomial_values(x[None, :], k - 1, cache)[0] for k, g in grads.items())
 
 
-def _law_gradient(c: np.ndarray, n: int, k: int) -> np.ndarray:
-    """Gradient ``(m, n, N_{k-1})`` of the law's degree-``k`` terms ``c (m, N_k)``."""
-    return np.stack([kronecker_solver.gradient(row, n, k) for row in c])
-
-
 def closed_loop_cost(plant, ctrl, x0: np.ndarray, t_final: float) -> dict:
     """Integrate ``xdot = f(x) + g(x) u(x)``, ``Jdot = x'Qx + u'Ru`` from ``x0``."""
     data = plant.taylor
@@ -49,7 +44,7 @@ def closed_loop_cost(plant, ctrl, x0: np.ndarray, t_final: float) -> dict:
     F2 = data.drift.get(2)
     B = data.B
     Q, R = ctrl.Q, ctrl.R
-    grads = {k: _law_gradient(c, n, k) for k, c in ctrl.feedback_terms.items()}
+    grads = {k: poly.gradient(c, n, k) for k, c in ctrl.feedback_terms.items()}  # (m, n, N_{k-1})
 
     def rhs(_t, y):
         x = y[:n]

@@ -248,17 +248,18 @@ def _substitute_cubic(c: np.ndarray, M: np.ndarray) -> np.ndarray:
 
     1. ``Y = M' T₍₁₎`` (``n × n`` times ``n × N_2``), ``T₍₁₎[i, (j ≤ l)] = ∂_i p / (3 mult(j, l))``
        read off the gradient (:func:`synth.polynomials.cubic_gradient_columns`, in column
-       chunks): ``Y[b, j, l]`` has
-       ``b`` transformed.
+       chunks): ``Y[b, j, l]`` has ``b`` transformed.
     2. For a group of ``b`` (:func:`_middle_groups`), each ``Y[b]`` unpacked to a full
-       symmetric ``n × n`` matrix ``S_b``; ``M[:, :b1]' S_b`` gives ``T'[a, b, l]`` for the
-       ``a <= b`` (and a few more),
-    3. times ``M[:, b0:]`` gives ``T'[a, b, c]`` for ``a <= b <= c``: every sorted triple
-       once, as ``b`` is its middle index; its colex ranks ``a + C(b+1, 2) + C(c+2, 3)`` are
-       runs of ``b + 1`` consecutive entries.
+       symmetric ``n × n`` matrix ``S_b``; ``M[:, :b1]' S_b M[:, b0:]`` gives
+       ``T'[a, b, c]`` for ``a <= b <= c`` (and a few more): every sorted triple once, as
+       ``b`` is its middle index; its colex ranks ``a + C(b+1, 2) + C(c+2, 3)`` are runs of
+       ``b + 1`` consecutive entries.
+    3. The product of three is associated so that its first product is the smaller: the
+       ``b1`` rows first while ``b1 <= n - b0``, the ``n - b0`` columns first above
+       (``Σ_b min(b, n - b) n² ≈ n⁴/4`` multiply-adds where one order takes ``n⁴/2``).
 
-    Work about ``n²N_2 + n⁴/2 + n⁴/6`` multiply-adds as :func:`_substitute_modes`, but in
-    a few large products (a loop of per-``b`` products of ``b × n × n`` ran at a tenth of the
+    Work about ``n²N_2 + n⁴/4 + n⁴/6`` multiply-adds (:func:`_substitute_modes`:
+    ``n²N_2 + n⁴/2 + n⁴/6``), in a few large products (a loop of per-``b`` products of ``b × n × n`` ran at a tenth of the
     speed on 2 loaded cores), the only gathers being the gradient's and the unpacking of
     ``Y`` (``n³`` entries read from one row of ``N_2`` at a time).
     """
@@ -283,9 +284,14 @@ def _substitute_cubic(c: np.ndarray, M: np.ndarray) -> np.ndarray:
     for b0, b1 in _middle_groups(n):
         nb = b1 - b0
         # S[t, j, l] = Y[b0 + t, j, l] (np.take, unlike Y[b0:b1][:, unpack], returns it in
-        # C order); Z[t, a, l] = T'[a, b0 + t, l], one product per t, stacked in C order
-        Z = np.matmul(M[:, :b1].T, np.take(Y[b0:b1], unpack, axis=1))
-        W = (Z.reshape(nb * b1, n) @ M[:, b0:]).reshape(nb, b1, n - b0)  # T'[a, b0 + t, c]
+        # C order); W[t, a, c] = T'[a, b0 + t, c] = (M[:, :b1]' S_t M[:, b0:])[a, c]
+        S = np.take(Y[b0:b1], unpack, axis=1)
+        if b1 <= n - b0:  # fewer rows a than columns c: M[:, :b1]' S_t first (b1 n² each)
+            Z = np.matmul(M[:, :b1].T, S)  # Z[t, a, l] = T'[a, b0 + t, l], stacked in C order
+            W = (Z.reshape(nb * b1, n) @ M[:, b0:]).reshape(nb, b1, n - b0)
+        else:  # S_t M[:, b0:] first ((n - b0) n² each; S_t is symmetric)
+            X = (S.reshape(nb * n, n) @ M[:, b0:]).reshape(nb, n, n - b0)
+            W = np.matmul(M[:, :b1].T, X)
         for t in range(nb):
             b = b0 + t
             V = W[t, : b + 1, t:].T  # (n - b, b + 1): rows c >= b, columns a <= b

@@ -107,7 +107,11 @@ def test_modal_solve_takes_one_pass_when_its_backward_error_is_at_the_rounding_l
 @pytest.mark.parametrize("kind", ["real", "complex"])
 def test_cubic_substitution_equals_the_mode_by_mode_one_and_the_full_tensor_reference(n, kind):
     """The k = 3 fast path (large products) against the general mode-by-mode gathers and
-    against the dense n^3 mode products of the small-n solver (one middle index a group)."""
+    against the dense n^3 mode products of the small-n solver (one middle index a group, the
+    rows first below n / 2 and the columns first above). Each coefficient within what
+    rounding permits both: three length-n sums (``3n`` roundings) and the multinomial
+    scalings, relative to ``Σ |T| |M| |M| |M|``, the same change of variables of ``|c|`` by
+    ``|M|``."""
     rng = np.random.default_rng(n)
     c = rng.standard_normal(poly.count(n, 3))
     M = rng.standard_normal((n, n))
@@ -116,9 +120,9 @@ def test_cubic_substitution_equals_the_mode_by_mode_one_and_the_full_tensor_refe
     got = ks._substitute_cubic(c, M)
     slow = ks._substitute_modes(c, M, 3)
     full = hjb_operator._substitute(c.astype(complex), M, 3)
-    scale = np.abs(full).max()
-    np.testing.assert_allclose(got, slow, rtol=0, atol=1e-13 * scale)
-    np.testing.assert_allclose(got, full, rtol=0, atol=1e-13 * scale)
+    bound = 2 * (3 * n + 8) * np.finfo(float).eps * ks._substitute_modes(abs(c), abs(M), 3)
+    assert np.all(np.abs(got - slow) <= bound)
+    assert np.all(np.abs(got - full) <= bound)
     assert np.iscomplexobj(got) == (kind == "complex")
 
 

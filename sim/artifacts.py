@@ -32,11 +32,12 @@ import os
 import re
 import subprocess
 import sys
+import time
 from dataclasses import dataclass
 from pathlib import Path
 
 # find_compiler: re-exported
-from sim.cbuild import FP_FLAGS, BuildError, build_library, find_compiler
+from sim.cbuild import FP_FLAGS, BuildError, build_library, file_stamp, find_compiler, settled
 
 __all__ = [
     "CLIB_FLAGS",
@@ -74,7 +75,13 @@ class ArtifactError(Exception):
 def source_checkout() -> bool:
     """Whether ``synth`` and ``sim`` run from a source checkout (the project's
     ``pyproject.toml`` beside them), not from an installed package."""
-    return (_REPO / "pyproject.toml").is_file() and (_REPO / "synth").is_dir()
+    return _is_checkout(_REPO)
+
+
+@functools.cache
+def _is_checkout(repo: Path) -> bool:
+    """Asked once per process: how the package is laid out does not change while it runs."""
+    return (repo / "pyproject.toml").is_file() and (repo / "synth").is_dir()
 
 
 def installed_generated() -> Path:
@@ -118,9 +125,9 @@ def cache_dir() -> Path:
         folder = Path(env)
     else:
         folder = _REPO / ".cache" if source_checkout() else user_cache()
-    folder.mkdir(parents=True, exist_ok=True)
     ignore = folder / ".gitignore"
-    if not ignore.exists():
+    if not ignore.exists():  # one stat when the folder is there (the common case)
+        folder.mkdir(parents=True, exist_ok=True)
         ignore.write_text("*\n")
     return folder
 
@@ -128,6 +135,33 @@ def cache_dir() -> Path:
 def sha256_file(path: Path) -> str:
     """Hex sha256 of a file's bytes."""
     return hashlib.sha256(Path(path).read_bytes()).hexdigest()
+
+
+#: ``{path: (file stamp, sha256)}`` of the files :func:`_file_sha256` hashed once they had
+#: settled (:func:`sim.cbuild.settled`).
+_DIGESTS: dict[str, tuple[tuple, str]] = {}
+
+
+def _file_sha256(path: str) -> str | None:
+    """:func:`sha256_file` of a regular file (None if ``path`` is none), hashed again only
+    when its stamp (:func:`sim.cbuild.file_stamp`: device, inode, size, modification and
+    change times) differs from the one it had when last hashed, or it had not settled then
+    (:func:`sim.cbuild.settled`): an edit in place, a file renamed into place, a copy with its
+    times preserved each give another stamp. Hashing a run's artefacts (about 30 kB) on every
+    call cost 0.2 ms."""
+    now = time.time_ns()
+    stamp = file_stamp(path, regular=True)
+    if stamp is None:
+        return None
+    known = _DIGESTS.get(path)
+    if known is not None and known[0] == stamp:
+        return known[1]
+    digest = sha256_file(path)
+    if settled(stamp, now):
+        if len(_DIGESTS) >= 4096:
+            _DIGESTS.clear()
+        _DIGESTS[path] = (stamp, digest)
+    return digest
 
 
 def _manifest(folder: Path) -> dict:
@@ -157,6 +191,51 @@ def _manifest(folder: Path) -> dict:
 _CHECKED_MANIFESTS: set[str] = set()
 
 
+class _Folder:
+    """What the loaders read of a generated folder's manifest (shared: read them, never change
+    them): the manifest; once asked for, its plants' facts; the controller names that
+    requests resolved to (they depend on the manifest only); and the controllers read, with
+    the digests of their files then."""
+
+    __slots__ = ("manifest", "_plants", "resolved", "controllers")
+
+    def __init__(self, manifest: dict):
+        self.manifest, self._plants = manifest, None
+        self.resolved: dict[tuple, str] = {}
+        self.controllers: dict[tuple, tuple[dict, ControllerArtifact]] = {}
+
+    def plants(self, folder: Path) -> dict:
+        """``{plant spec: PlantFacts}`` (:func:`sim.facts.folder_plants`); a malformed record
+        raises on every call."""
+        if self._plants is None:
+            from sim.facts import folder_plants
+
+            self._plants = folder_plants(folder, self.manifest)
+        return self._plants
+
+
+#: ``{manifest path: (file stamp, _Folder)}`` of the manifests that had settled when read.
+_FOLDERS: dict[str, tuple[tuple, _Folder]] = {}
+
+
+def _folder(folder: Path) -> _Folder:
+    """The manifest of ``folder`` and its facts, read (and checked by :func:`_manifest`) again
+    only when the manifest's stamp changed (:func:`sim.cbuild.file_stamp`) or it had not
+    settled: one stat per call. :func:`read_manifest` gives callers a fresh copy."""
+    path = os.path.join(folder, "manifest.json")
+    now = time.time_ns()
+    stamp = file_stamp(path)
+    known = _FOLDERS.get(path)
+    if known is not None and known[0] == stamp:
+        return known[1]
+    record = _Folder(_manifest(folder))
+    if settled(stamp, now):
+        if len(_FOLDERS) >= 64:
+            _FOLDERS.clear()
+        _FOLDERS[path] = (stamp, record)
+    return record
+
+
 def _checked_files(folder: Path, manifest: dict, names: list[str]) -> dict[str, str]:
     """``{name: sha256}`` of ``names``, each present, listed in the manifest and matching it:
     nothing the manifest does not vouch for is compiled or loaded."""
@@ -165,15 +244,15 @@ def _checked_files(folder: Path, manifest: dict, names: list[str]) -> dict[str, 
         raise ArtifactError(f"{folder / 'manifest.json'}: no 'files' table of sha256 digests")
     digests = {}
     for name in names:
-        path = folder / name
-        if not path.is_file():
+        path = os.path.join(folder, name)
+        digest = _file_sha256(path)
+        if digest is None:
             raise ArtifactError(f"generated file missing: {path}")
         if name not in recorded:
             raise ArtifactError(
                 f"{path} is not listed in {folder / 'manifest.json'}: not using it "
                 "(regenerate the folder)"
             )
-        digest = sha256_file(path)
         if recorded[name] != digest:
             raise ArtifactError(
                 f"{path} does not match the sha256 in {folder / 'manifest.json'} "
@@ -193,7 +272,7 @@ def verify_files(folder, names) -> dict[str, str]:
         No manifest, or a file missing, not listed, or not matching (one line naming it).
     """
     folder = Path(folder)
-    return _checked_files(folder, _manifest(folder), list(names))
+    return _checked_files(folder, _folder(folder).manifest, list(names))
 
 
 @dataclass(frozen=True)
@@ -439,12 +518,11 @@ def load_dynamics(generated=None, plant: str = PLANT) -> DynamicsArtifact:
     ArtifactError
         No manifest, no such plant or dynamics in it, or files missing or not matching.
     """
-    from sim.facts import folder_plants
     from synth.files import contact_dynamics_name  # no sympy imported
 
     folder = generated_dir(generated)
-    manifest = _manifest(folder)
-    plants = folder_plants(folder, manifest)
+    record = _folder(folder)
+    manifest, plants = record.manifest, record.plants(folder)
     if plant not in plants:
         known = ", ".join(sorted(plants)) or "none"
         raise ArtifactError(f"{folder}: no plant {plant!r} in its manifest (plants: {known})")
@@ -476,11 +554,37 @@ def _spec_matches(spec: dict, request: ControllerRequest) -> bool:
     )
 
 
+#: ``{sha256: document}`` of the coefficients files read (content-addressed; shared: read only).
+_COEFFICIENTS: dict[str, dict] = {}
+
+
+def _coefficients(path: Path, digest: str) -> dict:
+    """The coefficients document of the file at ``path`` whose sha256 was found ``digest``;
+    parsed once per content (the bytes parsed are the bytes of that digest, or they are not
+    kept)."""
+    doc = _COEFFICIENTS.get(digest)
+    if doc is None:
+        data = path.read_bytes()
+        doc = json.loads(data)
+        if hashlib.sha256(data).hexdigest() == digest:
+            if len(_COEFFICIENTS) >= 256:
+                _COEFFICIENTS.clear()
+            _COEFFICIENTS[digest] = doc
+    return doc
+
+
 def _read_controller(folder: Path, name: str, synthesized: bool) -> ControllerArtifact:
-    manifest = _manifest(folder)
-    files = [f"{name}.casadi", f"{name}.c", f"{name}.h", f"{name}.coefficients.json"]
+    """The controller ``name`` of ``folder``, its files checked against the manifest; the
+    artefact read before while the manifest and the files' digests are the same."""
+    record = _folder(folder)
+    manifest = record.manifest
+    coefficients = f"{name}.coefficients.json"
+    files = [f"{name}.casadi", f"{name}.c", f"{name}.h", coefficients]
     digests = _checked_files(folder, manifest, files)
-    doc = json.loads((folder / f"{name}.coefficients.json").read_text())
+    known = record.controllers.get((name, synthesized))
+    if known is not None and known[0] == digests:
+        return known[1]
+    doc = _coefficients(folder / coefficients, digests[coefficients])
     plant = next(
         (
             str(s.get("plant"))
@@ -489,7 +593,7 @@ def _read_controller(folder: Path, name: str, synthesized: bool) -> ControllerAr
         ),
         str(doc.get("plant", PLANT)),
     )
-    return ControllerArtifact(
+    artifact = ControllerArtifact(
         name=name,
         folder=folder,
         degree=int(doc["degree"]),
@@ -506,6 +610,8 @@ def _read_controller(folder: Path, name: str, synthesized: bool) -> ControllerAr
         input_names=tuple(doc.get("input_names", ())),
         gains=tuple(tuple(row) for row in doc["K"]),
     )
+    record.controllers[(name, synthesized)] = (digests, artifact)
+    return artifact
 
 
 def controller_plants(folder, manifest: dict | None = None) -> list[str]:
@@ -568,30 +674,63 @@ def load_controller(
         Generated files missing or inconsistent, the controller not in the folder, or the
         synthesis process failed.
     """
-    from sim.facts import folder_plants
-
     folder = generated_dir(generated)
-    manifest = _manifest(folder)
-    specs = [s for s in manifest.get("specs", []) if isinstance(s, dict)]
-    key = str(controller).strip()
-    exact = [s for s in specs if s.get("kind") == "controller" and s.get("name") == key]
-    if exact and q is None and r is None and (plant is None or exact[0].get("plant") == plant):
-        return _read_controller(folder, key, synthesized=False)
-    plant = default_plant(folder, manifest) if plant is None else plant
-    facts = folder_plants(folder, manifest).get(plant if plant != "sipc_viscous" else PLANT)
-    n, m = (4, 1) if facts is None else (facts.n, facts.m)
-    name = None if facts is None else facts.name
-    request = controller_request(controller, q, r, plant=plant, n=n, m=m, plant_name=name)
-    for spec in specs:
-        if _spec_matches(spec, request):
-            return _read_controller(folder, spec["name"], synthesized=False)
-    held = [str(s.get("name")) for s in specs if s.get("kind") == "controller"]
+    record = _folder(folder)
+    asked = _request_key(controller, q, r, plant)
+    found = record.resolved.get(asked) if asked is not None else None
+    if found is None:
+        found = _held_controller(folder, record, controller, q, r, plant)
+        if isinstance(found, str) and asked is not None:
+            record.resolved[asked] = found
+    if isinstance(found, str):
+        return _read_controller(folder, found, synthesized=False)
+    request = found
+    held = [
+        str(s.get("name"))
+        for s in record.manifest.get("specs", [])
+        if isinstance(s, dict) and s.get("kind") == "controller"
+    ]
     if not synthesize or request.plant not in DESIGN_PLANTS:
         raise ArtifactError(
             f"no controller {controller!r} (plant {request.plant}, degree {request.degree}, "
             f"these weights) in {folder}; it holds: {', '.join(held) or 'none'}"
         )
     return _synthesize(request)
+
+
+def _request_key(controller, q, r, plant) -> tuple | None:
+    """What :func:`_held_controller`'s answer depends on besides the manifest, as numbers;
+    None for weights that are not numbers (they take the uncached path to their error)."""
+
+    def numbers(v):
+        if v is None:
+            return None
+        return tuple(float(x) for x in v) if hasattr(v, "__iter__") else float(v)
+
+    try:
+        return str(controller), numbers(q), numbers(r), plant
+    except (TypeError, ValueError):
+        return None
+
+
+def _held_controller(folder: Path, record: _Folder, controller, q, r, plant):
+    """The name of the controller of ``folder`` that answers the request (a name the folder
+    holds, or a short name and weights matching one of its specs), else the
+    :class:`ControllerRequest` it does not hold."""
+    specs = [s for s in record.manifest.get("specs", []) if isinstance(s, dict)]
+    key = str(controller).strip()
+    exact = [s for s in specs if s.get("kind") == "controller" and s.get("name") == key]
+    if exact and q is None and r is None and (plant is None or exact[0].get("plant") == plant):
+        return key
+    plant = default_plant(folder, record.manifest) if plant is None else plant
+    facts = record.plants(folder).get(plant if plant != "sipc_viscous" else PLANT)
+    n, m = (4, 1) if facts is None else (facts.n, facts.m)
+    name = None if facts is None else facts.name
+    request = controller_request(controller, q, r, plant=plant, n=n, m=m, plant_name=name)
+    for spec in specs:
+        if _spec_matches(spec, request):
+            return str(spec["name"])
+    return request
 
 
 def _synthesize(request: ControllerRequest) -> ControllerArtifact:
@@ -643,8 +782,31 @@ def load_c_library(sources: list[Path], tag: str) -> ctypes.CDLL:
     ArtifactError
         No C compiler (:func:`find_compiler`), or compilation failed (one line).
     """
+    get = os.environ.get
+    paths = [os.fspath(src) for src in sources]
+    key = (tag, *paths, *map(get, _LIBRARY_ENVIRONMENT))
+    stamps = [file_stamp(f) for src in paths for f in (src, os.path.splitext(src)[0] + ".h")]
+    known = _LIBRARIES.get(key)
+    if known is not None and known[0] == stamps:
+        return known[1]
     try:
         library = build_library(sources, tag, cache_dir() / "clib", CLIB_FLAGS)
     except BuildError as exc:
         raise ArtifactError(str(exc)) from None
-    return ctypes.CDLL(str(library))
+    loaded = _OPENED.get(str(library))
+    if loaded is None:
+        loaded = _OPENED[str(library)] = ctypes.CDLL(str(library))
+    _LIBRARIES[key] = (stamps, loaded)
+    return loaded
+
+
+#: ``{library path: CDLL}``: a library is opened once per process (``dlopen`` of a path already
+#: open returns the same handle anyway; the path names its sources' hash).
+_OPENED: dict[str, ctypes.CDLL] = {}
+#: ``{(tag, sources, environment): (stamps of the sources and headers, CDLL)}``: loaded again
+#: (built if need be) only when a source or header changed (:func:`sim.cbuild.file_stamp`) or
+#: the environment the build reads did (:data:`_LIBRARY_ENVIRONMENT`); the build's own
+#: lookup cost 40 us a call, and a routed run makes two.
+_LIBRARIES: dict[tuple, tuple[list, ctypes.CDLL]] = {}
+#: What :func:`cache_dir` and :func:`sim.cbuild.find_compiler` read.
+_LIBRARY_ENVIRONMENT = ("CC", "PATH", "HJB_CACHE", "XDG_CACHE_HOME", "HOME")

@@ -17,12 +17,21 @@ import hashlib
 import os
 import shlex
 import shutil
+import stat
 import subprocess
 import tempfile
 from collections.abc import Sequence
 from pathlib import Path
 
-__all__ = ["FP_FLAGS", "BuildError", "build_library", "file_stamp", "find_compiler"]
+__all__ = [
+    "FP_FLAGS",
+    "SETTLE_NS",
+    "BuildError",
+    "build_library",
+    "file_stamp",
+    "find_compiler",
+    "settled",
+]
 
 #: Floating-point flags of every C build of the project (kernels, controller and dynamics
 #: libraries, the tests' and benchmarks' programs), so that the same C gives the same bits on
@@ -39,8 +48,26 @@ class BuildError(Exception):
 
 def find_compiler() -> str | None:
     """The C compiler every build uses: ``$CC`` (a command line, e.g. ``"ccache gcc"``), else
-    ``cc``, else ``gcc`` on the PATH."""
-    return os.environ.get("CC", "").strip() or shutil.which("cc") or shutil.which("gcc")
+    ``cc``, else ``gcc`` on the PATH.
+
+    The PATH search is done once per ``$PATH`` value and its answer kept while that file is
+    still executable (one access call instead of a stat per folder of the PATH; a routed run
+    asks three times); a compiler not found is looked for again on the next call."""
+    given = os.environ.get("CC", "").strip()
+    if given:
+        return given
+    path = os.environ.get("PATH")
+    found = _FOUND.get(path)
+    if found is not None and os.access(found, os.X_OK):
+        return found
+    found = shutil.which("cc") or shutil.which("gcc")
+    if found:
+        _FOUND[path] = found
+    return found
+
+
+#: ``{$PATH: compiler}`` of :func:`find_compiler`'s searches.
+_FOUND: dict[str | None, str] = {}
 
 
 def _key(compiler: str, flags: Sequence[str], sources: Sequence[Path]) -> str:
@@ -63,13 +90,33 @@ def _key(compiler: str, flags: Sequence[str], sources: Sequence[Path]) -> str:
 _BUILT: dict[tuple, tuple[Path, tuple | None]] = {}  # stamp -> (library, its file_stamp)
 
 
-def file_stamp(path) -> tuple | None:
-    """``(inode, size, mtime_ns)`` of ``path``, None if it cannot be stat'ed (missing)."""
+def file_stamp(path, *, regular: bool = False) -> tuple | None:
+    """``(device, inode, size, mtime_ns, ctime_ns)`` of ``path``, None if it cannot be stat'ed
+    (missing) or, with ``regular``, is not a regular file. A write changes the size or the
+    times, a file renamed into place the inode; the change time also moves when the
+    modification time is set back (``cp -p``, ``touch -d``)."""
     try:
         st = os.stat(path)
     except OSError:
         return None
-    return st.st_ino, st.st_size, st.st_mtime_ns
+    if regular and not stat.S_ISREG(st.st_mode):
+        return None
+    return st.st_dev, st.st_ino, st.st_size, st.st_mtime_ns, st.st_ctime_ns
+
+
+#: How long after its last change a file's stamp is trusted to show the next change (ns). A
+#: file system stamps writes with a coarse clock (a kernel tick; 2 s on FAT), so a file
+#: written again within the tick it was read in can keep its stamp: git's "racily clean"
+#: entries. A cache keyed by stamps keeps what it read of a file only if the file had
+#: :func:`settled` by then, and reads a younger one again on every call.
+SETTLE_NS = 2_000_000_000
+
+
+def settled(stamp: tuple | None, now_ns: int) -> bool:
+    """Whether a file of ``stamp`` (:func:`file_stamp`), stat'ed at ``now_ns``
+    (:func:`time.time_ns` just before the stat), had last changed more than :data:`SETTLE_NS`
+    before: any later write then gives it another stamp."""
+    return stamp is not None and max(stamp[3], stamp[4]) < now_ns - SETTLE_NS
 
 
 def _digest_path(library: Path) -> Path:

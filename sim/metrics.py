@@ -25,6 +25,7 @@ Definitions (constants below are the defaults):
 
 from __future__ import annotations
 
+import functools
 import math
 from dataclasses import dataclass
 
@@ -62,6 +63,9 @@ AMPLITUDE_FLOOR = 1e-6
 SUSTAIN_RTOL = 0.02
 #: Spectral peaks below this fraction of the largest one are not reported.
 PEAK_FLOOR = 1e-3
+#: Defaults of :func:`spectral_peaks`: bins between distinct peaks, and how far a peak must
+#: stand above the leakage of the stronger ones.
+_MIN_SEPARATION, _LEAKAGE_MARGIN = 3.0, 2.0
 
 _UNIFORM_RTOL = 1e-6
 
@@ -147,9 +151,11 @@ def _columns(x: np.ndarray, states, names) -> list[int]:
 
 
 def _cumtrapz(t: np.ndarray, f: np.ndarray) -> np.ndarray:
-    """Cumulative trapezoid ``E_k = sum_{i<k} (t_{i+1} - t_i)(f_i + f_{i+1}) / 2``, ``E_0 = 0``."""
+    """Cumulative trapezoid ``E_k = sum_{i<k} (t_{i+1} - t_i)(f_i + f_{i+1}) / 2``, ``E_0 = 0``;
+    of each column of ``f`` (N, k) at once (summed in order, each as its own 1-D signal)."""
     out = np.zeros_like(f)
-    np.cumsum(0.5 * np.diff(t) * (f[1:] + f[:-1]), out=out[1:])
+    step = 0.5 * np.diff(t)
+    np.cumsum((step if f.ndim == 1 else step[:, None]) * (f[1:] + f[:-1]), axis=0, out=out[1:])
     return out
 
 
@@ -207,19 +213,29 @@ def max_abs_u(u) -> float:
 # ----------------------------------------------------------------------------- settling
 
 
-def _settling_1d(t: np.ndarray, y: np.ndarray, band: float) -> float:
-    outside = ~(np.abs(y) <= band)  # NaN counts as outside
-    if not outside.any():
-        return float(t[0])
-    k = int(np.flatnonzero(outside)[-1])
-    if k == t.size - 1:
-        return math.inf
-    yk, yn = y[k], y[k + 1]
-    if not math.isfinite(yk):
-        return float(t[k + 1])
-    # the interpolant enters the convex band once, at y = sign(yk) * band
-    s = (yk - math.copysign(band, yk)) / (yk - yn)
-    return float(t[k] + s * (t[k + 1] - t[k]))
+def _settling_columns(t: np.ndarray, y: np.ndarray, bands) -> list[float]:
+    """Settling time of each column of ``y`` (N, k) in its band (a number, or one per
+    column)."""
+    outside = ~(np.abs(y) <= bands)  # NaN counts as outside
+    last = t.size - 1 - np.argmax(outside[::-1], axis=0)  # the last sample outside
+    ever = outside.any(axis=0).tolist()
+    out = []
+    for j, (k, any_outside) in enumerate(zip(last.tolist(), ever, strict=True)):
+        if not any_outside:
+            out.append(float(t[0]))
+            continue
+        if k == t.size - 1:
+            out.append(math.inf)
+            continue
+        yk, yn = y[k, j], y[k + 1, j]
+        if not math.isfinite(yk):
+            out.append(float(t[k + 1]))
+            continue
+        # the interpolant enters the convex band once, at y = sign(yk) * band
+        band = bands if np.ndim(bands) == 0 else bands[j]
+        s = (yk - math.copysign(band, yk)) / (yk - yn)
+        out.append(float(t[k] + s * (t[k + 1] - t[k])))
+    return out
 
 
 def settling_time(t, y, tolerance: float = SETTLING_TOLERANCE, *, relative: float = 0.0) -> float:
@@ -247,29 +263,56 @@ def settling_time(t, y, tolerance: float = SETTLING_TOLERANCE, *, relative: floa
     columns = y.reshape(y.shape[0], -1) if y.ndim == 2 else _signal(t, y)[:, None]
     if columns.shape[0] != t.size:
         raise ValueError(f"y must have {t.size} rows, got {y.shape}")
-    result = float(t[0])
+    bands = []
     for col in columns.T:
         finite = col[np.isfinite(col)]
         peak = float(np.max(np.abs(finite))) if finite.size else 0.0
-        band = max(tolerance, relative * peak)
-        result = max(result, _settling_1d(t, col, band))
-    return result
+        bands.append(max(tolerance, relative * peak))
+    return max(float(t[0]), *_settling_columns(t, columns, np.array(bands)))
 
 
 # ----------------------------------------------------------------------------- spectra
 
 
+class _Sampling:
+    """The uniform grid of ``N`` points over ``[t0, tN]`` of the times ``t`` (N,), and how a
+    signal on ``t`` is put on it (module docstring): worked out once for every signal of a
+    record."""
+
+    def __init__(self, t: np.ndarray):
+        dt = np.diff(t)
+        mean = (t[-1] - t[0]) / (t.size - 1)
+        self.t, self.size = t, t.size
+        if np.max(np.abs(dt - mean)) <= _UNIFORM_RTOL * mean:
+            self.dt, self.grid = float(mean), None
+        else:
+            self.grid = np.linspace(t[0], t[-1], t.size)
+            self.dt = float(self.grid[1] - self.grid[0])
+            # keep the last sample of a repeated instant (the right limit at an event)
+            self.keep = np.append(dt > 0, True)
+            self.kept_t = t[self.keep]
+
+    @property
+    def resampled(self) -> bool:
+        """Whether ``t`` is not uniform (signals are interpolated onto the grid)."""
+        return self.grid is not None
+
+    @property
+    def resolution(self) -> float:
+        """Frequency resolution ``1 / (N dt)`` of a spectrum on the grid (Hz)."""
+        return float(1.0 / (self.size * self.dt))
+
+    def on_grid(self, y: np.ndarray) -> np.ndarray:
+        """``y`` on the grid (itself if ``t`` is uniform)."""
+        if self.grid is None:
+            return y
+        return np.interp(self.grid, self.kept_t, y[self.keep])
+
+
 def _uniform(t: np.ndarray, y: np.ndarray) -> tuple[np.ndarray, float, bool]:
     """``(y on a uniform grid of N points over [t0, tN], dt, resampled?)``."""
-    dt = np.diff(t)
-    mean = (t[-1] - t[0]) / (t.size - 1)
-    if np.max(np.abs(dt - mean)) <= _UNIFORM_RTOL * mean:
-        return y, float(mean), False
-    # keep the last sample of a repeated instant (the right limit at an event)
-    keep = np.append(dt > 0, True)
-    tk, yk = t[keep], y[keep]
-    grid = np.linspace(t[0], t[-1], t.size)
-    return np.interp(grid, tk, yk), float(grid[1] - grid[0]), True
+    sampling = _Sampling(t)
+    return sampling.on_grid(y), sampling.dt, sampling.resampled
 
 
 def _detrended(y: np.ndarray, detrend: str) -> np.ndarray:
@@ -319,9 +362,9 @@ def spectral_peaks(
     y,
     count: int = 4,
     *,
-    min_separation: float = 3.0,
+    min_separation: float = _MIN_SEPARATION,
     floor: float = PEAK_FLOOR,
-    leakage_margin: float = 2.0,
+    leakage_margin: float = _LEAKAGE_MARGIN,
     detrend: str = "mean",
 ) -> SpectralPeaks:
     """Up to ``count`` distinct peaks of the Hann-windowed spectrum of ``y``, strongest first.
@@ -340,12 +383,25 @@ def spectral_peaks(
     y = _signal(t, y)
     if not np.all(np.isfinite(y)):
         raise ValueError("y must be finite")
-    yu, dt, resampled = _uniform(t, y)
-    n = yu.size
-    w = 0.5 - 0.5 * np.cos(2 * np.pi * np.arange(n) / n)  # periodic Hann
-    mag = np.abs(np.fft.rfft(_detrended(yu, detrend) * w)) * (2.0 / w.sum())
-    df = 1.0 / (n * dt)
-    empty = SpectralPeaks((), (), df, resampled)
+    sampling = _Sampling(t)
+    return _peaks(sampling, sampling.on_grid(y), count, min_separation, floor, leakage_margin,
+                  detrend)  # fmt: skip
+
+
+@functools.lru_cache(maxsize=8)
+def _hann(n: int) -> tuple[np.ndarray, np.float64]:
+    """The periodic Hann window of ``n`` points (read-only) and its sum."""
+    w = 0.5 - 0.5 * np.cos(2 * np.pi * np.arange(n) / n)
+    w.flags.writeable = False
+    return w, w.sum()
+
+
+def _peaks(sampling: _Sampling, yu, count, min_separation, floor, leakage_margin, detrend):
+    """:func:`spectral_peaks` of the signal ``yu`` on ``sampling``'s grid."""
+    w, w_sum = _hann(yu.size)
+    mag = np.abs(np.fft.rfft(_detrended(yu, detrend) * w)) * (2.0 / w_sum)
+    df = 1.0 / (yu.size * sampling.dt)
+    empty = SpectralPeaks((), (), df, sampling.resampled)
     if mag.size < 3 or not np.any(mag[1:] > 0):
         return empty
     inner = (mag[1:-1] > mag[:-2]) & (mag[1:-1] >= mag[2:])
@@ -373,7 +429,7 @@ def spectral_peaks(
         tuple(float(p * df) for p in pos[1:]),
         tuple(float(a) for a in amp[1:]),
         float(df),
-        resampled,
+        sampling.resampled,
     )
 
 
@@ -472,10 +528,8 @@ def _acf_period(y: np.ndarray, dt: float, threshold: float = 0.9) -> float:
     signal averages zero over a period, so its period peak lies past a zero, while a record
     shorter than two periods shows only ripples of the falling flank before it (a 25 s sine in
     30 s once read as a 0.11 s period)."""
-    from scipy.fft import next_fast_len
-
     n = y.size
-    m = next_fast_len(2 * n, real=True)  # any length >= 2n - 1 gives the linear correlation
+    m = _fast_length(2 * n)  # any length >= 2n - 1 gives the linear correlation
     f = np.fft.rfft(y, m)
     r = np.fft.irfft(f * np.conj(f), m)[: n // 2 + 1]
     if r[0] <= 0:
@@ -493,6 +547,14 @@ def _acf_period(y: np.ndarray, dt: float, threshold: float = 0.9) -> float:
     den = a - 2 * b + c
     p = 0.5 * (a - c) / den if den < 0 else 0.0
     return (k + p) * dt
+
+
+@functools.lru_cache(maxsize=16)
+def _fast_length(n: int) -> int:
+    """:func:`scipy.fft.next_fast_len` of ``n`` (real transforms)."""
+    from scipy.fft import next_fast_len
+
+    return next_fast_len(n, real=True)
 
 
 def _period(t: np.ndarray, y: np.ndarray, p_acf: float, hysteresis: float):
@@ -551,30 +613,48 @@ def limit_cycle(
     """
     t = _times(t)
     y = _signal(t, y, "y")
-    duration = t[-1] - t[0]
-    transient = 0.5 * duration if transient is None else float(transient)
-    if not 0 <= transient < duration:
-        raise ValueError(f"transient must be in [0, {duration}) s, got {transient}")
-    start = t[0] + transient
-    keep = t >= start
-    ts, xs = t[keep], y[keep]
+    return _limit_cycle(_Analysed(t, transient), y, amplitude_floor, rtol)
+
+
+class _Analysed:
+    """The part of a record :func:`limit_cycle` analyses: the samples from ``t[0] +
+    transient`` (default half the record) and their :class:`_Sampling` (None when fewer than
+    8 samples or no interval)."""
+
+    def __init__(self, t: np.ndarray, transient: float | None):
+        duration = t[-1] - t[0]
+        transient = 0.5 * duration if transient is None else float(transient)
+        if not 0 <= transient < duration:
+            raise ValueError(f"transient must be in [0, {duration}) s, got {transient}")
+        self.start = t[0] + transient
+        self.keep = t >= self.start
+        self.t = ts = t[self.keep]
+        self.sampling = None if ts.size < 8 or ts[-1] <= ts[0] else _Sampling(ts)
+
+
+def _limit_cycle(part: _Analysed, y: np.ndarray, amplitude_floor: float, rtol: float):
+    """:func:`limit_cycle` of ``y`` (on the times of ``part``) on the part after the
+    transient."""
+    start, ts, xs, sampling = part.start, part.t, y[part.keep], part.sampling
 
     def verdict(present, amplitude, period, freqs, df, notes):
         return LimitCycle(bool(present), amplitude, period, freqs, df, float(start), notes)
 
-    if ts.size < 8 or ts[-1] <= ts[0]:
+    if sampling is None:
         return verdict(False, math.nan, math.nan, (), math.nan, "fewer than 8 samples analysed")
     if not np.all(np.isfinite(xs)):
         return verdict(False, math.nan, math.nan, (), math.nan, "y is not finite (diverged)")
     amplitude = float(0.5 * (xs.max() - xs.min()))
-    peaks = spectral_peaks(ts, xs, 4)
     if not amplitude > amplitude_floor:
         note = f"at rest: half peak-to-peak {amplitude:.3g} m <= floor {amplitude_floor:g} m"
-        return verdict(False, amplitude, math.nan, (), peaks.resolution, note)
+        return verdict(False, amplitude, math.nan, (), sampling.resolution, note)
+    peaks = _peaks(sampling, sampling.on_grid(xs), 4, _MIN_SEPARATION, PEAK_FLOOR,
+                   _LEAKAGE_MARGIN, "mean")  # fmt: skip
 
     centred = xs - xs.mean()
-    yu, dt, _ = _uniform(ts, centred)
-    period, how = _period(ts, centred, _acf_period(yu - yu.mean(), dt), 0.05 * amplitude)
+    yu = sampling.on_grid(centred)
+    period, how = _period(ts, centred, _acf_period(yu - yu.mean(), sampling.dt),
+                          0.05 * amplitude)  # fmt: skip
     freqs = peaks.frequencies
 
     def fail(why):
@@ -675,17 +755,21 @@ def summary(
     coords = configuration(n) if coordinates is None else [int(i) for i in coordinates]
     if not coords:
         coords = list(range(n))
-    energies = {s: float(_cumtrapz(t, x[:, i] * x[:, i])[-1]) for i, s in enumerate(states)}
+    if not settling_tolerance >= 0:
+        raise ValueError("tolerance and relative must be >= 0")
+    # every state's energy and settling time at once (each column as its own 1-D signal)
+    energies = dict(zip(states, _cumtrapz(t, x * x)[-1].tolist(), strict=True))
+    settled = _settling_columns(t, x, settling_tolerance)
     controls = {v: control_energy(t, u[:, j]) for j, v in enumerate(inputs)}
     squares = x[:, coords] * x[:, coords]
     out = {
         "error_energy": _json_float(float(_cumtrapz(t, np.sum(squares, axis=1))[-1])),
         "error_energy_total": _json_float(sum(energies.values())),
         **{f"error_energy_{s}": _json_float(v) for s, v in energies.items()},
-        "settling_time": _json_float(settling_time(t, x[:, coords], settling_tolerance)),
+        "settling_time": _json_float(max(float(t[0]), *(settled[i] for i in coords))),
         **{
-            f"settling_time_{s}": _json_float(settling_time(t, x[:, i], settling_tolerance))
-            for i, s in enumerate(states)
+            f"settling_time_{s}": _json_float(max(float(t[0]), v))
+            for s, v in zip(states, settled, strict=True)
         },
         "settling_tolerance": float(settling_tolerance),
         "control_energy": _json_float(control_energy(t, u)),
@@ -695,8 +779,9 @@ def summary(
         "time_of_fall": _json_float(time_of_fall),
         "t_final": float(t[-1]),
     }
+    part = _Analysed(t, transient)
     for rank, i in enumerate(coords):
-        cycle = limit_cycle(t, x[:, i], transient).to_dict()
+        cycle = _limit_cycle(part, x[:, i], AMPLITUDE_FLOOR, SUSTAIN_RTOL).to_dict()
         if fell:
             cycle["present"] = False
             cycle["notes"] = "run fell; " + cycle["notes"]

@@ -318,18 +318,36 @@ def _x0(facts, x0) -> tuple[float, ...]:
 def kinematic_rows(plant: Plant) -> dict[int, int]:
     """``{i: j}`` for the states ``q_i`` whose rate is another state ``x_j`` (the kinematic
     rows ``q' = qdot`` of a mechanical plant: ``x_j`` is the velocity of the position
-    ``q_i``), found at two probe states."""
+    ``q_i``), found at two probe states. Found once per plant: its generated dynamics (by
+    their sha256), backend and parameters."""
+    dynamics = plant.artifact
+    key = (
+        str(dynamics.folder),
+        dynamics.name,
+        tuple(sorted(dynamics.sha256.items())),
+        plant.engine,
+        tuple(plant.parameters.items()),
+    )
+    rows = _KINEMATIC_ROWS.get(key)
+    if rows is None:
+        if len(_KINEMATIC_ROWS) >= 256:
+            _KINEMATIC_ROWS.clear()
+        rows = _KINEMATIC_ROWS[key] = _kinematic_rows(plant)
+    return dict(rows)
+
+
+#: :func:`kinematic_rows` of the plants asked about (two evaluations of the dynamics each).
+_KINEMATIC_ROWS: dict[tuple, dict[int, int]] = {}
+
+
+def _kinematic_rows(plant: Plant) -> dict[int, int]:
     n, m, k = plant.facts.n, plant.facts.m, plant.facts.k
     rng = np.random.default_rng(0)
-    probes = [rng.uniform(0.1, 0.2, n) * rng.choice([-1.0, 1.0], n) for _ in range(2)]
-    rates = [plant.rhs(0.0, p, np.zeros(m), np.zeros(k)) for p in probes]
-    rows = {}
-    for i in range(n):
-        for j in range(n):
-            if all(r[i] == p[j] for r, p in zip(rates, probes, strict=True)):
-                rows[i] = j
-                break
-    return rows
+    probes = np.array([rng.uniform(0.1, 0.2, n) * rng.choice([-1.0, 1.0], n) for _ in range(2)])
+    rates = np.array([plant.rhs(0.0, p, np.zeros(m), np.zeros(k)) for p in probes])
+    # same[i, j]: the rate of state i equals state j at both probes
+    same = np.all(rates[:, :, None] == probes[:, None, :], axis=0)
+    return {i: int(np.argmax(same[i])) for i in range(n) if same[i].any()}
 
 
 def _coordinates(plant: Plant) -> list[int]:
@@ -412,10 +430,8 @@ def prepare(
             f"{facts.name} has {list(facts.state_names)}"
         )
     x0 = _x0(facts, x0)
-    models = [
-        _friction_model(facts.contact(c), f, o, smoothing_width)
-        for c, f, o in per_contact(facts, friction, friction_params)
-    ]
+    chosen = per_contact(facts, friction, friction_params)
+    models = [_friction_model(facts.contact(c), f, o, smoothing_width) for c, f, o in chosen]
     true = true_parameters(facts, artifact.design_parameters, parameters, parameter_scales)
     plant = Plant(
         dynamics,
@@ -438,9 +454,7 @@ def prepare(
         else SampledController(law, sample_time, delay)
     )
     friction_config = {}
-    for contact, model, (_, given, _) in zip(
-        facts.contacts, models, per_contact(facts, friction, friction_params), strict=True
-    ):
+    for contact, model, (_, given, _) in zip(facts.contacts, models, chosen, strict=True):
         fields = {k: v for k, v in getattr(model, "__dict__", {}).items() if not k.startswith("_")}
         name = given.strip().lower() if isinstance(given, str) else type(model).__name__
         friction_config[contact.name] = {"model": name, "class": type(model).__name__, **fields}
@@ -497,10 +511,11 @@ def prepare(
             if resolved == "reference"
             else "the compiled kernel's dense output (see solver.method)",
         },
+        # copies: the loaded artefacts are shared by later calls (sim.artifacts caches them)
         "artifacts": {
-            "controller": {"folder": str(artifact.folder), "sha256": artifact.sha256},
-            "dynamics": {"folder": str(dynamics.folder), "sha256": dynamics.sha256},
-            "generator_versions": artifact.versions,
+            "controller": {"folder": str(artifact.folder), "sha256": dict(artifact.sha256)},
+            "dynamics": {"folder": str(dynamics.folder), "sha256": dict(dynamics.sha256)},
+            "generator_versions": dict(artifact.versions),
         },
         "versions": versions(),
     }

@@ -195,14 +195,14 @@ class _Folder:
     """What the loaders read of a generated folder's manifest (shared: read them, never change
     them): the manifest; once asked for, its plants' facts; the controller names that
     requests resolved to (they depend on the manifest only); and the controllers read, with
-    the digests of their files then."""
+    their files accepted (by the manifest's digests, which fix the files' contents)."""
 
     __slots__ = ("manifest", "_plants", "resolved", "controllers")
 
     def __init__(self, manifest: dict):
         self.manifest, self._plants = manifest, None
         self.resolved: dict[tuple, str] = {}
-        self.controllers: dict[tuple, tuple[dict, ControllerArtifact]] = {}
+        self.controllers: dict[tuple, ControllerArtifact] = {}
 
     def plants(self, folder: Path) -> dict:
         """``{plant spec: PlantFacts}`` (:func:`sim.facts.folder_plants`); a malformed record
@@ -575,15 +575,15 @@ def _coefficients(path: Path, digest: str) -> dict:
 
 def _read_controller(folder: Path, name: str, synthesized: bool) -> ControllerArtifact:
     """The controller ``name`` of ``folder``, its files checked against the manifest; the
-    artefact read before while the manifest and the files' digests are the same."""
+    artefact read before under the same manifest (whose digests its files match)."""
     record = _folder(folder)
     manifest = record.manifest
     coefficients = f"{name}.coefficients.json"
     files = [f"{name}.casadi", f"{name}.c", f"{name}.h", coefficients]
     digests = _checked_files(folder, manifest, files)
     known = record.controllers.get((name, synthesized))
-    if known is not None and known[0] == digests:
-        return known[1]
+    if known is not None:
+        return known
     doc = _coefficients(folder / coefficients, digests[coefficients])
     plant = next(
         (
@@ -610,7 +610,7 @@ def _read_controller(folder: Path, name: str, synthesized: bool) -> ControllerAr
         input_names=tuple(doc.get("input_names", ())),
         gains=tuple(tuple(row) for row in doc["K"]),
     )
-    record.controllers[(name, synthesized)] = (digests, artifact)
+    record.controllers[(name, synthesized)] = artifact
     return artifact
 
 

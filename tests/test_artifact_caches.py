@@ -3,6 +3,7 @@ each of those caches still sees every change: a file edited in place or renamed 
 another folder, other weights or parameters. The integrity rules themselves are
 tests/test_artifact_integrity.py's; here they must hold on the second call as on the first."""
 
+import ctypes
 import hashlib
 import json
 import os
@@ -15,8 +16,14 @@ import pytest
 import sim.artifacts as artifacts
 import sim.cbuild as cbuild
 import sim.simulate as simulate_module
-from sim.artifacts import ArtifactError, generated_dir, load_c_library, load_controller
-from sim.artifacts import load_dynamics, verify_files
+from sim.artifacts import (
+    ArtifactError,
+    generated_dir,
+    load_c_library,
+    load_controller,
+    load_dynamics,
+    verify_files,
+)
 
 pytestmark = pytest.mark.skipif(shutil.which("cc") is None, reason="no C compiler (cc)")
 GENERATED = generated_dir()
@@ -205,7 +212,7 @@ def test_a_c_library_is_rebuilt_when_its_source_or_header_changes(tmp_path, monk
 
     def value(lib):
         fn = lib.twice
-        fn.restype, fn.argtypes = __import__("ctypes").c_double, [__import__("ctypes").c_double]
+        fn.restype, fn.argtypes = ctypes.c_double, [ctypes.c_double]
         return fn(2.0)
 
     first = load_c_library([src], "twice")

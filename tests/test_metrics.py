@@ -441,3 +441,40 @@ def test_summary_names_its_entries_after_the_plants_states_and_inputs_only():
     assert s["settling_time_theta"] == pytest.approx(math.log(0.2 / 1e-3), abs=1e-5)
     assert s["control_energy_F"] == pytest.approx(1 / (2 * a), rel=1e-6)
     assert not [k for k in s if "cart" in k or "pendulum" in k]
+
+
+@pytest.mark.parametrize("uniform", [True, False])
+def test_summary_figures_are_those_of_the_functions_on_each_signal(uniform):
+    """summary takes every state at once and the analysed part of the record once; each of
+    its figures is exactly the per-signal function's: a sustained oscillation, a decay, a
+    state at rest, one that never settles and one whose tail is not finite, on a uniform grid
+    and on a non-uniform one with a repeated instant (an event)."""
+    rng = np.random.default_rng(3)
+    t = np.linspace(0.0, 40.0, 4001)
+    if not uniform:
+        t = np.sort(np.r_[0.0, rng.uniform(0.0, 40.0, 3998), 40.0])
+        t[2000] = t[1999]
+    x = np.column_stack([
+        0.01 * np.sin(2 * np.pi * t / 3.0),
+        0.2 * np.exp(-0.5 * t) * np.cos(2.0 * t),
+        1e-9 * np.ones_like(t),
+        0.1 + 0.0 * t,
+        np.where(t < 39.0, 0.05 * np.sin(t), np.nan),
+    ])  # fmt: skip
+    names = ("a", "b", "c", "d", "e")
+    coordinates = [0, 1, 4, 2]
+    s = mt.summary(t, x, np.sin(t), state_names=names, coordinates=coordinates, transient=12.0)
+
+    def plain(v):
+        return None if not math.isfinite(v) else float(v)
+
+    for i, name in enumerate(names):
+        assert s[f"error_energy_{name}"] == plain(mt.error_energy(t, x, [i]))
+        assert s[f"settling_time_{name}"] == plain(mt.settling_time(t, x[:, i]))
+    assert s["settling_time"] == plain(mt.settling_time(t, x[:, coordinates]))
+    assert s["error_energy"] == plain(mt.error_energy(t, x, coordinates))
+    for i in coordinates:
+        cycle = mt.limit_cycle(t, x[:, i], 12.0).to_dict()
+        assert s[f"limit_cycle_{names[i]}"] == cycle
+    assert s["limit_cycle"] == s["limit_cycle_a"] and s["limit_cycle"]["present"]
+    assert not s["limit_cycle_b"]["present"] and not s["limit_cycle_c"]["present"]

@@ -31,8 +31,6 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from sim.atomic import json_safe
-
 __all__ = [
     "AMPLITUDE_FLOOR",
     "PEAK_FLOOR",
@@ -333,9 +331,10 @@ def _hann_leakage(d: np.ndarray) -> np.ndarray:
     falling 18 dB/octave); 1 inside the main lobe.
     """
     d = np.abs(d)
-    with np.errstate(divide="ignore"):
-        env = 1.0 / (np.pi * d * np.abs(d * d - 1.0))
-    return np.where(d > 1.5, np.minimum(env, 1.0), 1.0)
+    out = np.ones_like(d)
+    far = d > 1.5
+    out[far] = np.minimum(1.0 / (np.pi * d[far] * np.abs(d[far] * d[far] - 1.0)), 1.0)
+    return out
 
 
 @dataclass(frozen=True)
@@ -508,16 +507,13 @@ def _upward_crossings(t: np.ndarray, y: np.ndarray, hysteresis: float) -> np.nda
     s = state[idx]
     rise = np.flatnonzero((s[:-1] < 0) & (s[1:] > 0))
     raw = np.flatnonzero((y[:-1] < 0) & (y[1:] >= 0))
-    out = []
-    for r in rise:
-        lo, hi = idx[r], idx[r + 1]
-        j = np.searchsorted(raw, hi, side="left") - 1  # last raw crossing before hi
-        if j < 0 or raw[j] < lo:
-            continue
-        i = raw[j]
-        dt = t[i + 1] - t[i]
-        out.append(t[i] + dt * (-y[i]) / (y[i + 1] - y[i]) if dt > 0 else t[i + 1])
-    return np.asarray(out)
+    if raw.size == 0:
+        return np.empty(0)
+    lo, hi = idx[rise], idx[rise + 1]
+    j = np.searchsorted(raw, hi, side="left") - 1  # the last raw crossing before each hi
+    i = raw[j[(j >= 0) & (raw[np.maximum(j, 0)] >= lo)]]
+    dt = t[i + 1] - t[i]
+    return np.where(dt > 0, t[i] + dt * (-y[i]) / (y[i + 1] - y[i]), t[i + 1])
 
 
 def _acf_period(y: np.ndarray, dt: float, threshold: float = 0.9) -> float:
@@ -692,8 +688,12 @@ def _limit_cycle(part: _Analysed, y: np.ndarray, amplitude_floor: float, rtol: f
 
 
 def _json_float(v) -> float | None:
-    """A float for JSON, None for undefined or non-finite (:func:`sim.atomic.json_safe`)."""
-    return None if v is None else json_safe(float(v))
+    """A float for JSON, None for undefined or non-finite (as :func:`sim.atomic.json_safe`
+    writes a float)."""
+    if v is None:
+        return None
+    v = float(v)
+    return v if math.isfinite(v) else None
 
 
 def summary(

@@ -24,9 +24,12 @@ tree: ``main`` by controller name (its only form), this tree by name and with a 
 :class:`sim.compiled.Kernel`; CPU and wall medians of the rounds, processes alternated.
 
 Routing: ``sim.simulate.simulate(..., engine="auto")`` (prepare the setup, route to the kernel,
-build the result) against a direct ``run_compiled`` of the same run, alternated, medians: the
-SIPC (LQR of ``generated/``, LuGre, 20 s) and the Furuta pendulum (``synth design --plant
-furuta --degree 1``, Coulomb at the arm, 10 s).
+build the result and its metrics) against a direct ``run_compiled`` of the same run,
+alternated, CPU medians of 41 pairs: the SIPC (LQR of ``generated/``, LuGre, 20 s) and the
+Furuta pendulum (``synth design --plant furuta --degree 1``, Coulomb at the arm, 10 s), whose
+folder is used once its files have settled (:data:`sim.cbuild.SETTLE_NS` after they were
+written: younger files are hashed on every call). Beside them, in the same run, where the
+routing time goes: ``prepare`` alone and ``sim.metrics.summary`` of the result's grid alone.
 
 Compensation (item 4): the whole process ``sim compensate --method anc-signal --signal-only``
 over 120 s (LQR Q = diag(100, 1, 1, 1), LuGre, the identification experiment included, its
@@ -242,42 +245,54 @@ def overhead_figures(trees: dict, folders: dict, processes: int = 3) -> dict:
 
 
 def routing_figures(tmp: Path, pairs: int = 41) -> dict:
-    """``{plant: {"simulate": (cpu, wall), "run_compiled": (cpu, wall)}}`` per call (s),
-    medians of ``pairs`` alternated calls. The same run: ``simulate`` bounds the kernel's step
-    by the output step (``h``), and both reach the same states."""
+    """``{plant: {"simulate": (cpu, wall), "run_compiled": (cpu, wall), "prepare": (cpu, wall),
+    "summary": (cpu, wall)}}`` per call (s), medians of ``pairs`` alternated calls. The same
+    run: ``simulate`` bounds the kernel's step by the output step (``h``), and both reach the
+    same states."""
+    from sim import metrics
+    from sim.cbuild import SETTLE_NS
     from sim.compiled import run_compiled
-    from sim.simulate import simulate
+    from sim.simulate import prepare, simulate
 
     furuta = tmp / "furuta"
     env = {**os.environ, "PYTHONPATH": str(ROOT)}
     subprocess.run([sys.executable, "-m", "synth", "design", "--plant", "furuta", "--degree",
                     "1", "--out", str(furuta)], check=True, env=env, capture_output=True)  # fmt: skip
+    written = max(max(p.stat().st_mtime_ns, p.stat().st_ctime_ns) for p in furuta.iterdir())
+    time.sleep(max(0.0, (written + SETTLE_NS - time.time_ns()) / 1e9 + 0.1))
     arm = {"Fc": 0.003, "Fv": 1e-4}
     solver = dict(rtol=1e-8, atol=1e-10, output_step=0.01)
-    cases = {
-        "SIPC": (
-            lambda: simulate("lqr", "lugre", X0, 20.0, engine="auto", **solver),
-            lambda: run_compiled("sipc_lqr", X0, t_final=20.0, friction="lugre", h=0.01,
-                                 **solver),
-        ),
-        "Furuta": (
-            lambda: simulate("furuta_lqr", {"arm": "classic"}, (0.0, 0.2, 0.0, 0.0), 10.0,
-                             friction_params={"arm": arm}, generated=furuta, engine="auto",
-                             **solver),
-            lambda: run_compiled("furuta_lqr", (0.0, 0.2, 0.0, 0.0), t_final=10.0,
-                                 friction={"arm": ("classic", arm)}, generated=furuta,
-                                 h=0.01, **solver),
-        ),
+    runs = {
+        "SIPC": (("lqr", "lugre", X0, 20.0), dict(engine="auto", **solver)),
+        "Furuta": (("furuta_lqr", {"arm": "classic"}, (0.0, 0.2, 0.0, 0.0), 10.0),
+                   dict(friction_params={"arm": arm}, generated=furuta, engine="auto", **solver)),
+    }  # fmt: skip
+    direct = {
+        "SIPC": lambda: run_compiled("sipc_lqr", X0, t_final=20.0, friction="lugre", h=0.01,
+                                     **solver),
+        "Furuta": lambda: run_compiled("furuta_lqr", (0.0, 0.2, 0.0, 0.0), t_final=10.0,
+                                       friction={"arm": ("classic", arm)}, generated=furuta,
+                                       h=0.01, **solver),
     }  # fmt: skip
     out = {}
-    for plant, (routed, direct) in cases.items():
-        a, b = routed(), direct()
+    for plant, (args, options) in runs.items():
+        a, b = simulate(*args, **options), direct[plant]()
         assert a.config["solver"]["engine"] == "compiled", a.config["solver"]
         assert a.status == b.status and a.t_end == b.t_end  # the same run (b: + a fall row)
         assert np.abs(a.x - b.x[: a.t.size]).max() < 1e-12
-        times = {"simulate": ([], []), "run_compiled": ([], [])}
+        names = dict(state_names=a.state_names, input_names=a.input_names)
+        coordinates = [a.state_names.index(s) for s in a.config["plant"]["coordinates"]]
+        calls = {
+            "simulate": lambda args=args, options=options: simulate(*args, **options),
+            "run_compiled": direct[plant],
+            "prepare": lambda args=args, options=options: prepare(*args, **options),
+            "summary": lambda a=a, names=names, coordinates=coordinates: metrics.summary(
+                a.t, a.x, a.u, fell=a.fell, time_of_fall=a.fall_time, coordinates=coordinates,
+                **names),
+        }  # fmt: skip
+        times = {k: ([], []) for k in calls}
         for _ in range(pairs):
-            for name, call in (("simulate", routed), ("run_compiled", direct)):
+            for name, call in calls.items():
                 t0, c0 = time.perf_counter(), time.process_time()
                 call()
                 times[name][0].append(time.process_time() - c0)
@@ -433,19 +448,24 @@ def main(write: bool, rev: str) -> None:
     lines += [
         "",
         'Routing: `sim.simulate.simulate(..., engine="auto")` against a direct `run_compiled` '
-        "of the same run (rtol 1e-8, atol 1e-10, 10 ms grid), medians of 41 alternated calls:",
+        "of the same run (rtol 1e-8, atol 1e-10, 10 ms grid), medians of 41 alternated calls; "
+        "routing = simulate - run_compiled, of which `prepare` (load and check the artefacts, "
+        "build the setup) and `sim.metrics.summary` (the result's metrics) measured alone, the "
+        "rest being the result's assembly:",
         "",
-        "| run | simulate CPU (ms) | run_compiled CPU (ms) | routing (µs CPU) | ratio "
-        "| simulate wall (ms) | run_compiled wall (ms) |",
-        "|---|---|---|---|---|---|---|",
+        "| run | simulate CPU (ms) | run_compiled CPU (ms) | routing (µs CPU) | prepare (µs CPU) "
+        "| summary (µs CPU) | rest (µs CPU) | simulate wall (ms) | run_compiled wall (ms) |",
+        "|---|---|---|---|---|---|---|---|---|",
     ]
     labels = {"SIPC": "SIPC, LQR, LuGre, 20 s", "Furuta": "Furuta, LQR, arm Coulomb, 10 s"}
     for plant, t in routing.items():
         (s_cpu, s_wall), (d_cpu, d_wall) = t["simulate"], t["run_compiled"]
+        p_cpu, m_cpu = t["prepare"][0], t["summary"][0]
+        extra = s_cpu - d_cpu
         lines.append(
-            f"| {labels[plant]} | {s_cpu * 1e3:.3g} | {d_cpu * 1e3:.3g} | "
-            f"{(s_cpu - d_cpu) * 1e6:.0f} | {s_cpu / d_cpu:.2f} | {s_wall * 1e3:.3g} | "
-            f"{d_wall * 1e3:.3g} |"
+            f"| {labels[plant]} | {s_cpu * 1e3:.3g} | {d_cpu * 1e3:.3g} | {extra * 1e6:.0f} | "
+            f"{p_cpu * 1e6:.0f} | {m_cpu * 1e6:.0f} | {(extra - p_cpu - m_cpu) * 1e6:.0f} | "
+            f"{s_wall * 1e3:.3g} | {d_wall * 1e3:.3g} |"
         )
     verdict = "meets" if dipc["cpu"] * 1e3 < DIPC_TARGET_MS else "misses"
     lines += [

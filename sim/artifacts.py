@@ -147,8 +147,8 @@ def _file_sha256(path: str) -> str | None:
     when its stamp (:func:`sim.cbuild.file_stamp`: device, inode, size, modification and
     change times) differs from the one it had when last hashed, or it had not settled then
     (:func:`sim.cbuild.settled`): an edit in place, a file renamed into place, a copy with its
-    times preserved each give another stamp. Hashing a run's artefacts (about 30 kB) on every
-    call cost 0.2 ms."""
+    times preserved each give another stamp. Hashing a run's artefacts on every call (the
+    SIPC LQR's seven files, 14 kB) cost about 0.1 ms."""
     now = time.time_ns()
     stamp = file_stamp(path, regular=True)
     if stamp is None:
@@ -785,6 +785,7 @@ def load_c_library(sources: list[Path], tag: str) -> ctypes.CDLL:
     get = os.environ.get
     paths = [os.fspath(src) for src in sources]
     key = (tag, *paths, *map(get, _LIBRARY_ENVIRONMENT))
+    now = time.time_ns()
     stamps = [file_stamp(f) for src in paths for f in (src, os.path.splitext(src)[0] + ".h")]
     known = _LIBRARIES.get(key)
     if known is not None and known[0] == stamps:
@@ -796,7 +797,8 @@ def load_c_library(sources: list[Path], tag: str) -> ctypes.CDLL:
     loaded = _OPENED.get(str(library))
     if loaded is None:
         loaded = _OPENED[str(library)] = ctypes.CDLL(str(library))
-    _LIBRARIES[key] = (stamps, loaded)
+    if all(settled(s, now) for s in stamps if s is not None):  # a missing header: None
+        _LIBRARIES[key] = (stamps, loaded)
     return loaded
 
 
@@ -804,9 +806,10 @@ def load_c_library(sources: list[Path], tag: str) -> ctypes.CDLL:
 #: open returns the same handle anyway; the path names its sources' hash).
 _OPENED: dict[str, ctypes.CDLL] = {}
 #: ``{(tag, sources, environment): (stamps of the sources and headers, CDLL)}``: loaded again
-#: (built if need be) only when a source or header changed (:func:`sim.cbuild.file_stamp`) or
-#: the environment the build reads did (:data:`_LIBRARY_ENVIRONMENT`); the build's own
-#: lookup cost 40 us a call, and a routed run makes two.
+#: (built if need be) only when a source or header changed (:func:`sim.cbuild.file_stamp`;
+#: kept once they had settled, :func:`sim.cbuild.settled`) or the environment the build reads
+#: did (:data:`_LIBRARY_ENVIRONMENT`); the build's own lookup cost 40 us a call, and a routed
+#: run makes two.
 _LIBRARIES: dict[tuple, tuple[list, ctypes.CDLL]] = {}
 #: What :func:`cache_dir` and :func:`sim.cbuild.find_compiler` read.
 _LIBRARY_ENVIRONMENT = ("CC", "PATH", "HJB_CACHE", "XDG_CACHE_HOME", "HOME")

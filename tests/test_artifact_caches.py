@@ -217,16 +217,24 @@ def test_a_c_library_is_rebuilt_when_its_source_or_header_changes(tmp_path, monk
 
     first = load_c_library([src], "twice")
     assert load_c_library([src], "twice") is first and value(first) == 4.0
-    with open(src, "w") as fh:  # in place
+    with open(src, "w") as fh:  # in place, the same size: young files are not kept by stamp
         fh.write('#include "twice.h"\ndouble twice(double x) { return 3.0 * x; }\n')
     second = load_c_library([src], "twice")
     assert second is not first and value(second) == 6.0
+
+    builds = []
+    real = artifacts.build_library
+    monkeypatch.setattr(artifacts, "build_library", lambda *a: builds.append(a) or real(*a))
+    monkeypatch.setattr(cbuild, "SETTLE_NS", 0)  # settled: kept by stamp
+    load_c_library([src], "twice")
+    assert load_c_library([src], "twice") is second and len(builds) == 1
     with open(src.with_suffix(".h"), "a") as fh:
         fh.write("/* the header changed */\n")
-    assert load_c_library([src], "twice") is not second
+    third = load_c_library([src], "twice")
+    assert len(builds) == 2 and third is not second and value(third) == 6.0
     monkeypatch.setenv("HJB_CACHE", str(tmp_path / "another"))  # another cache: built there
     load_c_library([src], "twice")
-    assert list((tmp_path / "another").rglob("libtwice.so"))
+    assert len(builds) == 3 and list((tmp_path / "another").rglob("libtwice.so"))
 
 
 def test_find_compiler_searches_again_when_the_compiler_goes_or_the_path_changes(

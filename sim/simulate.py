@@ -319,8 +319,11 @@ def kinematic_rows(plant: Plant) -> dict[int, int]:
     """``{i: j}`` for the states ``q_i`` whose rate is another state ``x_j`` (the kinematic
     rows ``q' = qdot`` of a mechanical plant: ``x_j`` is the velocity of the position
     ``q_i``), found at two probe states. Found once per plant: its generated dynamics (by
-    their sha256), backend and parameters."""
-    dynamics = plant.artifact
+    their sha256), backend and parameters; every time for a stand-in with only ``facts`` and
+    ``rhs``."""
+    dynamics = getattr(plant, "artifact", None)
+    if dynamics is None:
+        return _kinematic_rows(plant)
     key = (
         str(dynamics.folder),
         dynamics.name,

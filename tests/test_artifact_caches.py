@@ -284,6 +284,9 @@ def test_kinematic_rows_are_found_once_per_dynamics_folder_and_parameters():
     assert simulate_module.kinematic_rows(edited) == {1: 2} and edited.calls > 0
     for other in (_FakePlant((1, None), folder="g"), _FakePlant((1, None), parameters={"m": 2})):
         assert simulate_module.kinematic_rows(other) == {0: 1} and other.calls > 0
+    stand_in = types.SimpleNamespace(facts=plant.facts, rhs=plant.rhs)  # no dynamics' identity
+    calls = plant.calls
+    assert simulate_module.kinematic_rows(stand_in) == {0: 3, 1: 4, 2: 5} and plant.calls > calls
 
 
 def test_a_manifest_that_has_not_settled_is_read_on_every_call(tmp_path, monkeypatch, cache):

@@ -576,6 +576,7 @@ def limit_cycle(
     *,
     amplitude_floor: float = AMPLITUDE_FLOOR,
     rtol: float = SUSTAIN_RTOL,
+    unit: str | None = None,
 ) -> LimitCycle:
     """Detect a sustained periodic oscillation of a coordinate ``y`` after transients.
 
@@ -586,6 +587,7 @@ def limit_cycle(
     transient : duration (s) from ``t[0]`` that is discarded; default half the record.
     amplitude_floor : smallest half peak-to-peak (units of ``y``) counted as an oscillation.
     rtol : tolerance of the "sustained" test.
+    unit : the unit of ``y`` (``"m"``, ``"rad"``), named in the notes; None: none named.
 
     Notes
     -----
@@ -609,7 +611,7 @@ def limit_cycle(
     """
     t = _times(t)
     y = _signal(t, y, "y")
-    return _limit_cycle(_Analysed(t, transient), y, amplitude_floor, rtol)
+    return _limit_cycle(_Analysed(t, transient), y, amplitude_floor, rtol, unit)
 
 
 class _Analysed:
@@ -628,7 +630,8 @@ class _Analysed:
         self.sampling = None if ts.size < 8 or ts[-1] <= ts[0] else _Sampling(ts)
 
 
-def _limit_cycle(part: _Analysed, y: np.ndarray, amplitude_floor: float, rtol: float):
+def _limit_cycle(part: _Analysed, y: np.ndarray, amplitude_floor: float, rtol: float,
+                 unit: str | None = None):  # fmt: skip
     """:func:`limit_cycle` of ``y`` (on the times of ``part``) on the part after the
     transient."""
     start, ts, xs, sampling = part.start, part.t, y[part.keep], part.sampling
@@ -642,7 +645,8 @@ def _limit_cycle(part: _Analysed, y: np.ndarray, amplitude_floor: float, rtol: f
         return verdict(False, math.nan, math.nan, (), math.nan, "y is not finite (diverged)")
     amplitude = float(0.5 * (xs.max() - xs.min()))
     if not amplitude > amplitude_floor:
-        note = f"at rest: half peak-to-peak {amplitude:.3g} m <= floor {amplitude_floor:g} m"
+        u = f" {unit}" if unit else ""
+        note = f"at rest: half peak-to-peak {amplitude:.3g}{u} <= floor {amplitude_floor:g}{u}"
         return verdict(False, amplitude, math.nan, (), sampling.resolution, note)
     peaks = _peaks(sampling, sampling.on_grid(xs), 4, _MIN_SEPARATION, PEAK_FLOOR,
                    _LEAKAGE_MARGIN, "mean")  # fmt: skip
@@ -708,6 +712,7 @@ def summary(
     state_names=None,
     input_names=None,
     coordinates=None,
+    units=None,
 ) -> dict:
     """All metrics of one run as a JSON-serialisable dict (plain types, ``None`` for undefined).
 
@@ -720,6 +725,8 @@ def summary(
     coordinates : indices of the states that make up the error signal (the configuration
         ``q`` of ``q' = qdot`` rows, e.g. the SIPC's X and theta); default
         :func:`configuration`, the first half of the states.
+    units : ``{state name: unit}`` (the manifest's, ``sim.facts``), named in the limit
+        cycles' notes; a state without one has none named.
 
     Returns
     -------
@@ -781,7 +788,8 @@ def summary(
     }
     part = _Analysed(t, transient)
     for rank, i in enumerate(coords):
-        cycle = _limit_cycle(part, x[:, i], AMPLITUDE_FLOOR, SUSTAIN_RTOL).to_dict()
+        unit = (units or {}).get(states[i])
+        cycle = _limit_cycle(part, x[:, i], AMPLITUDE_FLOOR, SUSTAIN_RTOL, unit).to_dict()
         if fell:
             cycle["present"] = False
             cycle["notes"] = "run fell; " + cycle["notes"]

@@ -666,6 +666,7 @@ def _metrics(result_fields: dict, setup: Setup) -> dict:
         state_names=facts.state_names,
         input_names=facts.input_names,
         coordinates=coordinates,
+        units=setup.config["plant"]["units"],
     )
     return {**summary, "status": result_fields["status"]}
 

@@ -90,6 +90,17 @@ def test_the_failure_predicate_of_the_plant_stops_the_run(furuta_folder):
     assert compiled.fall_time == pytest.approx(result.fall_time, rel=1e-6)  # rtol 1e-8
 
 
+def test_the_furuta_at_rest_is_at_rest_in_radians(furuta_folder):
+    """The limit-cycle notes of the settled pendulum name its joints' unit, rad (the
+    manifest's), not the SIPC cart's metre."""
+    result = sim.simulate("furuta_noc3", {"arm": "none"}, x0=(0, 0.1, 0, 0), t_final=30.0,
+                          generated=furuta_folder)  # fmt: skip
+    assert result.config["plant"]["units"]["theta"] == "rad"
+    for state in ("theta", "alpha"):
+        notes = result.metrics[f"limit_cycle_{state}"]["notes"]
+        assert notes.startswith("at rest:") and notes.endswith(" rad <= floor 1e-06 rad"), notes
+
+
 def test_sim_run_with_joint_friction_writes_columns_named_after_the_plant(furuta_folder, tmp_path):
     out = tmp_path / "run"
     params = [f"arm.{k}={v!r}" for k, v in ARM.items()] + [f"pendulum.Fv={PENDULUM_FV!r}"]

@@ -478,3 +478,21 @@ def test_summary_figures_are_those_of_the_functions_on_each_signal(uniform):
         assert s[f"limit_cycle_{names[i]}"] == cycle
     assert s["limit_cycle"] == s["limit_cycle_a"] and s["limit_cycle"]["present"]
     assert not s["limit_cycle_b"]["present"] and not s["limit_cycle_c"]["present"]
+
+
+def test_a_limit_cycle_at_rest_names_the_unit_of_its_coordinate():
+    """The notes of a coordinate at rest name its own unit (the manifest's, through
+    ``units``): metres for a cart, radians for an arm; none when summary is told none."""
+    t = np.linspace(0.0, 20.0, 2001)
+    x = np.column_stack([1e-8 * np.exp(-t), 2e-8 * np.exp(-t), 0 * t, 0 * t])
+    names = ("X", "alpha", "Xdot", "alphadot")
+    units = {"X": "m", "alpha": "rad", "Xdot": "m/s", "alphadot": "rad/s"}
+    s = mt.summary(t, x, 0 * t, state_names=names, coordinates=[0, 1], units=units)
+    assert s["limit_cycle_X"]["notes"].startswith("at rest: half peak-to-peak ")
+    assert s["limit_cycle_X"]["notes"].endswith(" m <= floor 1e-06 m")
+    assert s["limit_cycle_alpha"]["notes"].endswith(" rad <= floor 1e-06 rad")
+    bare = mt.summary(t, x, 0 * t, state_names=names, coordinates=[0, 1])
+    assert bare["limit_cycle_alpha"]["notes"].endswith(
+        "e-13 <= floor 1e-06"
+    )  # (2e-8 e^-10 - 2e-8 e^-20) / 2
+    assert mt.limit_cycle(t, x[:, 1], unit="rad").notes.endswith("floor 1e-06 rad")

@@ -43,6 +43,7 @@ from __future__ import annotations
 
 import json
 import os
+import shutil
 import statistics
 import subprocess
 import sys
@@ -371,26 +372,33 @@ def main(write: bool, rev: str) -> None:
         trees = {"main": export_tree(rev, tmp / "old"), "this tree": ROOT}
         folders = {k: generate(tree, tmp / f"gen_{i}") for i, (k, tree) in enumerate(trees.items())}
         drivers = {k: build_driver(f, tmp, str(i)) for i, (k, f) in enumerate(folders.items())}
+        # the control: main's driver again (a copy of the same binary), timed in the same
+        # rounds; main again / main is the noise floor of the C column's ratios
+        again = tmp / "driver_0_again"
+        shutil.copy2(drivers["main"], again)
+        timed = {**drivers, "main again": again}
         rows = []
         for friction in FRICTION:
             model = {"none": 0, "classic": 1, "lugre": 3}[friction]  # the codes of both tables
             for m_code, method in ((1, "dopri5"), (2, "dop853")):
-                c = {k: [] for k in drivers}
+                c = {k: [] for k in timed}
                 py = {k: [] for k in drivers}
                 check = {}
                 for r in range(C_ROUNDS):
-                    for k, exe in drivers.items():
-                        t, check[k] = c_time(exe, model, m_code)
+                    # each round in the other order than the last (no kernel always first)
+                    for k in list(timed) if r % 2 == 0 else list(timed)[::-1]:
+                        t, check[k] = c_time(timed[k], model, m_code)
                         c[k].append(t)
-                        if r < ROUNDS:
+                        if r < ROUNDS and k in drivers:
                             py[k].append(python_time(trees[k], folders[k], friction, method, 41))
-                counts = {k: v.split()[:2] for k, v in check.items()}  # steps, RHS of each
+                counts = {k: check[k].split()[:2] for k in drivers}  # steps, RHS of each
                 sources = [(f / "sipc_lqr_closed_loop.c").read_text() for f in folders.values()]
                 assert sources[0] != sources[1], "the two trees wrote the same kernel"
                 ir = {k: instructions(exe, model, m_code) for k, exe in drivers.items()}
-                paired = statistics.median(
-                    n / o for n, o in zip(c["this tree"], c["main"], strict=True)
-                )
+                paired = {
+                    k: statistics.median(n / o for n, o in zip(c[k], c["main"], strict=True))
+                    for k in ("this tree", "main again")
+                }
                 rows.append((friction, method, counts,
                              {k: statistics.median(v) for k, v in c.items()},
                              {k: statistics.median(v) for k, v in py.items()}, ir,
@@ -408,7 +416,9 @@ def main(write: bool, rev: str) -> None:
         "a model per contact), timed in one run, alternately, in CPU time (the process's clock:",
         "the wall times of a shared machine vary with its load): from C (a driver linked to each",
         f"kernel, {C_ROUNDS} rounds of 201 runs; the times are medians of the rounds, new / main",
-        "the median of the rounds' ratios, each round timing both kernels back to back) and from",
+        "the median of the rounds' ratios, each round timing the kernels back to back, in turn",
+        "forwards and backwards; main again: the same binary as main, timed as a third kernel in",
+        "the same rounds, so main again / main is the noise floor of the ratios) and from",
         f"Python (`run_compiled` by name in a process of each tree, {ROUNDS} rounds of 41 runs,",
         "medians). Steps and RHS of",
         "both kernels (main / new where they differ). Instructions: one run of the C driver under callgrind, which",
@@ -416,9 +426,10 @@ def main(write: bool, rev: str) -> None:
         f"{time.strftime('%Y-%m-%d %H:%M')}, load average {load:.2f} at the start (2 cores).",
         "",
         "| friction | method | steps | RHS | C main (ms CPU) | C new (ms CPU) | new / main "
+        "| main again / main "
         "| Python main (ms CPU) | Python new (ms CPU) | new / main | instructions main "
         "| new / main |",
-        "|---|---|---|---|---|---|---|---|---|---|---|---|",
+        "|---|---|---|---|---|---|---|---|---|---|---|---|---|",
     ]
     for friction, method, counts, c, py, ir, paired in rows:
         # "main / new" where the kernels took different steps (the stick-slip rule of
@@ -430,7 +441,8 @@ def main(write: bool, rev: str) -> None:
         ir_cells = f"{ir['main']} | {ir['this tree'] / ir['main']:.3f}" if ir["main"] else "– | –"
         lines.append(
             f"| {friction} | {method.upper()} | {steps} | {rhs} | {c['main'] * 1e3:.3g} | "
-            f"{c['this tree'] * 1e3:.3g} | {paired:.2f} | "
+            f"{c['this tree'] * 1e3:.3g} | {paired['this tree']:.2f} | "
+            f"{paired['main again']:.2f} | "
             f"{py['main'] * 1e3:.3g} | {py['this tree'] * 1e3:.3g} | "
             f"{py['this tree'] / py['main']:.2f} | {ir_cells} |"
         )

@@ -32,12 +32,11 @@ import os
 import re
 import subprocess
 import sys
-import time
 from dataclasses import dataclass
 from pathlib import Path
 
 # find_compiler: re-exported
-from sim.cbuild import FP_FLAGS, BuildError, build_library, file_stamp, find_compiler, settled
+from sim.cbuild import FP_FLAGS, BuildError, build_library, file_stamp, find_compiler, memo
 
 __all__ = [
     "CLIB_FLAGS",
@@ -149,19 +148,9 @@ def _file_sha256(path: str) -> str | None:
     (:func:`sim.cbuild.settled`): an edit in place, a file renamed into place, a copy with its
     times preserved each give another stamp. Hashing a run's artefacts on every call (the
     SIPC LQR's seven files, 14 kB) cost about 0.1 ms."""
-    now = time.time_ns()
-    stamp = file_stamp(path, regular=True)
-    if stamp is None:
+    if file_stamp(path, regular=True) is None:
         return None
-    known = _DIGESTS.get(path)
-    if known is not None and known[0] == stamp:
-        return known[1]
-    digest = sha256_file(path)
-    if settled(stamp, now):
-        if len(_DIGESTS) >= 4096:
-            _DIGESTS.clear()
-        _DIGESTS[path] = (stamp, digest)
-    return digest
+    return memo(_DIGESTS, path, (path,), lambda: sha256_file(path), limit=4096)
 
 
 def _manifest(folder: Path) -> dict:
@@ -223,17 +212,7 @@ def _folder(folder: Path) -> _Folder:
     only when the manifest's stamp changed (:func:`sim.cbuild.file_stamp`) or it had not
     settled: one stat per call. :func:`read_manifest` gives callers a fresh copy."""
     path = os.path.join(folder, "manifest.json")
-    now = time.time_ns()
-    stamp = file_stamp(path)
-    known = _FOLDERS.get(path)
-    if known is not None and known[0] == stamp:
-        return known[1]
-    record = _Folder(_manifest(folder))
-    if settled(stamp, now):
-        if len(_FOLDERS) >= 64:
-            _FOLDERS.clear()
-        _FOLDERS[path] = (stamp, record)
-    return record
+    return memo(_FOLDERS, path, (path,), lambda: _Folder(_manifest(folder)), limit=64)
 
 
 def _checked_files(folder: Path, manifest: dict, names: list[str]) -> dict[str, str]:
@@ -554,29 +533,13 @@ def _spec_matches(spec: dict, request: ControllerRequest) -> bool:
     )
 
 
-#: ``{sha256: document}`` of the coefficients files read (content-addressed; shared: read only).
-_COEFFICIENTS: dict[str, dict] = {}
-
-
-def _coefficients(path: Path, digest: str) -> dict:
-    """The coefficients document of the file at ``path`` whose sha256 was found ``digest``;
-    parsed once per content (the bytes parsed are the bytes of that digest, or they are not
-    kept)."""
-    doc = _COEFFICIENTS.get(digest)
-    if doc is None:
-        data = path.read_bytes()
-        doc = json.loads(data)
-        if hashlib.sha256(data).hexdigest() == digest:
-            if len(_COEFFICIENTS) >= 256:
-                _COEFFICIENTS.clear()
-            _COEFFICIENTS[digest] = doc
-    return doc
-
-
-def _read_controller(folder: Path, name: str, synthesized: bool) -> ControllerArtifact:
-    """The controller ``name`` of ``folder``, its files checked against the manifest; the
-    artefact read before under the same manifest (whose digests its files match)."""
-    record = _folder(folder)
+def _read_controller(
+    folder: Path, name: str, synthesized: bool, record: _Folder | None = None
+) -> ControllerArtifact:
+    """The controller ``name`` of ``folder``, its files checked against the manifest
+    (``record``, default :func:`_folder`'s); the artefact read before under the same manifest
+    (whose digests its files match)."""
+    record = record or _folder(folder)
     manifest = record.manifest
     coefficients = f"{name}.coefficients.json"
     files = [f"{name}.casadi", f"{name}.c", f"{name}.h", coefficients]
@@ -584,7 +547,7 @@ def _read_controller(folder: Path, name: str, synthesized: bool) -> ControllerAr
     known = record.controllers.get((name, synthesized))
     if known is not None:
         return known
-    doc = _coefficients(folder / coefficients, digests[coefficients])
+    doc = json.loads((folder / coefficients).read_bytes())
     plant = next(
         (
             str(s.get("plant"))
@@ -683,7 +646,7 @@ def load_controller(
         if isinstance(found, str) and asked is not None:
             record.resolved[asked] = found
     if isinstance(found, str):
-        return _read_controller(folder, found, synthesized=False)
+        return _read_controller(folder, found, synthesized=False, record=record)
     request = found
     held = [
         str(s.get("name"))
@@ -785,21 +748,19 @@ def load_c_library(sources: list[Path], tag: str) -> ctypes.CDLL:
     get = os.environ.get
     paths = [os.fspath(src) for src in sources]
     key = (tag, *paths, *map(get, _LIBRARY_ENVIRONMENT))
-    now = time.time_ns()
-    stamps = [file_stamp(f) for src in paths for f in (src, os.path.splitext(src)[0] + ".h")]
-    known = _LIBRARIES.get(key)
-    if known is not None and known[0] == stamps:
-        return known[1]
-    try:
-        library = build_library(sources, tag, cache_dir() / "clib", CLIB_FLAGS)
-    except BuildError as exc:
-        raise ArtifactError(str(exc)) from None
-    loaded = _OPENED.get(str(library))
-    if loaded is None:
-        loaded = _OPENED[str(library)] = ctypes.CDLL(str(library))
-    if all(settled(s, now) for s in stamps if s is not None):  # a missing header: None
-        _LIBRARIES[key] = (stamps, loaded)
-    return loaded
+    files = [f for src in paths for f in (src, os.path.splitext(src)[0] + ".h")]
+
+    def opened() -> ctypes.CDLL:
+        try:
+            library = build_library(sources, tag, cache_dir() / "clib", CLIB_FLAGS)
+        except BuildError as exc:
+            raise ArtifactError(str(exc)) from None
+        loaded = _OPENED.get(str(library))
+        if loaded is None:
+            loaded = _OPENED[str(library)] = ctypes.CDLL(str(library))
+        return loaded
+
+    return memo(_LIBRARIES, key, files, opened)
 
 
 #: ``{library path: CDLL}``: a library is opened once per process (``dlopen`` of a path already

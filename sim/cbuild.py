@@ -20,6 +20,7 @@ import shutil
 import stat
 import subprocess
 import tempfile
+import time
 from collections.abc import Sequence
 from pathlib import Path
 
@@ -30,6 +31,7 @@ __all__ = [
     "build_library",
     "file_stamp",
     "find_compiler",
+    "memo",
     "settled",
 ]
 
@@ -87,7 +89,8 @@ def _key(compiler: str, flags: Sequence[str], sources: Sequence[Path]) -> str:
 #: $CC and PATH (what :func:`find_compiler` reads), the cache, name and flags, and the path,
 #: inode, size and mtime_ns of each source and header. Loaders call it once per load (hashing
 #: 60 kB of C each time cost 0.1 ms, a tenth of a 20 s run).
-_BUILT: dict[tuple, tuple[Path, tuple | None]] = {}  # stamp -> (library, its file_stamp)
+#: build_library's libraries: key -> (source stamps, (library, its file_stamp)) (:func:`memo`)
+_BUILT: dict[tuple, tuple] = {}
 
 
 def file_stamp(path, *, regular: bool = False) -> tuple | None:
@@ -117,6 +120,25 @@ def settled(stamp: tuple | None, now_ns: int) -> bool:
     (:func:`time.time_ns` just before the stat), had last changed more than :data:`SETTLE_NS`
     before: any later write then gives it another stamp."""
     return stamp is not None and max(stamp[3], stamp[4]) < now_ns - SETTLE_NS
+
+
+def memo(cache: dict, key, paths, compute, *, limit: int = 256):
+    """``compute()``, kept in ``cache[key]`` with the stamps of ``paths``
+    (:func:`file_stamp`) and returned again while they are unchanged; kept only if every file
+    had :func:`settled` when stat'ed (a missing one, stamp None, counts as settled: its
+    appearing changes the stamp), so a younger file's result is computed again on every
+    call. At most ``limit`` entries (then the cache starts again)."""
+    now = time.time_ns()
+    stamps = tuple(map(file_stamp, paths))
+    known = cache.get(key)
+    if known is not None and known[0] == stamps:
+        return known[1]
+    value = compute()
+    if all(s is None or settled(s, now) for s in stamps):
+        if len(cache) >= limit:
+            cache.clear()
+        cache[key] = (stamps, value)
+    return value
 
 
 def _digest_path(library: Path) -> Path:
@@ -179,19 +201,23 @@ def build_library(
         one-line message (the first line of the compiler's stderr). No temporary file is left.
     """
     paths = [Path(src) for src in sources]
-    stamp = (os.environ.get("CC"), os.environ.get("PATH"), str(cache), name, tuple(flags))
-    stamp += tuple((str(src), file_stamp(src), file_stamp(src.with_suffix(".h"))) for src in paths)
-    known = _BUILT.get(stamp)
-    if known is not None and file_stamp(known[0]) == known[1]:  # the very file checked before
-        return known[0]
-    compiler = find_compiler()
-    if not compiler:
-        raise BuildError("no C compiler found (set $CC, or install cc or gcc)")
-    folder = Path(cache) / _key(compiler, flags, paths)[:16]
-    library = folder / f"lib{name}.so"
-    if not (library.is_file() and _intact(library)):
-        _build(compiler, flags, paths, name, library)
-    _BUILT[stamp] = (library, file_stamp(library))
+    key = (os.environ.get("CC"), os.environ.get("PATH"), str(cache), name, tuple(flags))
+    key += tuple(map(str, paths))
+    files = [f for src in paths for f in (src, src.with_suffix(".h"))]
+
+    def built() -> tuple[Path, tuple | None]:
+        compiler = find_compiler()
+        if not compiler:
+            raise BuildError("no C compiler found (set $CC, or install cc or gcc)")
+        library = Path(cache) / _key(compiler, flags, paths)[:16] / f"lib{name}.so"
+        if not (library.is_file() and _intact(library)):
+            _build(compiler, flags, paths, name, library)
+        return library, file_stamp(library)
+
+    library, seen = memo(_BUILT, key, files, built)
+    if file_stamp(library) != seen:  # the library itself replaced or gone since
+        _BUILT.pop(key, None)
+        library, seen = memo(_BUILT, key, files, built)
     return library
 
 

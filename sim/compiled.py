@@ -28,6 +28,7 @@ import json
 import math
 import os
 import struct
+import time
 from collections.abc import Mapping
 from dataclasses import dataclass
 from pathlib import Path
@@ -35,7 +36,7 @@ from pathlib import Path
 import numpy as np
 
 from sim.artifacts import cache_dir, generated_dir, verify_files
-from sim.cbuild import FP_FLAGS, BuildError, build_library, file_stamp
+from sim.cbuild import FP_FLAGS, BuildError, build_library, file_stamp, settled
 
 __all__ = [
     "CFLAGS",
@@ -646,10 +647,12 @@ def load_kernel(
     candidate = None  # "lqr" found as sipc_lqr: a later lqr_closed_loop.c would win
     if source.name != f"{controller}_closed_loop.c":
         candidate = str(source.with_name(f"{controller}_closed_loop.c"))
+    now = time.time_ns()
     stamps = tuple(map(file_stamp, paths))  # before the build: a change during it shows next
     kernel = _load_kernel(source, max_steps, compensator_states)
     kernel.controller, kernel.max_steps = controller, max_steps
-    _RECENT[key] = (paths, stamps, candidate, kernel)
+    if all(s is None or settled(s, now) for s in stamps):  # else checked in full next time
+        _RECENT[key] = (paths, stamps, candidate, kernel)
     return kernel
 
 

@@ -307,12 +307,6 @@ class _Sampling:
         return np.interp(self.grid, self.kept_t, y[self.keep])
 
 
-def _uniform(t: np.ndarray, y: np.ndarray) -> tuple[np.ndarray, float, bool]:
-    """``(y on a uniform grid of N points over [t0, tN], dt, resampled?)``."""
-    sampling = _Sampling(t)
-    return sampling.on_grid(y), sampling.dt, sampling.resampled
-
-
 def _detrended(y: np.ndarray, detrend: str) -> np.ndarray:
     if detrend == "mean":
         return y - y.mean()

@@ -23,7 +23,14 @@ import numpy as np
 from sim.atomic import json_text, replace_folder
 from sim.provenance import portable
 
-__all__ = ["FILES", "column_names", "contact_columns", "write_columns_csv", "write_outputs"]
+__all__ = [
+    "FILES",
+    "column_names",
+    "contact_columns",
+    "label",
+    "write_columns_csv",
+    "write_outputs",
+]
 
 FILES = ("trajectory.csv", "trajectory.npz", "metrics.json", "config.json", "trajectory.png")
 
@@ -100,7 +107,8 @@ def _write_npz(path: Path, result, config: dict) -> None:
         np.savez_compressed(fh, **arrays)
 
 
-def _label(name: str, unit) -> str:
+def label(name: str, unit) -> str:
+    """``name (unit)``, or ``name`` for a quantity without a unit."""
     return f"{name} ({unit})" if unit else name
 
 
@@ -127,7 +135,7 @@ def _draw(axes, result, c, coordinates, units) -> None:
     axes[0].set_title(title, fontsize=9)
     for ax, name in zip(axes, coordinates, strict=False):
         ax.plot(result.t, result.state(name))
-        ax.set_ylabel(_label(name, units.get(name)))
+        ax.set_ylabel(label(name, units.get(name)))
     ax = axes[len(coordinates)]
     for j, name in enumerate(result.input_names):
         ax.plot(result.t, result.u[:, j], label=name)

@@ -301,3 +301,31 @@ def test_a_manifest_that_has_not_settled_is_read_on_every_call(tmp_path, monkeyp
     (folder / "manifest.json").write_text(text)
     with pytest.raises(ArtifactError, match="no controller 'lqr'"):
         load_controller("lqr", generated=folder, synthesize=False)
+
+
+def test_a_source_edited_within_one_tick_of_a_coarse_clock_is_rebuilt(tmp_path, monkeypatch):
+    # A file system with a coarse clock (stamps rounded to 1000 s): an edit
+    # in place at the same size within the tick keeps the stamp. The source is young, so no
+    # cache (load_c_library's, build_library's) may hand back the library of the old text.
+    monkeypatch.setenv("HJB_CACHE", str(tmp_path / "cache"))
+    real_stamp = cbuild.file_stamp
+
+    def coarse(path, **kw):
+        st = real_stamp(path, **kw)
+        second = 1000 * 10**9  # one tick: the whole test, unless it crosses one (then skip)
+        return None if st is None else (*st[:3], st[3] // second * second, st[4] // second * second)
+
+    monkeypatch.setattr(cbuild, "file_stamp", coarse)
+    monkeypatch.setattr(artifacts, "file_stamp", coarse)
+    monkeypatch.setattr(cbuild, "SETTLE_NS", 3600 * 10**9)  # every file here is young
+    src = tmp_path / "src" / "times.c"
+    src.parent.mkdir()
+    src.with_suffix(".h").write_text("double times(double x);\n")
+    for k in range(2, 6):
+        stamp = coarse(src) if src.exists() else None
+        src.write_text(f'#include "times.h"\ndouble times(double x) {{ return {k}.0 * x; }}\n')
+        if stamp is not None and coarse(src) != stamp:
+            continue  # the tick passed between the two writes: nothing to show this round
+        fn = load_c_library([src], "times").times
+        fn.restype, fn.argtypes = ctypes.c_double, [ctypes.c_double]
+        assert fn(1.0) == float(k)

@@ -29,7 +29,7 @@ import numpy as np
 from sim.atomic import SIMULATION, json_text, replace_folder
 from sim.compensators import FIGURES
 from sim.compensators.anc import amplitudes_phases
-from sim.output import contact_columns, write_columns_csv
+from sim.output import contact_columns, label, write_columns_csv
 from sim.plotting import figure
 from sim.provenance import portable
 
@@ -73,17 +73,13 @@ def _figures(folder: Path, run) -> None:
                 fig.tight_layout()
 
 
-def _in(label: str, unit: str) -> str:
-    return f"{label} ({unit})" if unit else label
-
-
 def _noise_figure(fig, run, name: str, unit: str) -> None:
     ident = run.identification
     a, b = fig.subplots(2, 1)
     a.plot(ident.t, ident.noise)
     a.set(
         xlabel="t (s)",
-        ylabel=_in("N", unit),
+        ylabel=label("N", unit),
         title=f"Noise signal N = {name}(friction) - {name}(no friction)",
     )
     keep = ident.t >= ident.pick.window[0]
@@ -97,7 +93,7 @@ def _noise_figure(fig, run, name: str, unit: str) -> None:
     b.set(
         xlim=(0, 3),
         xlabel="f (Hz)",
-        ylabel=_in("|N|", unit),
+        ylabel=label("|N|", unit),
         title=f"Hann spectrum after {ident.pick.window[0]:g} s, resolution "
         f"{ident.pick.resolution:.3g} Hz",
     )

@@ -250,17 +250,16 @@ def routing_figures(tmp: Path, pairs: int = 41) -> dict:
     "summary": (cpu, wall)}}`` per call (s), medians of ``pairs`` alternated calls. The same
     run: ``simulate`` bounds the kernel's step by the output step (``h``), and both reach the
     same states."""
-    from sim import metrics
-    from sim.cbuild import SETTLE_NS
+    from sim.cbuild import file_stamp, settled
     from sim.compiled import run_compiled
-    from sim.simulate import prepare, simulate
+    from sim.simulate import _metrics, prepare, simulate
 
     furuta = tmp / "furuta"
     env = {**os.environ, "PYTHONPATH": str(ROOT)}
     subprocess.run([sys.executable, "-m", "synth", "design", "--plant", "furuta", "--degree",
                     "1", "--out", str(furuta)], check=True, env=env, capture_output=True)  # fmt: skip
-    written = max(max(p.stat().st_mtime_ns, p.stat().st_ctime_ns) for p in furuta.iterdir())
-    time.sleep(max(0.0, (written + SETTLE_NS - time.time_ns()) / 1e9 + 0.1))
+    while not all(settled(file_stamp(p), time.time_ns()) for p in furuta.iterdir()):
+        time.sleep(0.1)  # the caches keep only settled files: time the cached path
     arm = {"Fc": 0.003, "Fv": 1e-4}
     solver = dict(rtol=1e-8, atol=1e-10, output_step=0.01)
     runs = {
@@ -281,15 +280,13 @@ def routing_figures(tmp: Path, pairs: int = 41) -> dict:
         assert a.config["solver"]["engine"] == "compiled", a.config["solver"]
         assert a.status == b.status and a.t_end == b.t_end  # the same run (b: + a fall row)
         assert np.abs(a.x - b.x[: a.t.size]).max() < 1e-12
-        names = dict(state_names=a.state_names, input_names=a.input_names)
-        coordinates = [a.state_names.index(s) for s in a.config["plant"]["coordinates"]]
+        setup = prepare(*args, **options)
+        fields = dict(t=a.t, x=a.x, u=a.u, status=a.status, fall_time=a.fall_time)
         calls = {
             "simulate": lambda args=args, options=options: simulate(*args, **options),
             "run_compiled": direct[plant],
             "prepare": lambda args=args, options=options: prepare(*args, **options),
-            "summary": lambda a=a, names=names, coordinates=coordinates: metrics.summary(
-                a.t, a.x, a.u, fell=a.fell, time_of_fall=a.fall_time, coordinates=coordinates,
-                **names),
+            "summary": lambda fields=fields, setup=setup: _metrics(fields, setup),
         }  # fmt: skip
         times = {k: ([], []) for k in calls}
         for _ in range(pairs):

@@ -307,11 +307,18 @@ RUNS_FROM = 144
 
 
 def _gradient_gather(c: np.ndarray, n: int, k: int, cols=slice(None)) -> np.ndarray:
-    """:func:`gradient` (its columns ``cols``) by the gather through the raise table."""
+    """:func:`gradient` (its columns ``cols``) by the gather through the raise table; complex
+    ``c`` gathered once and scaled part by part (a product by the complex ``(f + 0j)`` would
+    turn signed zeros in one part by the sign of the other)."""
     table = raise_table(n, k - 1)[:, cols]
     factor = exponent_counts(n, k - 1)[:, cols] + 1
     if c.dtype == object:
         factor = factor.astype(np.int64).astype(object)
+    if c.dtype.kind == "c":
+        out = c[..., table]
+        out.real *= factor
+        out.imag *= factor
+        return out
     return c[..., table] * factor
 
 
@@ -338,10 +345,10 @@ def cubic_gradient_columns(c: np.ndarray, n: int, b0: int, b1: int) -> np.ndarra
     by the gather. Complex ``c`` part by part (a complex product by the real factor, ``(f +
     0j)``, would turn signed zeros in one part by the sign of the other)."""
     c = np.asarray(c)
-    if c.dtype.kind == "c":  # each part as a real cubic: no product by a complex (f + 0j)
-        real = cubic_gradient_columns(c.real, n, b0, b1)
+    if n >= RUNS_FROM and c.dtype.kind == "c":  # each part by the runs, as a real cubic
+        real = _cubic_gradient_runs(c.real, n, b0, b1)
         out = np.empty(real.shape, dtype=c.dtype)
-        out.real, out.imag = real, cubic_gradient_columns(c.imag, n, b0, b1)
+        out.real, out.imag = real, _cubic_gradient_runs(c.imag, n, b0, b1)
         return out
     if n >= RUNS_FROM and c.dtype.kind == "f":
         return _cubic_gradient_runs(c, n, b0, b1)

@@ -197,7 +197,7 @@ def _numeric_rhs(plant):
     sorted by name: states, parameters) and the number of those symbols; made once per plant
     object for :func:`_check_affine` and :func:`_net_inputs`."""
     kept = _NUMERIC_RHS.get(id(plant))
-    if kept is None or kept[0] is not plant:
+    if kept is None:  # (the plant is kept with it: its id cannot be reused meanwhile)
         forces, inputs = list(plant.contact_forces), list(plant.inputs)
         symbols = sorted(plant.full_rhs.free_symbols - set(forces) - set(inputs), key=str)
         f = sp.lambdify([symbols, inputs, forces], list(plant.full_rhs))

@@ -258,9 +258,8 @@ static ALWAYS_INLINE void right_hand_side(const loop_t *s, const int *mode, doub
     for (int i = 0; i < NK; ++i) {
         const int model = model_all >= 0 ? model_all : s->friction[i];
         const int kind = model_all >= 0 ? kind_all : s->kind[i];
-        const int may_hold = kind == KERNEL_KIND_STICKING || kind == KERNEL_KIND_BAND;
         zdot[i] = 0.0;
-        if (may_hold && held_as(s, kind, mode, i, y)) {
+        if (held_as(s, kind, mode, i, y)) {
             idx[n_held++] = i;
             F[i] = 0.0;
         } else {
@@ -950,8 +949,10 @@ int kernel_init(kernel_t *s, const double *y0, const double *plant_p, const int 
     /* the error norm's components beyond x: not the static contacts' z (0 throughout) nor the
      * clock */
     s->ne = NX;
+    s->model_all = NK > 0 ? s->friction[0] : -1;
     for (int c = 0; c < NK; ++c) {
         const int kind = s->kind[c] = model_of(s, c)->kind;
+        if (s->friction[c] != s->model_all) s->model_all = -1;
         if (kind == KERNEL_KIND_DYNAMIC) {
             s->n_dynamic++;
             s->err_extra[s->ne++ - NX] = NX + c;
@@ -960,9 +961,6 @@ int kernel_init(kernel_t *s, const double *y0, const double *plant_p, const int 
         }
         if (kind == KERNEL_KIND_STICKING || kind == KERNEL_KIND_BAND) s->n_holding++;
     }
-    s->model_all = NK > 0 ? s->friction[0] : -1;
-    for (int c = 1; c < NK; ++c)
-        if (s->friction[c] != s->friction[0]) s->model_all = -1;
     for (int i = 0; i < NC; ++i) s->err_extra[s->ne++ - NX] = IW + i;
     s->t_fall = -1.0;
     s->log_err_old = log(1e-4);

@@ -179,6 +179,16 @@ def generate(tree: Path, out: Path) -> Path:
     return out
 
 
+def wait_settled(folder: Path) -> None:
+    """Until every file of ``folder`` has settled (:func:`sim.cbuild.settled`): sim's caches
+    keep only settled files, so a folder written just now is checked in full on every call,
+    and the timings would not be of the cached path a user's calls take."""
+    from sim.cbuild import file_stamp, settled
+
+    while not all(settled(file_stamp(p), time.time_ns()) for p in folder.iterdir()):
+        time.sleep(0.1)
+
+
 def build_driver(folder: Path, tmp: Path, tag: str) -> Path:
     from sim.compiled import CFLAGS
 
@@ -250,7 +260,6 @@ def routing_figures(tmp: Path, pairs: int = 41) -> dict:
     "summary": (cpu, wall)}}`` per call (s), medians of ``pairs`` alternated calls. The same
     run: ``simulate`` bounds the kernel's step by the output step (``h``), and both reach the
     same states."""
-    from sim.cbuild import file_stamp, settled
     from sim.compiled import run_compiled
     from sim.simulate import _metrics, prepare, simulate
 
@@ -258,8 +267,7 @@ def routing_figures(tmp: Path, pairs: int = 41) -> dict:
     env = {**os.environ, "PYTHONPATH": str(ROOT)}
     subprocess.run([sys.executable, "-m", "synth", "design", "--plant", "furuta", "--degree",
                     "1", "--out", str(furuta)], check=True, env=env, capture_output=True)  # fmt: skip
-    while not all(settled(file_stamp(p), time.time_ns()) for p in furuta.iterdir()):
-        time.sleep(0.1)  # the caches keep only settled files: time the cached path
+    wait_settled(furuta)
     arm = {"Fc": 0.003, "Fv": 1e-4}
     solver = dict(rtol=1e-8, atol=1e-10, output_step=0.01)
     runs = {
@@ -368,6 +376,8 @@ def main(write: bool, rev: str) -> None:
         tmp = Path(name)
         trees = {"main": export_tree(rev, tmp / "old"), "this tree": ROOT}
         folders = {k: generate(tree, tmp / f"gen_{i}") for i, (k, tree) in enumerate(trees.items())}
+        for folder in folders.values():
+            wait_settled(folder)
         drivers = {k: build_driver(f, tmp, str(i)) for i, (k, f) in enumerate(folders.items())}
         # the control: main's driver again (a copy of the same binary), timed in the same
         # rounds; main again / main is the noise floor of the C column's ratios

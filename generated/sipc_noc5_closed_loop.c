@@ -2229,6 +2229,20 @@ static const method_t METHODS[SIPC_NOC5_CLOSED_LOOP_N_METHODS] = {
 
 const char *const sipc_noc5_closed_loop_method_names[SIPC_NOC5_CLOSED_LOOP_N_METHODS] = {"rk4", "dopri5", "dop853", "rodas4"};
 
+/* METHODS[s->method].step(s, ...), by a switch on the method: direct calls, which the compiler
+ * may inline into the integration loop (the call through the table's pointer cost about 2 % of
+ * a SIPC LuGre DOPRI5 run, bench/sipc_noc5_closed_loop_regression_bench.py). */
+static inline double method_step(loop_t *s, const int *mode, double d, double t, double h,
+                                 double *y1, double *k_end, dense_t *q)
+{
+    switch (s->method) {
+    case SIPC_NOC5_CLOSED_LOOP_RK4: return rk4_step(s, mode, d, t, s->y, s->k1, h, y1, k_end, q);
+    case SIPC_NOC5_CLOSED_LOOP_DOPRI5: return dopri5_step(s, mode, d, t, s->y, s->k1, h, y1, k_end, q);
+    case SIPC_NOC5_CLOSED_LOOP_DOP853: return dop853_step(s, mode, d, t, s->y, s->k1, h, y1, k_end, q);
+    default: return METHODS[s->method].step(s, mode, d, t, s->y, s->k1, h, y1, k_end, q);
+    }
+}
+
 /* Initial step of an adaptive method of order `order` (Hairer, Solving ODE I, sec. II.4,
  * "starting step size"). */
 static double initial_step(loop_t *s, const int *mode, double d, const double *y,
@@ -2570,7 +2584,7 @@ static int integrate(loop_t *s, double t_stop, output_t *o)
             h = end - t;
             last = 1;
         }
-        const double err = method->step(s, mode, d, t, s->y, s->k1, h, y1, k7, &q);
+        const double err = method_step(s, mode, d, t, h, y1, k7, &q);
         if (method->adaptive) {
             /* err^a as exp(a log err): one log and one exp a step instead of two pows (the exp of
              * err^exponent only where it is used: a rejection, or a method without beta). */
@@ -2616,7 +2630,7 @@ static int integrate(loop_t *s, double t_stop, output_t *o)
         if (fired >= 0) {
             const double h_ev = th_min * h;
             if (h_ev > 0.0) { /* redo the step up to the event */
-                method->step(s, mode, d, t, s->y, s->k1, h_ev, y1, k7, &q);
+                method_step(s, mode, d, t, h_ev, y1, k7, &q);
                 t1 = t + h_ev;
             } else {
                 memcpy(y1, s->y, sizeof y1);

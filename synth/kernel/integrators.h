@@ -581,3 +581,17 @@ static const method_t METHODS[KERNEL_N_METHODS] = {
 };
 
 const char *const kernel_method_names[KERNEL_N_METHODS] = {"rk4", "dopri5", "dop853", "rodas4"};
+
+/* METHODS[s->method].step(s, ...), by a switch on the method: direct calls, which the compiler
+ * may inline into the integration loop (the call through the table's pointer cost about 2 % of
+ * a SIPC LuGre DOPRI5 run, bench/kernel_regression_bench.py). */
+static inline double method_step(loop_t *s, const int *mode, double d, double t, double h,
+                                 double *y1, double *k_end, dense_t *q)
+{
+    switch (s->method) {
+    case KERNEL_RK4: return rk4_step(s, mode, d, t, s->y, s->k1, h, y1, k_end, q);
+    case KERNEL_DOPRI5: return dopri5_step(s, mode, d, t, s->y, s->k1, h, y1, k_end, q);
+    case KERNEL_DOP853: return dop853_step(s, mode, d, t, s->y, s->k1, h, y1, k_end, q);
+    default: return METHODS[s->method].step(s, mode, d, t, s->y, s->k1, h, y1, k_end, q);
+    }
+}

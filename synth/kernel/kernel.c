@@ -748,7 +748,7 @@ static int integrate(loop_t *s, double t_stop, output_t *o)
             h = end - t;
             last = 1;
         }
-        const double err = method->step(s, mode, d, t, s->y, s->k1, h, y1, k7, &q);
+        const double err = method_step(s, mode, d, t, h, y1, k7, &q);
         if (method->adaptive) {
             /* err^a as exp(a log err): one log and one exp a step instead of two pows (the exp of
              * err^exponent only where it is used: a rejection, or a method without beta). */
@@ -794,7 +794,7 @@ static int integrate(loop_t *s, double t_stop, output_t *o)
         if (fired >= 0) {
             const double h_ev = th_min * h;
             if (h_ev > 0.0) { /* redo the step up to the event */
-                method->step(s, mode, d, t, s->y, s->k1, h_ev, y1, k7, &q);
+                method_step(s, mode, d, t, h_ev, y1, k7, &q);
                 t1 = t + h_ev;
             } else {
                 memcpy(y1, s->y, sizeof y1);

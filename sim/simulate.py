@@ -359,6 +359,16 @@ def _coordinates(plant: Plant) -> list[int]:
     return sorted(kinematic_rows(plant)) or list(range(plant.facts.n))
 
 
+def plant_coordinates(generated=None, plant: str | None = None) -> tuple[int, ...]:
+    """Indices of the configuration coordinates of ``plant`` (its spec; default the folder's
+    plant) in ``generated``: :func:`_coordinates` of its dynamics at the default parameters,
+    the error signal of :func:`sim.metrics.summary`, for callers without a run's setup (the
+    sweep's rows)."""
+    folder = generated_dir(generated)
+    dynamics = load_dynamics(folder, plant or default_plant(folder))
+    return tuple(_coordinates(Plant(dynamics, true_parameters(dynamics.facts))))
+
+
 def prepare(
     controller: str = "noc3",
     friction="lugre",

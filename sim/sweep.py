@@ -85,7 +85,7 @@ import hashlib
 import json
 import math
 import tomllib
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from pathlib import Path
 
 from sim.compiled import METHODS, check_output_rows, check_tolerances
@@ -165,6 +165,9 @@ class PlantNames:
     units: tuple = ()
     contacts: tuple = ()
     failure: str | None = None
+    #: the configuration coordinates (:func:`sim.simulate.plant_coordinates`): the states of
+    #: the rows' error energy, settling time and limit cycle, as in :func:`sim.metrics.summary`
+    coordinates: tuple = ()
 
     @property
     def contact_names(self) -> tuple:
@@ -467,8 +470,20 @@ def parse_config(config: dict, generated=None) -> Sweep:
         parameters=parameters,
         config=config,
         digest=hashlib.sha256(canonical.encode()).hexdigest(),
-        plant=names,
+        plant=replace(names, coordinates=_coordinates(generated, names.name)),
     )
+
+
+def _coordinates(generated, plant: str) -> tuple[int, ...]:
+    """:func:`sim.simulate.plant_coordinates`; a folder whose dynamics cannot be loaded is one
+    line (:class:`SweepError`)."""
+    from sim.artifacts import ArtifactError
+    from sim.simulate import plant_coordinates
+
+    try:
+        return plant_coordinates(generated, plant)
+    except ArtifactError as exc:
+        raise SweepError(str(exc)) from None
 
 
 def load_config(path, generated=None) -> Sweep:
@@ -620,14 +635,14 @@ def _row(sweep: Sweep, index: int, params: dict, run=None, status=None) -> dict:
     )
     for k, state in enumerate(names.states):
         row[f"final.{state}"] = float(run.x_end[k])
+    coordinates = list(names.coordinates) or metrics.configuration(len(names.states))
     if run.t.size >= 2:
-        row["error_energy"] = metrics.error_energy(run.t, run.x)
+        row["error_energy"] = metrics.error_energy(run.t, run.x, coordinates)
         row["control_energy"] = metrics.control_energy(run.t, run.u)
         row["max_abs_u"] = metrics.max_abs_u(run.u)
     if run.status == "ok":
-        positions = metrics.configuration(len(names.states))  # the error signal's states
-        row["settling_time"] = metrics.settling_time(run.t, run.x[:, positions])
-        cycle = metrics.limit_cycle(run.t, run.x[:, 0])
+        row["settling_time"] = metrics.settling_time(run.t, run.x[:, coordinates])
+        cycle = metrics.limit_cycle(run.t, run.x[:, coordinates[0]])
         row["limit_cycle"] = bool(cycle.present)
         row["limit_cycle_amplitude"] = cycle.amplitude if cycle.present else None
         row["limit_cycle_period"] = cycle.period if cycle.present else None

@@ -532,3 +532,46 @@ def test_a_folder_without_kernels_sweeps_and_maps_the_roa_on_the_reference_engin
     assert (ref.engine, comp.engine) == ("reference", "compiled")
     assert ref.stable == comp.stable and {True, False} == set(ref.stable[0])  # both kinds
     assert ref.edge == pytest.approx(comp.edge, abs=0.05) and 0.3 < ref.edge < 1.5
+
+
+def test_a_sweep_row_takes_the_error_signal_over_the_plants_coordinates_as_summary_does():
+    """The row's error energy, settling time and limit cycle are over the plant's
+    configuration coordinates (the sweep's ``plant.coordinates``), as
+    :func:`sim.metrics.summary` takes them for ``sim run``: here the states 0 and 2 of
+    ``[q1, q1dot, q2, q2dot]``, not the first half of the state."""
+    from dataclasses import replace
+    from types import SimpleNamespace
+
+    from sim.metrics import summary
+    from sim.sweep import _row
+
+    sweep = parse_config({"sweep": {"runs": 1, "t_final": 20.0}, "parameters": {}})
+    assert sweep.plant.coordinates == (0, 1)  # the SIPC's X, theta: q' = qdot rows
+    sweep = replace(sweep, plant=replace(sweep.plant, coordinates=(0, 2)))
+    t = np.linspace(0.0, 20.0, 20001)  # trapezoid error about 1.7e-7 of the closed form
+    decay = np.exp(-t)
+    x = np.column_stack([decay, -decay, 0.02 * np.sin(6.0 * t), 0.12 * np.cos(6.0 * t)])
+    u = np.zeros((t.size, 1))
+    run = SimpleNamespace(t=t, x=x, u=u, status="ok", time_of_fall=None, t_end=20.0,
+                          x_end=x[-1], n_steps=1, n_rhs=1, method="dopri5")  # fmt: skip
+    row = _row(sweep, 0, sample(sweep, 0), run)
+    expected = summary(t, x, u, coordinates=[0, 2])
+    assert row["error_energy"] == pytest.approx(expected["error_energy"], rel=1e-12)
+    # closed form over q1 = e^-t, q2 = 0.02 sin 6t: (1 - e^-40) / 2 + 0.0002 (20 - sin(240) / 12)
+    closed = (1 - np.exp(-40.0)) / 2 + 0.0004 * (10.0 - np.sin(240.0) / 24.0)
+    assert row["error_energy"] == pytest.approx(closed, rel=1e-6)  # over [0, 1]: 1.0
+    # q2 keeps oscillating beyond the band: it never settles (the row writes inf, summary None;
+    # over the first half, q1 and q1dot, it would settle)
+    assert row["settling_time"] == np.inf and expected["settling_time"] is None
+    assert row["limit_cycle"] is expected["limit_cycle"]["present"] is False  # q1 decays
+    assert row["limit_cycle_amplitude"] is None
+
+
+def test_the_coordinates_of_a_plant_without_kinematic_rows_are_all_its_states(tmp_path):
+    from sim.simulate import plant_coordinates
+    from synth.cli import main as synth
+
+    assert plant_coordinates() == (0, 1)  # the SIPC: X, theta
+    out = tmp_path / "two"
+    assert synth(["design", "--plant", "two_input", "--degree", "1", "--out", str(out)]) == 0
+    assert plant_coordinates(out) == (0, 1)  # x1' = x2 + a x1^2 - x1 u2: not a kinematic row

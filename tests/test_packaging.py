@@ -79,3 +79,20 @@ def test_installed_package_runs_sim_from_any_folder_without_the_repository(tmp_p
         cwd=elsewhere, capture_output=True, text=True, env=env,
     )  # fmt: skip
     assert Path(located.stdout.strip()) == target / "hjb_synth_generated"
+    # another plant from the installed package: designed, then simulated with joint friction
+    design = subprocess.run(
+        [sys.executable, "-m", "synth", "design", "--plant", "furuta", "--degree", "1",
+         "--out", "furuta"],
+        cwd=elsewhere, capture_output=True, text=True, env=env,
+    )  # fmt: skip
+    assert design.returncode == 0, design.stderr[-2000:]
+    furuta = subprocess.run(
+        [sys.executable, "-m", "sim", "run", "--generated", "furuta", "--controller",
+         "furuta_lqr", "--friction", "arm=classic", "--friction-param", "arm.Fc=0.002",
+         "--friction-param", "arm.Fv=0", "--x0", "0,0.2,0,0", "--t-final", "1", "--out",
+         "furuta_run"],
+        cwd=elsewhere, capture_output=True, text=True, env=env,
+    )  # fmt: skip
+    assert furuta.returncode == 0, furuta.stderr[-2000:]
+    header = (elsewhere / "furuta_run" / "trajectory.csv").read_text().splitlines()[0]
+    assert header.startswith("t,theta,alpha,thetadot,alphadot,Vm,") and "friction_arm" in header
